@@ -1,0 +1,42 @@
+"""Build and install antislip_ros (ament_python: ``colcon build`` or ``pip install``)."""
+import re
+from glob import glob
+from pathlib import Path
+
+from setuptools import find_packages, setup
+
+PACKAGE = "antislip_ros"
+HERE = Path(__file__).resolve().parent
+VERSION = re.search(
+    r'^__version__ = "([^"]+)"', (HERE / PACKAGE / "__init__.py").read_text(), re.MULTILINE
+).group(1)
+
+EXECUTABLES = {
+    "antislip": "antislip_ros.cli:main",
+    "plant": "antislip_ros.nodes.plant:main",
+    "track_tribology": "antislip_ros.nodes.track_tribology:main",
+    "axle_controller": "antislip_ros.nodes.axle_controller:main",
+    "distributor_valve": "antislip_ros.nodes.distributor_valve:main",
+    "mcap_recorder": "antislip_ros.nodes.mcap_recorder:main",
+}
+
+setup(
+    name=PACKAGE,
+    version=VERSION,
+    description="Hardware-in-the-loop simulation of railway wheel-slide protection on ROS 2",
+    license="Apache-2.0",
+    python_requires=">=3.10",
+    packages=find_packages(include=[PACKAGE, f"{PACKAGE}.*", "msg_defs", "msg_defs.*"]),
+    package_data={"msg_defs": ["*.yaml"]},
+    data_files=[
+        ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
+        (f"share/{PACKAGE}", ["package.xml"]),
+        (f"share/{PACKAGE}/config", sorted(glob("config/*.yaml"))),
+    ],
+    # rclpy and the message packages come from the ROS 2 install or the ros-* wheels.
+    install_requires=["setuptools", "numpy", "pyyaml", "mcap"],
+    zip_safe=False,
+    entry_points={
+        "console_scripts": [f"{name} = {target}" for name, target in EXECUTABLES.items()],
+    },
+)
