@@ -133,7 +133,7 @@ def test_every_module_is_installed(prefix):
 
 def test_installed_antislip_command_starts(ament_env):
     site = get_python_install_path("purelib", {"base": str(ament_env)})
-    env = dict(os.environ, PYTHONPATH=os.pathsep.join(
+    env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", PYTHONPATH=os.pathsep.join(
         p for p in (str(site), os.environ.get("PYTHONPATH", "")) if p))
     where = subprocess.run(
         [sys.executable, "-c", "import antislip_ros; print(antislip_ros.__file__)"],
