@@ -1,0 +1,1 @@
+"""The physics and control of the braked coach: numpy only, no ROS."""
