@@ -1,0 +1,155 @@
+"""The device-side creepage estimate from four quantised wheel speeds and a reference speed."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from antislip_ros.core.estimator import ESTIMATOR_SPECS, ReferenceSpeedEstimator
+from antislip_ros.core.params import ParameterError
+
+R, DT = 0.46, 0.01
+
+
+def estimator(shape=(4,), **kw):
+    return ReferenceSpeedEstimator(R, DT, shape, **kw)
+
+
+@pytest.mark.parametrize("v", [3.0, 19.987, 33.3333])
+def test_constant_speed_rolling_reads_zero(v):
+    est = estimator()
+    for _ in range(50):
+        creepage, ang_acc, v_ref = est.step(np.full(4, v / R))
+        np.testing.assert_array_equal(creepage, 0.0)
+        np.testing.assert_array_equal(ang_acc, 0.0)
+    assert abs(v_ref - v) <= 0.005 + 1e-12  # within half a quantum
+
+
+def test_steady_braking_reads_zero_creepage_and_the_rolling_deceleration():
+    est = estimator()
+    a, v0, res = 1.1, 25.0, ESTIMATOR_SPECS["speed_resolution"].default
+    accs = []
+    for k in range(300):
+        creepage, ang_acc, v_ref = est.step(np.full(4, (v0 - a * k * DT) / R))
+        # a quantum may fall faster than the reference may: a lag of at most one quantum
+        assert np.all(creepage == creepage[0]) and -res / v_ref <= creepage[0] <= 0.0
+        if k >= 50:
+            accs.append(ang_acc)
+            assert np.all(np.abs(ang_acc + a / R) <= res / (R * DT) + 1e-9)
+    assert np.mean(accs) == pytest.approx(-a / R, rel=0.01)
+    assert v_ref == pytest.approx(v0 - a * 299 * DT, abs=0.005 + 1e-9)
+
+
+def test_one_wheel_slowing_gives_negative_creepage_for_that_axle_only():
+    est = estimator()
+    v = 20.0
+    for k in range(40):
+        omega = np.full(4, v / R)
+        omega[2] -= 25.0 * k * DT  # this axle decelerates at 25 rad/s^2 on its own
+        creepage, ang_acc, v_ref = est.step(omega)
+    assert v_ref == pytest.approx(v)
+    np.testing.assert_array_equal(creepage[[0, 1, 3]], 0.0)
+    np.testing.assert_array_equal(ang_acc[[0, 1, 3]], 0.0)
+    measured = round(R * omega[2] / 0.01) * 0.01
+    assert creepage[2] == pytest.approx((measured - v_ref) / v_ref, rel=1e-12)
+    assert creepage[2] == pytest.approx(-25.0 * 39 * DT * R / v, abs=0.01 / v)
+    assert ang_acc[2] == pytest.approx(-25.0, abs=0.5)
+
+
+def test_all_wheels_sliding_the_reference_falls_at_its_limit_then_follows_the_fastest():
+    est = estimator(max_ref_decel=1.8)
+    v0 = 20.0
+    for k in range(30):
+        creepage, _, v_ref = est.step(np.full(4, (v0 - 10.0 * k * DT) / R))
+        assert v_ref == pytest.approx(v0 - 1.8 * k * DT, abs=1e-9)
+    assert np.all(creepage < -0.1)
+    omega = np.full(4, 12.0 / R)
+    omega[0] = 19.7 / R  # one wheel recovers to about the vehicle speed
+    creepage, _, v_ref = est.step(omega)
+    assert v_ref == pytest.approx(19.7)  # rises to the fastest wheel, not above
+    assert creepage[0] == 0.0 and creepage[1] == pytest.approx(12.0 / 19.7 - 1.0)
+
+
+def test_speeds_are_quantised_to_the_sensor_resolution():
+    res = 0.05
+    est = estimator(speed_resolution=res, acc_filter_time=0.0)
+    twin = estimator(speed_resolution=res, acc_filter_time=0.0)
+    rng = np.random.default_rng(5)
+    v = 15.0 - np.cumsum(rng.uniform(0.0, 0.05, (100, 4)), axis=0)
+    for k in range(100):
+        jitter = rng.uniform(-0.2, 0.2, 4) * res  # stays inside the same quantum
+        centre = np.round(v[k] / res) * res
+        a = est.step(centre / R)
+        b = twin.step((centre + jitter) / R)
+        for x, y in zip(a, b):
+            np.testing.assert_array_equal(x, y)
+        creepage, ang_acc, v_ref = a
+        measured = est.measure(centre / R) / res
+        np.testing.assert_allclose(measured, np.round(measured), atol=1e-9)
+        np.testing.assert_allclose((1.0 + creepage) * v_ref, measured * res, atol=1e-9)
+        steps = ang_acc * R * DT / res
+        np.testing.assert_allclose(steps, np.round(steps), atol=1e-9)
+    coarse = estimator(speed_resolution=0.0).measure(np.array([15.0123 / R] * 4))
+    np.testing.assert_allclose(coarse, 15.0123, rtol=1e-15)
+
+
+def test_first_sample_initialises_without_false_alarm():
+    est = estimator()
+    omega = np.array([20.0, 20.0, 18.0, 20.0]) / R
+    creepage, ang_acc, v_ref = est.step(omega)
+    np.testing.assert_array_equal(ang_acc, 0.0)
+    assert v_ref == pytest.approx(20.0)
+    assert creepage[2] == pytest.approx(-0.1) and creepage[0] == 0.0
+
+
+def test_below_the_minimum_speed_the_device_reads_zero():
+    for v, acting in ((0.4, False), (0.6, True)):
+        est = estimator(min_speed=0.5)
+        est.step(np.full(4, v / R))
+        omega = np.full(4, v / R)
+        omega[1] = 0.0  # a locked wheel
+        creepage, ang_acc, _ = est.step(omega)
+        assert (creepage[1] == -1.0 and ang_acc[1] < -40.0) if acting else (
+            np.all(creepage == 0.0) and np.all(ang_acc == 0.0))
+
+
+def test_a_missing_wheel_speed_is_nan_for_that_axle_and_restarts_its_filter():
+    est = estimator()
+    v = 20.0
+    est.step(np.full(4, v / R))
+    omega = np.full(4, v / R)
+    omega[3] = np.nan
+    creepage, ang_acc, v_ref = est.step(omega)
+    assert np.isnan(creepage[3]) and np.isnan(ang_acc[3]) and v_ref == pytest.approx(v)
+    np.testing.assert_array_equal(creepage[:3], 0.0)
+    omega[3] = 18.0 / R
+    creepage, ang_acc, _ = est.step(omega)
+    assert ang_acc[3] == 0.0 and creepage[3] == pytest.approx(-0.1)
+    creepage, ang_acc, v_ref = est.step(np.full(4, np.inf))
+    assert np.all(np.isnan(creepage)) and v_ref == pytest.approx(v - 1.8 * DT)
+
+
+def test_batch_equals_runs_one_by_one_bit_for_bit():
+    runs, steps = 3, 200
+    rng = np.random.default_rng(9)
+    omega = 40.0 - np.cumsum(rng.uniform(0.0, 0.3, (steps, runs, 4)), axis=0)
+    omega[80, 1, 2] = np.nan
+    batch = estimator((runs, 4))
+    singles = [estimator((4,)) for _ in range(runs)]
+    for k in range(steps):
+        got = batch.step(omega[k])
+        for r in range(runs):
+            one = singles[r].step(omega[k, r])
+            for x, y in zip(got, one):
+                assert x[r].tobytes() == np.asarray(y).tobytes(), (k, r)
+
+
+@pytest.mark.parametrize("key, value, text", [
+    ("speed_resolution", -0.01, r"estimator\.speed_resolution: -0.01 is outside the allowed range \[0, 1\] m/s"),
+    ("max_ref_decel", float("nan"), r"estimator\.max_ref_decel: nan is not finite"),
+    ("min_speed", "fast", r"estimator\.min_speed: expected a number"),
+])
+def test_bad_parameters_name_the_key_and_range(key, value, text):
+    with pytest.raises(ParameterError, match=text):
+        estimator(**{key: value})
+    with pytest.raises(ParameterError, match=r"estimator\.wheel_radius.*\[0.2, 0.7\] m"):
+        ReferenceSpeedEstimator(1.5, DT, (4,))
