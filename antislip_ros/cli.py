@@ -1,0 +1,109 @@
+"""The ``antislip`` command: in-process simulation, the node graph, recordings.
+
+    antislip simulate [SCENARIO] [--strategy NAME|all] [--seed N] [--runs N] [--json]
+    antislip run      ...   the ROS 2 node graph (see ``antislip run --help``)
+    antislip report   BAG [BAG ...]
+    antislip replay   BAG [--rate R] [--topics ...]
+"""
+from __future__ import annotations
+
+import argparse
+import importlib
+import json
+import sys
+
+from .core.params import ParameterError
+
+COMMANDS = {
+    "run": ("antislip_ros.graph", "add_run_arguments", "run_graph", "start the ROS 2 node graph and run the stop"),
+    "report": ("antislip_ros.analysis.report", "add_report_arguments", "run_report",
+               "KPI table, JSON and plots from recordings"),
+    "replay": ("antislip_ros.analysis.replay", "add_replay_arguments", "run_replay",
+               "republish a recording with its timing and /clock"),
+}
+
+
+def add_simulate_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("scenario", nargs="?", help="scenario YAML file (default: the paper's oil-spot stop)")
+    parser.add_argument("--strategy", default=None,
+                        help="controller strategy, or 'all' for every strategy and 'none' side by side")
+    parser.add_argument("--seed", type=int, default=None, help="seed of the track tribology realisation")
+    parser.add_argument("--runs", type=int, default=1,
+                        help="Monte Carlo: this many realisations with seeds seed, seed+1, ... (one batch)")
+    parser.add_argument("--measurement", choices=("true", "estimated"), default=None,
+                        help="controller inputs: the plant's true creepage, or estimated from wheel speeds")
+    parser.add_argument("--json", action="store_true", help="print one JSON object per strategy and run")
+
+
+def run_simulate(args) -> int:
+    from .core import control
+    from .core.scenario import load_scenario
+    from .core.simulate import simulate
+    from .summary import print_summary
+
+    scenario = load_scenario(args.scenario)
+    changes = {}
+    if args.seed is not None:
+        changes["run"] = {"seed": args.seed}
+    if args.measurement is not None:
+        changes["control"] = {"measurement": args.measurement}
+    scenario = scenario.replace(**changes) if changes else scenario
+    strategies = control.STRATEGIES if args.strategy == "all" else [args.strategy or scenario.strategy]
+    if args.runs < 1:
+        raise ParameterError(f"--runs: expected at least 1, got {args.runs}")
+    seeds = [scenario.run["seed"] + i for i in range(args.runs)]
+    rows = []
+    for i, strategy in enumerate(strategies):
+        if strategy not in control.STRATEGIES:
+            raise ParameterError(f"--strategy: unknown {strategy!r}; allowed: all, {', '.join(control.STRATEGIES)}")
+        s = scenario if strategy == scenario.strategy else scenario.replace(control={"strategy": strategy, "q": {}})
+        progress = _progress(f"{strategy} ({i + 1}/{len(strategies)})") if args.runs > 1 and not args.json else None
+        rows.extend(simulate(s, seeds, progress=progress).kpis)
+    if args.json:
+        for row in rows:
+            print(json.dumps(row))
+    else:
+        print_summary(rows, per_axle=len(rows) == 1)
+    return 0
+
+
+def _progress(label):
+    def report(k, steps):
+        print(f"\r{label}: step {k}/{steps}", end="", file=sys.stderr, flush=True)
+    return report
+
+
+def build_parser(load: str | None = None) -> argparse.ArgumentParser:
+    """The command line; the sub-command ``load`` (run, report, replay) gets its full arguments.
+
+    Those sub-commands import rclpy or matplotlib, so their modules are imported only when used.
+    """
+    parser = argparse.ArgumentParser(prog="antislip", description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest="command", required=True)
+    simulate = sub.add_parser("simulate", help="run the stop in process (batch of runs, every strategy)")
+    add_simulate_arguments(simulate)
+    simulate.set_defaults(func=run_simulate)
+    for name, (module, add, run, text) in COMMANDS.items():
+        p = sub.add_parser(name, help=text)
+        if name == load:
+            mod = importlib.import_module(module)
+            getattr(mod, add)(p)
+            p.set_defaults(func=getattr(mod, run))
+    return parser
+
+
+def main(argv=None) -> int:
+    argv = sys.argv[1:] if argv is None else list(argv)
+    parser = build_parser(argv[0] if argv and argv[0] in COMMANDS else None)
+    args = parser.parse_args(argv)
+    try:
+        return args.func(args) or 0
+    except ParameterError as exc:
+        print(f"antislip: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,101 @@
+"""Creep force of a wheelset against creepage: Polach's model with falling friction.
+
+The force-connection coefficient of the paper (section 2), ``mu(nu; p)``, has a peak and a falling
+branch. Polach, Wear 258 (2005) 992-1000, eqs. (8)-(12):
+
+    mu_f = mu_0 * ((1 - A) * exp(-B * w) + A)           friction with slip velocity w [m/s]
+    eps  = C * |nu| / (Q * mu_f),  C = G*pi*a*b*c11/4    gradient of tangential stress
+    F    = 2*Q*mu_f/pi * (k_A*eps/(1 + (k_A*eps)^2) + atan(k_S*eps))
+
+per wheel, ``Q`` the wheel load. A wheelset has two wheels, each carrying half the axle load.
+The tribology vector ``p`` is (mu_0, k_A, k_S, A, B) in that order (:data:`P_NAMES`).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from .params import Spec
+
+P_NAMES = ("mu_0", "k_A", "k_S", "A", "B")
+"""Order of the tribology parameters in every ``p`` array (last axis)."""
+
+P_SPECS = {
+    "mu_0": Spec("1", 0.55, 0.005, 1.0, "Polach (2005) dry set", "maximum friction coefficient"),
+    "k_A": Spec("1", 1.00, 0.01, 2.0, "Polach (2005) dry set", "reduction factor in the area of adhesion"),
+    "k_S": Spec("1", 0.40, 0.001, 2.0, "Polach (2005) dry set", "reduction factor in the area of slip"),
+    "A": Spec("1", 0.40, 0.01, 1.0, "Polach (2005) dry set", "ratio of friction at infinite slip velocity to mu_0"),
+    "B": Spec("s/m", 0.60, 0.0, 5.0, "Polach (2005) dry set", "exponential friction decrease rate"),
+}
+
+CONTACT_SPECS = {
+    "contact_stiffness_N": Spec(
+        "N", 9.7e6, 1e5, 1e8,
+        "C = G*pi*a*b*c11/4 with G = 80 GPa, Hertz semi-axes a = 6.5 mm, b = 5.5 mm (typical for a "
+        "0.46 m wheel on a UIC 60 rail at ~58 kN) and Kalker's c11 = 4.3",
+        "contact shear stiffness of one wheel"),
+    "v_min": Spec(
+        "m/s", 0.1, 1e-3, 1.0,
+        "numerical regularisation: creepage is referred to max(v, v_min) so that it stays finite at standstill",
+        "smallest reference speed for creepage"),
+}
+
+
+def _unpack(p):
+    return (p[..., i] for i in range(len(P_NAMES)))
+
+
+def creep_force(slip, v_ref, wheel_load, p, contact_stiffness):
+    """Creep force of a wheelset [N] and its derivative with respect to ``slip`` [N s/m].
+
+    ``slip`` = v - R*omega [m/s] (positive while braking, the force then acts backwards on the
+    wheelset and is returned positive), ``v_ref`` > 0 the speed creepage is referred to,
+    ``wheel_load`` the axle load F_n [N] (two wheels share it), ``p`` the tribology vector
+    (shape (..., 5)).
+    """
+    mu_0, k_a, k_s, a_ratio, b = _unpack(p)
+    q = 0.5 * wheel_load
+    w = np.abs(slip)
+    decay = (1.0 - a_ratio) * np.exp(-b * w)
+    mu = mu_0 * (decay + a_ratio)
+    dmu_dw = -mu_0 * b * decay
+    qmu = q * mu
+    eps = contact_stiffness * (w / v_ref) / qmu
+    ka_eps = k_a * eps
+    ks_eps = k_s * eps
+    shape = ka_eps / (1.0 + ka_eps * ka_eps) + np.arctan(ks_eps)
+    dshape = k_a * (1.0 - ka_eps * ka_eps) / (1.0 + ka_eps * ka_eps) ** 2 + k_s / (1.0 + ks_eps * ks_eps)
+    # d eps / d w = eps/w - eps*mu'/mu, written without dividing by w
+    deps_dw = contact_stiffness / (v_ref * qmu) - eps * dmu_dw / mu
+    two_over_pi = 2.0 / np.pi
+    force = 2.0 * two_over_pi * qmu * shape
+    dforce = 2.0 * two_over_pi * q * (dmu_dw * shape + mu * dshape * deps_dw)
+    return np.sign(slip) * force, dforce
+
+
+PEAK_CREEPAGES = np.geomspace(2e-4, 1.0, 24)
+"""Creepage magnitudes searched for the adhesion peak (refined by a parabola through the best three)."""
+
+
+def adhesion_peak(v, wheel_load, p, contact_stiffness, v_min):
+    """Peak force-connection coefficient and the (negative) creepage where it occurs.
+
+    ``v`` (...), ``wheel_load`` (...), ``p`` (..., 5). Returns ``(mu_peak, nu_peak)`` shaped (...).
+    The peak is searched on :data:`PEAK_CREEPAGES` and refined by the parabola through the best
+    three points in log creepage.
+    """
+    v_ref = np.maximum(v, v_min)[..., None]
+    force, _ = creep_force(PEAK_CREEPAGES * v_ref, v_ref, wheel_load[..., None], p[..., None, :],
+                           contact_stiffness)
+    mu = force / wheel_load[..., None]
+    i = np.clip(np.argmax(mu, axis=-1), 1, PEAK_CREEPAGES.size - 2)[..., None]
+    y0, y1, y2 = (np.take_along_axis(mu, i + j, axis=-1)[..., 0] for j in (-1, 0, 1))
+    h = _LOG_STEP
+    curvature = y0 - 2.0 * y1 + y2
+    safe = np.where(curvature < 0.0, curvature, -1.0)
+    shift = np.where(curvature < 0.0, np.clip(0.5 * h * (y0 - y2) / safe, -h, h), 0.0)
+    mu_peak = np.maximum(y1 - 0.25 * (y0 - y2) * shift / h, y1)
+    nu_peak = -np.exp(np.log(PEAK_CREEPAGES)[i[..., 0]] + shift)
+    return mu_peak, nu_peak
+
+
+_LOG_STEP = float(np.log(PEAK_CREEPAGES[1] / PEAK_CREEPAGES[0]))

@@ -1,0 +1,68 @@
+"""Physical parameters: unit, default with its source, validated range, and the one check.
+
+Every number a user can set (scenario file, ROS parameter, controller vector ``q``) is described
+by a :class:`Spec`. :func:`check` is the single validation used by the core, the scenario loader
+and the nodes' parameter descriptors.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Mapping
+
+BAR = 1.0e5
+"""Pa per bar."""
+G = 9.81
+"""Gravitational acceleration [m/s^2]."""
+
+
+class ParameterError(ValueError):
+    """A parameter is unknown, of the wrong type, not finite or out of its range."""
+
+
+@dataclass(frozen=True)
+class Spec:
+    """One physical parameter: ``default`` in ``unit``, allowed closed range ``[lo, hi]``."""
+
+    unit: str
+    default: float
+    lo: float
+    hi: float
+    source: str
+    description: str = ""
+    integer: bool = False
+
+    def range_text(self) -> str:
+        return f"[{self.lo:g}, {self.hi:g}] {self.unit}".rstrip()
+
+
+def check(name: str, value: object, spec: Spec) -> float:
+    """Return ``value`` as float (or int) if it is a finite number inside ``spec``'s range."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ParameterError(
+            f"{name}: expected a number in {spec.range_text()}, got {type(value).__name__} {value!r}")
+    if spec.integer and float(value) != int(value):
+        raise ParameterError(f"{name}: expected an integer in {spec.range_text()}, got {value!r}")
+    x = float(value)
+    if not math.isfinite(x):
+        raise ParameterError(f"{name}: {value!r} is not finite; allowed {spec.range_text()}")
+    if not spec.lo <= x <= spec.hi:
+        raise ParameterError(f"{name}: {x:g} is outside the allowed range {spec.range_text()}")
+    return int(x) if spec.integer else x
+
+
+def check_all(section: str, values: Mapping[str, object], specs: Mapping[str, Spec]) -> dict:
+    """Validate a mapping against ``specs``; unknown keys are errors. Missing keys take defaults."""
+    unknown = sorted(set(values) - set(specs))
+    if unknown:
+        raise ParameterError(
+            f"{section}: unknown key(s) {', '.join(unknown)}; allowed: {', '.join(sorted(specs))}")
+    out = {k: (int(s.default) if s.integer else float(s.default)) for k, s in specs.items()}
+    for k, v in values.items():
+        out[k] = check(f"{section}.{k}", v, specs[k])
+    return out
+
+
+def defaults(specs: Mapping[str, Spec]) -> dict:
+    """The default value of every parameter in ``specs``."""
+    return check_all("defaults", {}, specs)

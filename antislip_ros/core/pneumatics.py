@@ -1,0 +1,94 @@
+"""Distributor valve and the axle brake cylinders with their anti-slip dump and refill valves.
+
+Section 4 of the paper: the distributor valve gives all four wheelsets a common pressure
+``p_h(t)``; each wheelset's anti-slip device may reduce its own cylinder pressure below it.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from .params import BAR, Spec
+
+P_ATM = 1.01325e5
+"""Standard atmosphere [Pa]; free-air litres are referred to it."""
+
+DISTRIBUTOR_SPECS = {
+    "p_max": Spec("Pa", 3.8 * BAR, 1.0 * BAR, 6.0 * BAR,
+                  "UIC passenger brake: 3.8 bar (+0.2/-0.1) cylinder pressure at full service",
+                  "full-service cylinder pressure"),
+    "filling_time": Spec("s", 4.0, 1.0, 10.0,
+                         "UIC 540 filling time, passenger position: 4 +/- 1 s to 95 % of p_max",
+                         "time from brake demand to 95 % of p_max"),
+    "release_time": Spec("s", 17.0, 3.0, 60.0,
+                         "UIC 540 release time, passenger position: 15 to 20 s (typical value taken)",
+                         "time from p_max down to 0.4 bar"),
+}
+
+CYLINDER_SPECS = {
+    "volume": Spec("m^3", 1.5e-3, 1e-4, 2e-2,
+                   "typical: two disc-brake cylinders of about 0.75 l each (with pipes) per axle",
+                   "brake-cylinder volume of one axle"),
+    "vent_rate": Spec("Pa/s", 10.0 * BAR, 0.5 * BAR, 100.0 * BAR,
+                      "typical WSP dump valve: empties a cylinder from 3.8 bar in about 0.4 s",
+                      "largest pressure fall rate through the dump valve"),
+    "refill_rate": Spec("Pa/s", 4.0 * BAR, 0.2 * BAR, 50.0 * BAR,
+                        "typical WSP holding valve: refills from 0 to 3.8 bar in about 1 s",
+                        "largest pressure rise rate through the refill valve"),
+    "time_constant": Spec("s", 0.03, 1e-3, 1.0,
+                          "typical valve and pipe lag near the target pressure",
+                          "first-order lag of the cylinder toward its target"),
+}
+
+
+def _toward(p, target, rise_rate, fall_rate, time_constant, dt):
+    """Move ``p`` toward ``target`` by a first-order lag, limited to the given rates (no overshoot)."""
+    gap = target - p
+    step = gap * (1.0 - np.exp(-dt / time_constant))
+    return p + np.clip(step, -fall_rate * dt, rise_rate * dt)
+
+
+class DistributorValve:
+    """The common pressure ``p_h`` follows the brake demand at the UIC filling and release rates."""
+
+    def __init__(self, params: dict, shape):
+        self.p_max = params["p_max"]
+        self.fill_rate = 0.95 * self.p_max / params["filling_time"]
+        self.release_rate = (self.p_max - 0.4 * BAR) / params["release_time"]
+        self.p_h = np.zeros(shape)
+
+    def step(self, demand, dt):
+        """Advance ``dt`` toward ``demand`` [Pa] (clipped to 0..p_max); returns the new ``p_h``."""
+        target = np.clip(demand, 0.0, self.p_max)
+        gap = target - self.p_h
+        self.p_h = self.p_h + np.clip(gap, -self.release_rate * dt, self.fill_rate * dt)
+        return self.p_h
+
+
+class AxleCylinders:
+    """Cylinder pressures driven toward min(command, p_h); air through the dump valve is counted."""
+
+    def __init__(self, params: dict, shape):
+        self.volume = params["volume"]
+        self.vent_rate = params["vent_rate"]
+        self.refill_rate = params["refill_rate"]
+        self.time_constant = params["time_constant"]
+        self.p = np.zeros(shape)
+        self.vented_free_air_l = np.zeros(shape)
+        self.refill_free_air_l = np.zeros(shape)
+
+    def advance(self, command, p_h, dt):
+        """Advance ``dt`` with the controller's ``command`` and the distributor pressure ``p_h``.
+
+        The cylinder never exceeds ``p_h``; when ``p_h`` itself falls, the cylinder follows it
+        through the distributor (not counted as dump-valve air).
+        """
+        target = np.clip(command, 0.0, p_h)
+        new = np.minimum(_toward(self.p, target, self.refill_rate, self.vent_rate,
+                                 self.time_constant, dt), p_h)
+        dumping = command < p_h
+        litres_per_pa = 1e3 * self.volume / P_ATM
+        change = new - self.p
+        self.vented_free_air_l += np.where(dumping & (change < 0.0), -change, 0.0) * litres_per_pa
+        self.refill_free_air_l += np.maximum(change, 0.0) * litres_per_pa
+        self.p = new
+        return new

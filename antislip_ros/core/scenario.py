@@ -1,0 +1,260 @@
+"""Scenarios: a validated, complete description of one braking stop.
+
+A scenario file is YAML with the sections of :data:`SECTIONS` plus ``patches`` (contaminated
+track patches), ``coupler`` (a force time series from neighbouring vehicles) and ``control``
+(strategy, measurement, safety timer, ``q``, estimator). Every key is checked against its
+:class:`~antislip_ros.core.params.Spec`; an unknown key, a wrong type, NaN or a value out of range
+is a :class:`ParameterError` naming the key and the allowed range, raised before anything runs.
+The built-in default is ``antislip_ros/scenarios/oil_spot.yaml``.
+"""
+from __future__ import annotations
+
+import copy
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Mapping
+
+import yaml
+
+from . import control, estimator
+from .adhesion import CONTACT_SPECS, P_SPECS
+from .params import BAR, ParameterError, Spec, check, check_all
+from .pneumatics import CYLINDER_SPECS, DISTRIBUTOR_SPECS
+from .vehicle import BRAKE_SPECS, VEHICLE_SPECS
+
+DEFAULT_SCENARIO = Path(__file__).resolve().parent.parent / "scenarios" / "oil_spot.yaml"
+
+RUN_SPECS = {
+    "v0": Spec("m/s", 22.22, 1.0, 70.0, "80 km/h; see the default scenario file for the choice",
+               "speed when braking starts"),
+    "dt": Spec("s", 0.01, 1e-3, 0.1, "10 ms, a common WSP control period (typical)", "control period"),
+    "substeps": Spec("1", 4, 1, 50, "2.5 ms integration step: well inside the 13 Hz guidance mode",
+                     "integration substeps per control period", integer=True),
+    "max_time": Spec("s", 120.0, 1.0, 1200.0, "far beyond any service stop from 250 km/h",
+                     "simulated time after which a run ends without standstill"),
+    "seed": Spec("1", 1, 0, 2**31 - 1, "any", "seed of the tribology field and wheel-load fluctuation",
+                 integer=True),
+    "demand_pressure": Spec("Pa", 3.8 * BAR, 0.0, 6.0 * BAR, "full service braking, UIC 3.8 bar",
+                            "brake demand as cylinder pressure"),
+    "demand_start": Spec("s", 0.0, 0.0, 60.0, "braking starts at once", "time of the brake demand step"),
+}
+
+TRACK_SPECS = {
+    "start_m": Spec("m", -40.0, -1000.0, 0.0, "behind the rearmost axle at the start", "first grid point"),
+    "end_m": Spec("m", 800.0, 10.0, 20000.0, "beyond the longest expected stop", "last grid point"),
+    "grid_step_m": Spec("m", 0.05, 0.005, 1.0, "resolves the patch edges at 2.5 ms substeps",
+                        "grid spacing of the field"),
+    "correlation_length_m": Spec("m", 10.0, 0.1, 1000.0,
+                                 "typical: adhesion varies over tens of metres on nominally clean rail",
+                                 "correlation length of the random variation"),
+    **{f"base_{k}": s for k, s in P_SPECS.items()},
+    "sigma_mu_0": Spec("1", 0.08, 0.0, 1.0, "typical scatter of dry-rail peak adhesion", "log-std of mu_0"),
+    "sigma_k_A": Spec("1", 0.10, 0.0, 1.0, "typical", "log-std of k_A"),
+    "sigma_k_S": Spec("1", 0.10, 0.0, 1.0, "typical", "log-std of k_S"),
+    "sigma_A": Spec("1", 0.0, 0.0, 1.0, "held at the base value", "log-std of A"),
+    "sigma_B": Spec("1", 0.0, 0.0, 1.0, "held at the base value", "log-std of B"),
+}
+
+_OIL = "no published oily set: Polach's wet shape with mu_0 lowered to give peak adhesion about 0.055"
+PATCH_SPECS = {
+    "start_m": Spec("m", 100.0, -1000.0, 20000.0, "see the scenario file", "where the patch begins"),
+    "length_m": Spec("m", 4.7, 0.01, 1000.0, "paper section 5: a 4.7 m oil spot", "patch length"),
+    "edge_m": Spec("m", 0.1, 0.0, 10.0, "typical smeared edge", "width of the linear transition at each end"),
+    "mu_0": Spec("1", 0.06, P_SPECS["mu_0"].lo, P_SPECS["mu_0"].hi, _OIL, P_SPECS["mu_0"].description),
+    "k_A": Spec("1", 0.30, P_SPECS["k_A"].lo, P_SPECS["k_A"].hi, "Polach (2005) wet set", P_SPECS["k_A"].description),
+    "k_S": Spec("1", 0.10, P_SPECS["k_S"].lo, P_SPECS["k_S"].hi, "Polach (2005) wet set", P_SPECS["k_S"].description),
+    "A": Spec("1", 0.40, P_SPECS["A"].lo, P_SPECS["A"].hi, "Polach (2005) wet set", P_SPECS["A"].description),
+    "B": Spec("s/m", 0.20, P_SPECS["B"].lo, P_SPECS["B"].hi, "Polach (2005) wet set", P_SPECS["B"].description),
+}
+
+SECTIONS = {
+    "run": RUN_SPECS,
+    "vehicle": VEHICLE_SPECS,
+    "brake": BRAKE_SPECS,
+    "distributor": DISTRIBUTOR_SPECS,
+    "cylinder": CYLINDER_SPECS,
+    "adhesion": CONTACT_SPECS,
+    "track": TRACK_SPECS,
+}
+"""Sections whose values are plain numbers, each with its table of Specs."""
+
+MEASUREMENTS = ("true", "estimated")
+"""``true``: controllers see the plant's creepage and angular acceleration (the paper's setting);
+``estimated``: they estimate them from the four wheel speeds, as real devices do."""
+
+_COUPLER_FORCE = Spec("N", 0.0, -1e6, 1e6, "draw and buffer gear forces stay well below 1 MN",
+                      "coupler force on the body, positive forward (pushed by the train behind)")
+_COUPLER_TIME = Spec("s", 0.0, 0.0, 1200.0, "simulated time", "time of a coupler force sample")
+_PATCH_KEYS = set(PATCH_SPECS) | {"name"}
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A fully validated scenario. Build it with :func:`load_scenario` or :meth:`from_dict`."""
+
+    run: dict
+    vehicle: dict
+    brake: dict
+    distributor: dict
+    cylinder: dict
+    adhesion: dict
+    track: dict
+    patches: tuple = ()
+    coupler: dict = field(default_factory=lambda: {"time_s": [], "force_N": []})
+    control: dict = field(default_factory=dict)
+
+    @classmethod
+    def from_dict(cls, data: Mapping) -> "Scenario":
+        """Validate a nested mapping (the parsed YAML); missing keys take their defaults."""
+        if data is None:
+            data = {}
+        if not isinstance(data, Mapping):
+            raise ParameterError(f"scenario: expected a mapping of sections, got {type(data).__name__}")
+        allowed = set(SECTIONS) | {"patches", "coupler", "control"}
+        unknown = sorted(set(data) - allowed)
+        if unknown:
+            raise ParameterError(f"scenario: unknown section(s) {', '.join(unknown)}; "
+                                 f"allowed: {', '.join(sorted(allowed))}")
+        sections = {name: check_all(name, _mapping(name, data.get(name)), specs)
+                    for name, specs in SECTIONS.items()}
+        track = sections["track"]
+        if not track["end_m"] > track["start_m"] + track["grid_step_m"]:
+            raise ParameterError("track.end_m must exceed track.start_m by at least one grid step")
+        return cls(**sections, patches=_patches(data.get("patches", [])),
+                   coupler=_coupler(data.get("coupler")), control=_control(data.get("control")))
+
+    def to_dict(self) -> dict:
+        """The nested mapping that :meth:`from_dict` reads back to an equal scenario."""
+        out = {name: dict(getattr(self, name)) for name in SECTIONS}
+        out["patches"] = [dict(p) for p in self.patches]
+        out["coupler"] = copy.deepcopy(self.coupler)
+        out["control"] = copy.deepcopy(self.control)
+        return out
+
+    def replace(self, **changes) -> "Scenario":
+        """A copy with whole sections or single keys changed, e.g. ``replace(run={'v0': 10})``."""
+        data = self.to_dict()
+        for name, value in changes.items():
+            if isinstance(value, Mapping) and isinstance(data.get(name), dict):
+                data[name].update(value)
+            else:
+                data[name] = value
+        return Scenario.from_dict(data)
+
+    def flat(self) -> dict:
+        """``'section.key' -> value`` for every setting (lists for the coupler series)."""
+        return _flatten(self.to_dict())
+
+    @classmethod
+    def from_flat(cls, flat: Mapping) -> "Scenario":
+        """Inverse of :meth:`flat`; keys are validated like a scenario file's."""
+        return cls.from_dict(_unflatten(flat))
+
+    @property
+    def strategy(self) -> str:
+        return self.control["strategy"]
+
+
+def load_scenario(path=None) -> Scenario:
+    """Read and validate a scenario file; ``None`` gives the built-in default."""
+    path = Path(path) if path is not None else DEFAULT_SCENARIO
+    try:
+        text = path.read_text()
+    except OSError as exc:
+        raise ParameterError(f"scenario file {path}: {exc.strerror or exc}") from None
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        raise ParameterError(f"scenario file {path}: not valid YAML: {exc}") from None
+    try:
+        return Scenario.from_dict(data)
+    except ParameterError as exc:
+        raise ParameterError(f"scenario file {path}: {exc}") from None
+
+
+def _mapping(name, value):
+    if value is None:
+        return {}
+    if not isinstance(value, Mapping):
+        raise ParameterError(f"{name}: expected a mapping of keys, got {type(value).__name__}")
+    return value
+
+
+def _choice(name, value, allowed):
+    if value not in allowed:
+        raise ParameterError(f"{name}: {value!r} is not one of {', '.join(allowed)}")
+    return value
+
+
+def _patches(items) -> tuple:
+    if not isinstance(items, list):
+        raise ParameterError(f"patches: expected a list of patches, got {type(items).__name__}")
+    out = []
+    for i, item in enumerate(items):
+        item = dict(_mapping(f"patches[{i}]", item))
+        name = str(item.pop("name", f"patch {i}"))
+        patch = check_all(f"patches[{i}]", item, PATCH_SPECS)
+        out.append({"name": name, **patch})
+    return tuple(out)
+
+
+def _coupler(value) -> dict:
+    value = dict(_mapping("coupler", value))
+    unknown = sorted(set(value) - {"time_s", "force_N"})
+    if unknown:
+        raise ParameterError(f"coupler: unknown key(s) {', '.join(unknown)}; allowed: force_N, time_s")
+    times, forces = value.get("time_s", []), value.get("force_N", [])
+    if not isinstance(times, list) or not isinstance(forces, list) or len(times) != len(forces):
+        raise ParameterError("coupler: time_s and force_N must be lists of equal length")
+    times = [check(f"coupler.time_s[{i}]", t, _COUPLER_TIME) for i, t in enumerate(times)]
+    forces = [check(f"coupler.force_N[{i}]", f, _COUPLER_FORCE) for i, f in enumerate(forces)]
+    if any(b <= a for a, b in zip(times, times[1:])):
+        raise ParameterError("coupler.time_s: must increase strictly")
+    return {"time_s": times, "force_N": forces}
+
+
+def _control(value) -> dict:
+    value = dict(_mapping("control", value))
+    allowed = {"strategy", "measurement", "safety_timer_s", "q", "estimator"}
+    unknown = sorted(set(value) - allowed)
+    if unknown:
+        raise ParameterError(f"control: unknown key(s) {', '.join(unknown)}; allowed: {', '.join(sorted(allowed))}")
+    strategy = _choice("control.strategy", value.get("strategy", "root"), control.STRATEGIES)
+    return {
+        "strategy": strategy,
+        "measurement": _choice("control.measurement", value.get("measurement", "true"), MEASUREMENTS),
+        "safety_timer_s": check("control.safety_timer_s", value.get("safety_timer_s", 7.0),
+                                control.CONTROLLER_SPECS["safety_timer_s"]),
+        "q": control.validate_q(strategy, _mapping("control.q", value.get("q"))),
+        "estimator": check_all("control.estimator", _mapping("control.estimator", value.get("estimator")),
+                               estimator.ESTIMATOR_SPECS),
+    }
+
+
+def _flatten(data, prefix=""):
+    out = {}
+    items = enumerate(data) if isinstance(data, (list, tuple)) else data.items()
+    for key, value in items:
+        name = f"{prefix}{key}"
+        if isinstance(value, Mapping) or (isinstance(value, (list, tuple)) and name == "patches"):
+            out.update(_flatten(value, name + "."))
+        else:
+            out[name] = value
+    return out
+
+
+def _unflatten(flat):
+    data: dict = {}
+    for name, value in flat.items():
+        parts = str(name).split(".")
+        node = data
+        for part in parts[:-1]:
+            node = node.setdefault(part, {})
+        node[parts[-1]] = value
+    if "patches" in data:
+        patches = data["patches"]
+        try:
+            data["patches"] = [patches[k] for k in sorted(patches, key=int)]
+        except ValueError:
+            raise ParameterError("patches: flat keys must be patches.<index>.<key>") from None
+    return data
