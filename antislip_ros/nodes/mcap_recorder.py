@@ -1,0 +1,231 @@
+"""``mcap_recorder``: record every topic of the graph into a rosbag2-compatible MCAP bag.
+
+Subscribes (raw: the serialized CDR bytes as received, never decoded) to every topic of the wire
+contract ``msg_defs.contract.TOPICS`` plus ``/clock``, ``/rosout`` and ``/parameter_events``, with
+the contract's QoS (reliability and durability as offered, so TRANSIENT_LOCAL data is received
+too, and a deeper history so a burst is not dropped). It subscribes at start-up, before the
+plant's step 0, which waits for its subscribers.
+
+Times, as rosbag2 records them: a message's log time is its receive time on this node's clock,
+the system clock unless ``use_sim_time`` is set; its publish time is the DDS source timestamp.
+Simulation time is in every message's stamp and in the recorded ``/clock``.
+
+SIGINT or SIGTERM: the queued messages are drained, the file is finished (summary, footer) and
+``metadata.yaml`` is written; exit code 0. A recording that cannot be started or continued
+(unwritable path, full disk) logs an error and exits with code 1 at once.
+"""
+from __future__ import annotations
+
+import datetime
+import functools
+import importlib
+import signal
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import rclpy
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy,
+                       qos_profile_parameter_events, qos_profile_rosout_default)
+from rclpy.signals import SignalHandlerOptions
+
+from antislip_ros.recording import BagWriter, RecordingError, load_run_info_file
+
+RECORD_DEPTH = 1000
+"""History depth of the recorder's subscriptions (messages buffered while it writes)."""
+
+
+@dataclass(frozen=True)
+class RecordedTopic:
+    """One topic to record: name, ``pkg/msg/Type`` and the QoS its publishers offer."""
+
+    name: str
+    type: str
+    qos: QoSProfile
+    expect_publisher: bool = True
+
+
+def _clock_qos() -> QoSProfile:
+    # How the plant offers /clock when the contract does not list it (rclpy's time source
+    # subscribes best effort, depth 1).
+    return QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+
+
+SYSTEM_TOPICS = (
+    RecordedTopic("/clock", "rosgraph_msgs/msg/Clock", _clock_qos()),
+    RecordedTopic("/rosout", "rcl_interfaces/msg/Log", qos_profile_rosout_default, False),
+    RecordedTopic("/parameter_events", "rcl_interfaces/msg/ParameterEvent",
+                  qos_profile_parameter_events, False),
+)
+
+
+def _attr(entry: Any, *names: str) -> Any:
+    for name in names:
+        if isinstance(entry, dict) and name in entry:
+            return entry[name]
+        if hasattr(entry, name):
+            return getattr(entry, name)
+    raise AttributeError(f"contract entry {entry!r} has none of {names}")
+
+
+def contract_topics() -> list[RecordedTopic]:
+    """Every topic of the wire contract, then the system topics it does not list."""
+    from msg_defs import contract
+
+    topics = [RecordedTopic(_attr(t, "name"), _attr(t, "type", "msg_type", "type_name"),
+                            _attr(t, "qos", "qos_profile"))
+              for t in contract.TOPICS]
+    names = {t.name for t in topics}
+    return topics + [t for t in SYSTEM_TOPICS if t.name not in names]
+
+
+def message_class(type_name: str):
+    """The Python message class of ``pkg/msg/Type``."""
+    package, kind, name = type_name.split("/")
+    return getattr(importlib.import_module(f"{package}.{kind}"), name)
+
+
+def subscription_qos(offered: QoSProfile) -> QoSProfile:
+    """What the recorder requests: the offer's reliability and durability, a deep history."""
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=max(RECORD_DEPTH, offered.depth),
+                      reliability=offered.reliability, durability=offered.durability)
+
+
+def default_bag_name() -> str:
+    return datetime.datetime.now().strftime("antislip_%Y_%m_%d-%H_%M_%S")
+
+
+def _descriptor(text: str, *, lo=None, hi=None, floating=False) -> ParameterDescriptor:
+    d = ParameterDescriptor(description=text, read_only=True)
+    if lo is not None and floating:
+        d.floating_point_range = [FloatingPointRange(from_value=lo, to_value=hi)]
+    elif lo is not None:
+        d.integer_range = [IntegerRange(from_value=lo, to_value=hi, step=1)]
+    return d
+
+
+class McapRecorder(Node):
+    """Raw subscriptions to ``topics`` written into one bag."""
+
+    def __init__(self, topics: list[RecordedTopic] | None = None, **node_kwargs):
+        super().__init__("mcap_recorder", **node_kwargs)
+        p = self.declare_parameter
+        output_dir = p("output_dir", ".", _descriptor(
+            "directory the bag directory is created in")).value
+        bag_name = p("bag_name", "", _descriptor(
+            "bag directory name (new or empty); '' = antislip_<date>-<time>")).value
+        run_info_file = p("run_info_file", "", _descriptor(
+            "JSON run description (scenario flat dict, strategy, seed, mode) stored in the bag; "
+            "'' = none")).value
+        chunk_size = p("chunk_size", 32 * 1024, _descriptor(
+            "MCAP chunk size [byte]", lo=1024, hi=64 * 2**20)).value
+        flush_period = p("flush_period", 0.25, _descriptor(
+            "longest time a received message stays in memory before it is written [s]",
+            lo=0.01, hi=1.0, floating=True)).value
+
+        self.bag_dir = Path(output_dir) / (bag_name or default_bag_name())
+        run_info = load_run_info_file(run_info_file) if run_info_file else None
+        self.writer = BagWriter(self.bag_dir, run_info=run_info, chunk_size=chunk_size,
+                                flush_period_s=flush_period)
+        self._sim_time = self.get_parameter("use_sim_time").value
+        self.failure: RecordingError | None = None
+        self._recorded = []
+        self._awaited = []
+        for topic in topics if topics is not None else contract_topics():
+            channel = self.writer.add_topic(topic.name, topic.type, [topic.qos])
+            sub = self.create_subscription(
+                message_class(topic.type), topic.name,
+                functools.partial(self._on_message, channel),
+                subscription_qos(topic.qos), raw=True)
+            self._recorded.append(sub)
+            if topic.expect_publisher:
+                self._awaited.append(sub)
+        self.create_timer(flush_period / 2, self._flush)
+        self._match_timer = self.create_timer(0.02, self._check_matched)
+        self.get_logger().info(
+            f"recording {len(self._recorded)} topics into {self.writer.path}")
+
+    @property
+    def matched(self) -> bool:
+        """Whether every topic that has a publisher in the graph is matched with one."""
+        return all(sub.get_publisher_count() > 0 for sub in self._awaited)
+
+    def _check_matched(self) -> None:
+        if self.matched:
+            self._match_timer.cancel()
+            self.get_logger().info(f"matched the publishers of all {len(self._awaited)} topics")
+
+    def _now_ns(self) -> int:
+        return self.get_clock().now().nanoseconds if self._sim_time else time.time_ns()
+
+    def _on_message(self, channel: int, data: bytes, info: dict) -> None:
+        if self.failure is not None:
+            return
+        try:
+            self.writer.write(channel, self._now_ns(), data, info.get("source_timestamp"))
+        except RecordingError as exc:
+            self.failure = exc
+
+    def _flush(self) -> None:
+        if self.failure is None:
+            try:
+                self.writer.flush_if_due()
+            except RecordingError as exc:
+                self.failure = exc
+
+    def finish(self) -> dict:
+        """Close the bag; returns its ``rosbag2_bagfile_information``."""
+        return self.writer.close()
+
+
+def run(args: list[str] | None = None, topics: list[RecordedTopic] | None = None) -> int:
+    """Record until SIGINT/SIGTERM; the process exit code."""
+    stop = []
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: stop.append(True))
+    node = None
+    try:
+        try:
+            node = McapRecorder(topics)
+        except (RecordingError, ValueError, LookupError) as exc:
+            print(f"mcap_recorder: {exc}", file=sys.stderr)
+            return 1
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        while not stop and node.failure is None:
+            executor.spin_once(timeout_sec=0.1)
+        drain_until = time.monotonic() + 0.2
+        while node.failure is None and time.monotonic() < drain_until:
+            executor.spin_once(timeout_sec=0.02)
+        if node.failure is not None:
+            node.get_logger().error(str(node.failure))
+            return 1
+        try:
+            info = node.finish()
+        except RecordingError as exc:
+            node.get_logger().error(str(exc))
+            return 1
+        counts = ", ".join(f"{t['topic_metadata']['name']}={t['message_count']}"
+                           for t in info["topics_with_message_count"])
+        node.get_logger().info(f"recorded {info['message_count']} messages into "
+                               f"{node.writer.path}: {counts}")
+        return 0
+    finally:
+        if node is not None:
+            node.destroy_node()
+        if rclpy.ok():
+            rclpy.shutdown()
+
+
+def main(args: list[str] | None = None) -> None:
+    sys.exit(run(args))
+
+
+if __name__ == "__main__":
+    main()
