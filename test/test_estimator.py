@@ -144,7 +144,8 @@ def test_batch_equals_runs_one_by_one_bit_for_bit():
 
 
 @pytest.mark.parametrize("key, value, text", [
-    ("speed_resolution", -0.01, r"estimator\.speed_resolution: -0.01 is outside the allowed range \[0, 1\] m/s"),
+    ("speed_resolution", -0.01,
+     r"estimator\.speed_resolution: -0.01 is outside the allowed range \[0, 1\] m/s"),
     ("max_ref_decel", float("nan"), r"estimator\.max_ref_decel: nan is not finite"),
     ("min_speed", "fast", r"estimator\.min_speed: expected a number"),
 ])

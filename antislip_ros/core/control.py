@@ -177,7 +177,8 @@ def validate_q(strategy: str, q: Mapping[str, object] | None) -> dict:
     specs = q_specs(strategy)
     out = check_all(section, q, specs)
     if "n" in out and not out["n"] > 1.0:
-        raise ParameterError(f"{section}.n: the root exponent must be > 1 (allowed (1, 10]), got {out['n']:g}")
+        raise ParameterError(
+            f"{section}.n: the root exponent must be > 1 (allowed (1, 10]), got {out['n']:g}")
     if strategy in TACT:
         if not out["nu_2"] < out["nu_1"]:
             raise ParameterError(f"{section}.nu_2: {out['nu_2']:g} must be below nu_1 = {out['nu_1']:g} "
@@ -290,7 +291,7 @@ class AxleController:
         try:
             return np.ascontiguousarray(np.broadcast_to(np.asarray(x, dtype=float), self.shape))
         except ValueError:
-            raise ValueError(f"{name}: shape {np.shape(x)} does not fit the controller's {self.shape}")
+            raise ValueError(f"{name}: shape {np.shape(x)} does not fit the controller's {self.shape}") from None
 
     def step(self, creepage, ang_acc, p_h, nu_peak=None, mu_peak=None) -> np.ndarray:
         """Commanded cylinder pressure [Pa] for this period. ``p_h`` may be shaped ``shape[:-1]``
@@ -334,7 +335,10 @@ class AxleController:
         """Section 3.2, one step of the held reduction: hold (two-tact) or raise the pressure by
         ``c_3 dp`` (three-tact) when ``nu > nu_1``; lower it by ``c_1 dp`` for ``nu_2 <= nu <= nu_1``
         and by ``c_2 dp`` for ``nu < nu_2``; ``dp = dp_rate dt``; the reduction stays in
-        ``0..p_hmax``, so the command never exceeds ``p_h``."""
+        ``0..p_hmax``, so the command never exceeds ``p_h``. The paper writes the rules on the
+        cylinder pressure with the distributor pressure fixed; holding the reduction below a
+        time-varying ``p_h`` keeps the rules and lets the cylinder fill with the distributor,
+        where a held pressure would keep a cylinder empty through the filling."""
         q = self.q
         dp = q["dp_rate"] * self.dt
         above = -q["c_3"] * dp if self.strategy == "three_tact" else 0.0

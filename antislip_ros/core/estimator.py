@@ -67,7 +67,8 @@ class ReferenceSpeedEstimator:
 
     def measure(self, omega) -> np.ndarray:
         """Wheel peripheral speeds [m/s] as the speed sensors read them (quantised)."""
-        speed = self.wheel_radius * np.ascontiguousarray(np.broadcast_to(np.asarray(omega, float), self.shape))
+        omega = np.ascontiguousarray(np.broadcast_to(np.asarray(omega, dtype=float), self.shape))
+        speed = self.wheel_radius * omega
         if self.speed_resolution > 0.0:
             speed = np.rint(speed / self.speed_resolution) * self.speed_resolution
         return speed
