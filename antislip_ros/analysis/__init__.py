@@ -1,0 +1,1 @@
+"""Reading recordings: KPI report and plots, and replay onto the ROS graph."""
