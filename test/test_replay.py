@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import json
+import statistics
 import subprocess
 import sys
 import textwrap
@@ -116,9 +117,10 @@ def _replay(bag, *options):
     return json.loads(out.strip().splitlines()[-1]), player.stdout
 
 
-def _span(got) -> float:
+def _interval(got) -> float:
+    """Median spacing of the received /a messages [s] (robust to a discovery burst at start)."""
     times = [t for _, t in got["/a"]]
-    return times[-1] - times[0]
+    return statistics.median(b - a for a, b in zip(times, times[1:]))
 
 
 def test_replay_in_log_timing_republishes_values_and_clock(bag):
@@ -127,8 +129,8 @@ def test_replay_in_log_timing_republishes_values_and_clock(bag):
     assert got["/clock"] == [5_000_000_000 + i * SIM_STEP_NS for i in range(N)]
     assert got["/latched"] == ["field"]
     assert got["/rosout_replayed"] == []  # not replayed unless asked for
-    expected = (N - 1) * LOG_STEP_NS / 1e9 / 2
-    assert abs(_span(got) - expected) < 0.25 * expected, out
+    expected = LOG_STEP_NS / 1e9 / 2
+    assert abs(_interval(got) - expected) < 0.25 * expected, out
     assert "replayed 201 messages of 3 topics" in out
 
 
@@ -136,8 +138,8 @@ def test_replay_in_sim_timing_paces_by_the_recorded_clock(bag):
     got, _ = _replay(bag, "--timing", "sim", "--rate", "4", "--topics", "/a")
     assert [v for v, _ in got["/a"]] == [1.5 * i for i in range(N)]
     assert got["/clock"] == []  # only the named topics are published
-    expected = (N - 1) * SIM_STEP_NS / 1e9 / 4
-    assert abs(_span(got) - expected) < 0.25 * expected
+    expected = SIM_STEP_NS / 1e9 / 4
+    assert abs(_interval(got) - expected) < 0.25 * expected
 
 
 def test_replay_of_an_unknown_topic_is_refused(bag):

@@ -7,7 +7,8 @@ too, and a deeper history so a burst is not dropped). It subscribes at start-up,
 plant's step 0, which waits for its subscribers.
 
 Times, as rosbag2 records them: a message's log time is its receive time on this node's clock,
-the system clock unless ``use_sim_time`` is set; its publish time is the DDS source timestamp.
+the system clock unless ``use_sim_time`` is set; the publish time is the same (rclpy's events
+executor, which triples the sustained message rate, does not deliver the DDS source timestamp).
 Simulation time is in every message's stamp and in the recorded ``/clock``.
 
 SIGINT or SIGTERM: the queued messages are drained, the file is finished (summary, footer) and
@@ -28,7 +29,7 @@ from typing import Any
 
 import rclpy
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
-from rclpy.executors import SingleThreadedExecutor
+from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy,
                        qos_profile_parameter_events, qos_profile_rosout_default)
@@ -163,11 +164,11 @@ class McapRecorder(Node):
     def _now_ns(self) -> int:
         return self.get_clock().now().nanoseconds if self._sim_time else time.time_ns()
 
-    def _on_message(self, channel: int, data: bytes, info: dict) -> None:
+    def _on_message(self, channel: int, data: bytes) -> None:
         if self.failure is not None:
             return
         try:
-            self.writer.write(channel, self._now_ns(), data, info.get("source_timestamp"))
+            self.writer.write(channel, self._now_ns(), data)
         except RecordingError as exc:
             self.failure = exc
 
@@ -196,7 +197,7 @@ def run(args: list[str] | None = None, topics: list[RecordedTopic] | None = None
         except (RecordingError, ValueError, LookupError) as exc:
             print(f"mcap_recorder: {exc}", file=sys.stderr)
             return 1
-        executor = SingleThreadedExecutor()
+        executor = EventsExecutor()
         executor.add_node(node)
         while not stop and node.failure is None:
             executor.spin_once(timeout_sec=0.1)
