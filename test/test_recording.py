@@ -332,3 +332,14 @@ def test_recover_a_file_cut_mid_chunk(tmp_path):
     with AnyReader([bag]) as r:
         assert [r.deserialize(raw, c.msgtype).data for c, _, raw in r.messages()] == \
             [float(i) for i in range(n)]
+
+
+def test_sigterm_finishes_the_bag(tmp_path):
+    rec = start_recorder(tmp_path, "term", ros_env())
+    wait_for_line(rec, "recording 3 topics")
+    rec.send_signal(signal.SIGTERM)
+    log, _ = rec.communicate(timeout=30)
+    assert rec.returncode == 0, log
+    with Reader(tmp_path / "term") as r:
+        assert sorted(c.topic for c in r.connections) == ["/a", "/latched", "/p"]
+        assert r.message_count == 0
