@@ -40,39 +40,37 @@ CONTACT_SPECS = {
 }
 
 
-def _unpack(p):
-    return (p[..., i] for i in range(len(P_NAMES)))
-
-
-def creep_force(slip, v_ref, wheel_load, p, contact_stiffness):
-    """Creep force of a wheelset [N] and its derivative with respect to ``slip`` [N s/m].
+def creep_force(slip, v_ref, wheel_load, p, contact_stiffness, derivative=True):
+    """Creep force of a wheelset [N] and, if ``derivative``, its derivative by ``slip`` [N s/m].
 
     ``slip`` = v - R*omega [m/s] (positive while braking, the force then acts backwards on the
     wheelset and is returned positive), ``v_ref`` > 0 the speed creepage is referred to,
     ``wheel_load`` the axle load F_n [N] (two wheels share it), ``p`` the tribology vector
     (shape (..., 5)).
     """
-    mu_0, k_a, k_s, a_ratio, b = _unpack(p)
+    mu_0, k_a, k_s, a_ratio, b = p[..., 0], p[..., 1], p[..., 2], p[..., 3], p[..., 4]
     q = 0.5 * wheel_load
     w = np.abs(slip)
     decay = (1.0 - a_ratio) * np.exp(-b * w)
     mu = mu_0 * (decay + a_ratio)
-    dmu_dw = -mu_0 * b * decay
     qmu = q * mu
-    eps = contact_stiffness * (w / v_ref) / qmu
+    eps = (contact_stiffness / v_ref) * w / qmu
     ka_eps = k_a * eps
     ks_eps = k_s * eps
-    shape = ka_eps / (1.0 + ka_eps * ka_eps) + np.arctan(ks_eps)
-    dshape = k_a * (1.0 - ka_eps * ka_eps) / (1.0 + ka_eps * ka_eps) ** 2 + k_s / (1.0 + ks_eps * ks_eps)
+    ka_eps2 = 1.0 + ka_eps * ka_eps
+    shape = ka_eps / ka_eps2 + np.arctan(ks_eps)
+    force = (4.0 / np.pi) * qmu * shape
+    if not derivative:
+        return np.sign(slip) * force
+    dmu_dw = -mu_0 * b * decay
+    dshape = k_a * (2.0 - ka_eps2) / (ka_eps2 * ka_eps2) + k_s / (1.0 + ks_eps * ks_eps)
     # d eps / d w = eps/w - eps*mu'/mu, written without dividing by w
     deps_dw = contact_stiffness / (v_ref * qmu) - eps * dmu_dw / mu
-    two_over_pi = 2.0 / np.pi
-    force = 2.0 * two_over_pi * qmu * shape
-    dforce = 2.0 * two_over_pi * q * (dmu_dw * shape + mu * dshape * deps_dw)
+    dforce = (4.0 / np.pi) * q * (dmu_dw * shape + mu * dshape * deps_dw)
     return np.sign(slip) * force, dforce
 
 
-PEAK_CREEPAGES = np.geomspace(2e-4, 1.0, 24)
+PEAK_CREEPAGES = np.geomspace(1e-3, 1.0, 13)
 """Creepage magnitudes searched for the adhesion peak (refined by a parabola through the best three)."""
 
 
@@ -84,8 +82,8 @@ def adhesion_peak(v, wheel_load, p, contact_stiffness, v_min):
     three points in log creepage.
     """
     v_ref = np.maximum(v, v_min)[..., None]
-    force, _ = creep_force(PEAK_CREEPAGES * v_ref, v_ref, wheel_load[..., None], p[..., None, :],
-                           contact_stiffness)
+    force = creep_force(PEAK_CREEPAGES * v_ref, v_ref, wheel_load[..., None], p[..., None, :],
+                        contact_stiffness, derivative=False)
     mu = force / wheel_load[..., None]
     i = np.clip(np.argmax(mu, axis=-1), 1, PEAK_CREEPAGES.size - 2)[..., None]
     y0, y1, y2 = (np.take_along_axis(mu, i + j, axis=-1)[..., 0] for j in (-1, 0, 1))

@@ -11,7 +11,9 @@ import numpy as np
 
 from .pneumatics import P_ATM
 
-AXLE_KEYS = ("max_abs_creepage", "time_beyond_peak_s", "locked_time_s", "locked_distance_m", "air_consumption_l")
+CREEPAGE_MIN_SPEED = 0.5
+"""Vehicle speed [m/s] below which creepage figures are not accumulated: near standstill creepage
+is ill-defined (the guidance springs rock the wheelsets) and devices stop acting."""
 
 
 class KpiAccumulator:
@@ -55,10 +57,11 @@ class KpiAccumulator:
         self.last = (np.asarray(obs.p_cyl, float).copy(), np.asarray(p_cmd, float).copy(), p_h.copy())
         running = ~np.asarray(obs.stopped, bool)
         axle_running = running[:, None]
-        self.max_abs_creepage = np.where(axle_running, np.maximum(self.max_abs_creepage, np.abs(obs.creepage)),
+        rolling = axle_running & (np.abs(obs.v) >= CREEPAGE_MIN_SPEED)[:, None]
+        self.max_abs_creepage = np.where(rolling, np.maximum(self.max_abs_creepage, np.abs(obs.creepage)),
                                          self.max_abs_creepage)
         dt = self.dt
-        self.beyond_peak += np.where(axle_running & (obs.creepage < obs.nu_peak), dt, 0.0)
+        self.beyond_peak += np.where(rolling & (obs.creepage < obs.nu_peak), dt, 0.0)
         locked = axle_running & np.asarray(obs.locked, bool)
         self.locked_time += np.where(locked, dt, 0.0)
         self.locked_distance += np.where(locked, np.abs(obs.v)[:, None] * dt, 0.0)

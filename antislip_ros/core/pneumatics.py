@@ -5,6 +5,8 @@ Section 4 of the paper: the distributor valve gives all four wheelsets a common 
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from .params import BAR, Spec
@@ -42,9 +44,8 @@ CYLINDER_SPECS = {
 
 def _toward(p, target, rise_rate, fall_rate, time_constant, dt):
     """Move ``p`` toward ``target`` by a first-order lag, limited to the given rates (no overshoot)."""
-    gap = target - p
-    step = gap * (1.0 - np.exp(-dt / time_constant))
-    return p + np.clip(step, -fall_rate * dt, rise_rate * dt)
+    step = (target - p) * -math.expm1(-dt / time_constant)
+    return p + np.minimum(np.maximum(step, -fall_rate * dt), rise_rate * dt)
 
 
 class DistributorValve:
@@ -82,7 +83,7 @@ class AxleCylinders:
         The cylinder never exceeds ``p_h``; when ``p_h`` itself falls, the cylinder follows it
         through the distributor (not counted as dump-valve air).
         """
-        target = np.clip(command, 0.0, p_h)
+        target = np.minimum(np.maximum(command, 0.0), p_h)
         new = np.minimum(_toward(self.p, target, self.refill_rate, self.vent_rate,
                                  self.time_constant, dt), p_h)
         dumping = command < p_h

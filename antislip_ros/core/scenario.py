@@ -42,8 +42,9 @@ RUN_SPECS = {
 TRACK_SPECS = {
     "start_m": Spec("m", -40.0, -1000.0, 0.0, "behind the rearmost axle at the start", "first grid point"),
     "end_m": Spec("m", 800.0, 10.0, 20000.0, "beyond the longest expected stop", "last grid point"),
-    "grid_step_m": Spec("m", 0.05, 0.005, 1.0, "resolves the patch edges at 2.5 ms substeps",
-                        "grid spacing of the field"),
+    "grid_step_m": Spec("m", 0.5, 0.01, 5.0,
+                        "a twentieth of the correlation length (patches are exact, not on the grid)",
+                        "grid spacing of the random field and of the wheel-load fluctuation"),
     "correlation_length_m": Spec("m", 10.0, 0.1, 1000.0,
                                  "typical: adhesion varies over tens of metres on nominally clean rail",
                                  "correlation length of the random variation"),

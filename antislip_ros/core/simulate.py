@@ -8,6 +8,8 @@ the controller nodes call exactly these core functions in the same order.
 """
 from __future__ import annotations
 
+import multiprocessing
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -50,19 +52,34 @@ def make_estimator(scenario: Scenario, n_runs: int) -> ReferenceSpeedEstimator:
 
 
 def simulate(scenario: Scenario, seeds=None, record: bool = False, clean_rail: bool = True,
-             progress=None) -> Result:
+             progress=None, workers: int = 1) -> Result:
     """Run the stop for every seed in ``seeds`` (default: the scenario's seed) as one batch.
 
     ``record`` keeps the time series (memory grows with runs x steps); ``clean_rail`` adds the
     same stop without the contaminated patches for the extension figures; ``progress(k, steps)``
-    is called every 100 control periods.
+    is called every 100 control periods; ``workers`` > 1 splits the batch over that many
+    processes (the runs are independent, so the figures are the same).
     """
     seeds = [scenario.run["seed"]] if seeds is None else [int(s) for s in seeds]
-    result = _run(scenario, seeds, record, progress)
+    if workers > 1 and len(seeds) > 1:
+        if record:
+            raise ValueError("simulate: record=True needs workers=1")
+        chunks = [list(c) for c in np.array_split(seeds, min(workers, len(seeds)))]
+        with ProcessPoolExecutor(len(chunks), mp_context=multiprocessing.get_context("fork")) as pool:
+            parts = list(pool.map(_batch, [scenario] * len(chunks), chunks, [False] * len(chunks),
+                                  [clean_rail] * len(chunks)))
+        return Result([k for p in parts for k in p.kpis],
+                      {k: np.concatenate([p.energy[k] for p in parts]) for k in parts[0].energy})
+    return _batch(scenario, seeds, record, clean_rail, progress)
+
+
+def _batch(scenario, seeds, record, clean_rail, progress=None) -> Result:
+    result, acc = _run(scenario, seeds, record, progress)
+    clean_distance = None
     if clean_rail:
-        clean = _run(scenario.replace(patches=[]), seeds, False, None)
-        distance = [k["stopping_distance_m"] for k in clean.kpis]
-        result.kpis = _labelled(result.acc, scenario, seeds, distance)
+        _, clean = _run(scenario.replace(patches=[]), seeds, False, None)
+        clean_distance = [k["stopping_distance_m"] for k in clean.result()]
+    result.kpis = _labelled(acc, scenario, seeds, clean_distance)
     return result
 
 
@@ -74,7 +91,8 @@ def _labelled(acc, scenario, seeds, clean_distance=None):
     return rows
 
 
-def _run(scenario: Scenario, seeds, record, progress) -> Result:
+def _run(scenario: Scenario, seeds, record, progress):
+    """One batch of the stop; returns the unlabelled Result and the KPI accumulator."""
     n = len(seeds)
     run = scenario.run
     dt = run["dt"]
@@ -106,6 +124,4 @@ def _run(scenario: Scenario, seeds, record, progress) -> Result:
     energy = {**coach.energy, "initial_kinetic": coach.initial_kinetic, "kinetic": coach.kinetic_energy(),
               "spring": coach.spring_energy(), "vented_free_air_l": coach.cylinders.vented_free_air_l.sum(1)}
     trace = {f: np.stack([r[f] for r in rows], axis=1) for f in rows[0]} if record else {}
-    result = Result(_labelled(acc, scenario, seeds), energy, np.asarray(times), trace)
-    result.acc = acc
-    return result
+    return Result([], energy, np.asarray(times), trace), acc

@@ -6,12 +6,13 @@ Gaussian field per parameter, correlation length ``correlation_length_m``) with 
 patches laid over it (the paper's 4.7 m oil spot by default). A realisation ``w`` is fixed by its
 seed: the same seed gives the same field, bit for bit, on any batch size.
 
-The field is held on a regular grid (:class:`TribologyGrid`) so that the track_tribology node can
-publish exactly what the in-process simulation samples.
+The random part is held on a regular grid and the patches as a list (:class:`TribologyGrid`), so
+that the track_tribology node can publish exactly what the in-process simulation samples.
 """
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -23,32 +24,48 @@ SEED_STREAM_FIELD = 1
 
 @dataclass(frozen=True)
 class TribologyGrid:
-    """``values[..., i, j]`` is parameter ``names[j]`` at ``x0 + i*dx``; shape (n, P) or (runs, n, P)."""
+    """The field: ``values[..., i, j]`` is parameter ``names[j]`` of the random base condition at
+    ``x0 + i*dx`` (shape (n, P), or (runs, n, P) for a batch), and ``patches`` lie over it.
+
+    Each patch is a mapping with ``start_m``, ``length_m``, ``edge_m`` and one value per name.
+    """
 
     x0: float
     dx: float
     names: tuple
     values: np.ndarray
+    patches: tuple = ()
 
     def sample(self, x):
-        """Linear interpolation at positions ``x`` shaped (runs, ...) -> (runs, ..., P).
+        """The field at positions ``x`` shaped (runs, ...) -> (runs, ..., P).
 
-        A single-run grid (n, P) serves every row of ``x``. Outside the grid the end value holds.
+        Linear interpolation of the grid (a single-run grid serves every row of ``x``; outside the
+        grid the end value holds), then each patch blended in by its weight.
         """
         n = self.values.shape[-2]
-        u = np.clip((x - self.x0) / self.dx, 0.0, n - 1.000001)
+        u = np.minimum(np.maximum((x - self.x0) / self.dx, 0.0), n - 1.000001)
         i = u.astype(np.intp)
-        f = (u - i)[..., None]
-        if self.values.ndim == 2:
-            lo, hi = self.values[i], self.values[i + 1]
-        else:
-            runs = np.arange(x.shape[0]).reshape((-1,) + (1,) * (x.ndim - 1))
-            lo, hi = self.values[runs, i], self.values[runs, i + 1]
-        return lo + f * (hi - lo)
+        if self.values.ndim == 3:
+            i += (n * np.arange(x.shape[0])).reshape((-1,) + (1,) * (x.ndim - 1))
+        segment = self._segments.take(i, axis=0)  # (..., 2, P): value and rise to the next point
+        p = segment[..., 0, :] + (u - np.floor(u))[..., None] * segment[..., 1, :]
+        for patch in self.patches:
+            w = patch_weight(x, patch["start_m"], patch["length_m"], patch["edge_m"])
+            if w.any():
+                target = np.array([patch[k] for k in self.names])
+                p = p + w[..., None] * (target - p)
+        return p
+
+    @cached_property
+    def _segments(self):
+        """Per grid interval: the value at its start and the rise to its end, rows of all runs stacked."""
+        v = self.values
+        rise = np.diff(v, axis=-2, append=v[..., -1:, :])
+        return np.stack([v, rise], axis=-2).reshape(-1, 2, v.shape[-1])
 
     def run(self, k: int) -> "TribologyGrid":
-        """The single-run grid of batch row ``k``."""
-        return TribologyGrid(self.x0, self.dx, self.names, self.values[k])
+        """The single-run field of batch row ``k``."""
+        return TribologyGrid(self.x0, self.dx, self.names, self.values[k], self.patches)
 
     @property
     def x(self):
@@ -65,13 +82,13 @@ def ar1(xi: np.ndarray, rho: float) -> np.ndarray:
     return z
 
 
-def _patch_weight(x, start, length, edge):
-    """1 inside [start, start+length], 0 outside, with linear edges of width ``edge`` inside the patch."""
+def patch_weight(x, start, length, edge):
+    """1 inside [start, start+length], 0 outside, rising linearly over ``edge`` at both ends inside."""
     if edge <= 0.0:
         return ((x >= start) & (x <= start + length)).astype(float)
-    rise = np.clip((x - start) / edge, 0.0, 1.0)
-    fall = np.clip((start + length - x) / edge, 0.0, 1.0)
-    return np.minimum(rise, fall)
+    rise = (x - start) / edge
+    fall = (start + length - x) / edge
+    return np.maximum(np.minimum(np.minimum(rise, fall), 1.0), 0.0)
 
 
 def realise(track: dict, patches: list, seeds) -> TribologyGrid:
@@ -79,11 +96,11 @@ def realise(track: dict, patches: list, seeds) -> TribologyGrid:
 
     ``track`` is the validated ``track`` section of a scenario, ``patches`` its ``patches`` list
     (each with ``start_m``, ``length_m``, ``edge_m`` and a full tribology vector).
+    The patches are carried along, not burnt into the grid.
     """
     dx = track["grid_step_m"]
     x0 = track["start_m"]
     n = int(np.floor((track["end_m"] - x0) / dx)) + 1
-    x = x0 + dx * np.arange(n)
     base = np.array([track[f"base_{k}"] for k in P_NAMES])
     sigma = np.array([track[f"sigma_{k}"] for k in P_NAMES])
     rho = float(np.exp(-dx / track["correlation_length_m"]))
@@ -93,10 +110,6 @@ def realise(track: dict, patches: list, seeds) -> TribologyGrid:
         for seed in seeds], axis=1)
     z = np.moveaxis(ar1(xi, rho), 0, 1)
     values = base * np.exp(sigma * z - 0.5 * sigma * sigma)
-    for patch in patches:
-        weight = _patch_weight(x, patch["start_m"], patch["length_m"], patch["edge_m"])[None, :, None]
-        target = np.array([patch[k] for k in P_NAMES])
-        values = values * (1.0 - weight) + target * weight
     lo = np.array([P_SPECS[k].lo for k in P_NAMES])
     hi = np.array([P_SPECS[k].hi for k in P_NAMES])
-    return TribologyGrid(float(x0), float(dx), P_NAMES, np.clip(values, lo, hi))
+    return TribologyGrid(float(x0), float(dx), P_NAMES, np.clip(values, lo, hi), tuple(dict(p) for p in patches))

@@ -29,7 +29,11 @@ SEED_STREAM_LOAD = 0
 """Child index of a run's SeedSequence used for the wheel-load fluctuation."""
 
 BOGIE_OF_AXLE = np.array([0, 0, 1, 1])
-NEWTON_ITERATIONS = 3
+BODY_SIGN = 0.5 * np.array([1.0, 1.0, -1.0, -1.0])
+"""Share of the load transferred between the bogies that each axle takes."""
+BOGIE_SIGN = np.array([1.0, -1.0, 1.0, -1.0])
+"""Sign of the load transferred inside a bogie at each axle."""
+NEWTON_ITERATIONS = 1
 
 VEHICLE_SPECS = {
     "m_body": Spec("kg", 35200.0, 5000.0, 80000.0,
@@ -204,44 +208,51 @@ class Coach:
         """Kinetic disc friction moment M_f at the cylinder pressures [N m]."""
         return self.moment_per_pa * np.maximum(self.cylinders.p - self.return_pressure, 0.0)
 
-    def _wheel_loads(self, axle_x, f_sec):
-        """Quasi-static axle loads: static share, load transfer, and the unevenness fluctuation."""
+    def _wheel_loads(self):
+        """Quasi-static axle loads: static share, load transfer, and the unevenness fluctuation.
+
+        Evaluated once per control period from the latest accelerations and traction-rod forces.
+        """
         vp = self.vp
+        f_sec = vp["k_secondary"] * self.d_b + vp["c_secondary"] * (self.v_c[:, None] - self.v_b)
         body = -self.m_c * self.a_c * (vp["h_body"] - vp["h_secondary"]) / vp["bogie_distance"]
         a_w = self.a_w.reshape(-1, 2, 2).sum(2)
         bogie = (f_sec * vp["h_secondary"] - self.m_b * self.a_b * vp["h_bogie"]
                  - self.m_w * a_w * self.R) / vp["axle_spacing"]
-        transfer = np.stack([0.5 * body + bogie[:, 0], 0.5 * body - bogie[:, 0],
-                             -0.5 * body + bogie[:, 1], -0.5 * body - bogie[:, 1]], axis=1)
-        return self.q_static * self.load_field.sample(axle_x)[..., 0] + transfer
+        transfer = body[:, None] * BODY_SIGN + bogie[:, BOGIE_OF_AXLE] * BOGIE_SIGN
+        return self.q_static * self.load_field.sample(self.axle_positions())[..., 0] + transfer
 
     # --- the step ---------------------------------------------------------------------------
     def _solve_slip(self, s0, accel, m, v_ref, load, p, guess):
-        """Backward Euler for the slip: s = s0 + h*(accel - F(s)/m); returns (s, F(s))."""
+        """Backward Euler for the slip: s = s0 + h*(accel - F(s)/m) by Newton; returns (s, F(s)).
+
+        The force at the last iterate is carried to the root by its tangent (second-order small).
+        """
         h = self.h
         s = guess
         for _ in range(NEWTON_ITERATIONS):
             f, df = creep_force(s, v_ref, load, p, self.contact)
-            s = s - (s - s0 - h * (accel - f / m)) / (1.0 + h * df / m)
-        f, _ = creep_force(s, v_ref, load, p, self.contact)
-        return s, f
+            step = (s - s0 - h * (accel - f / m)) / (1.0 + h * df / m)
+            s = s - step
+        return s, f - df * step
 
-    def _substep(self, command, p_h, active):
+    def _substep(self, command, p_h):
         vp, h, R, J = self.vp, self.h, self.R, self.J
         axle_x = self.axle_positions()
         p = self.grid.sample(axle_x)
-        v_bogie_at_axle = self.v_b[:, BOGIE_OF_AXLE]
-        v_rel_w = v_bogie_at_axle - self.v_w
+        v_rel_w = self.v_b[:, BOGIE_OF_AXLE] - self.v_w
         f_guid = vp["k_guidance"] * self.d_w + vp["c_guidance"] * v_rel_w
         v_rel_b = self.v_c[:, None] - self.v_b
         f_sec = vp["k_secondary"] * self.d_b + vp["c_secondary"] * v_rel_b
-        load = self._wheel_loads(axle_x, f_sec)
+        load = self.wheel_load
         m_f = self.brake_moment()
         v_ref = np.maximum(np.abs(self.v_w), self.v_min)
 
-        # A locked wheel stays locked while the creep moment at full sliding is held by the disc.
-        f_slide, _ = creep_force(self.v_w, v_ref, load, p, self.contact)
-        held = self.locked & (R * f_slide <= self.static_hold * m_f)
+        # A locked wheel stays locked while the disc holds the creep moment at full sliding.
+        held = self.locked
+        if held.any():
+            f_slide = creep_force(self.v_w, v_ref, load, p, self.contact, derivative=False)
+            held = held & (R * f_slide <= self.static_hold * m_f)
         slip0 = self.v_w - R * self.omega
         s0 = np.where(held, self.v_w, slip0)
         accel = f_guid / self.m_w + np.where(held, 0.0, R * m_f / J)
@@ -252,7 +263,7 @@ class Coach:
         if locking.any():
             held = held | locking
             s_l, f_l = self._solve_slip(self.v_w, f_guid / self.m_w, self.m_w, v_ref, load, p, self.v_w)
-            s, f = np.where(locking, s_l, s), np.where(locking, f_l, f)
+            f = np.where(locking, f_l, f)
             omega = np.where(locking, 0.0, omega)
         v_w = self.v_w + h * (f_guid - f) / self.m_w
         # the moment the disc really exerted (kinetic M_f while turning, the holding moment otherwise)
@@ -274,49 +285,63 @@ class Coach:
         vb_mean = 0.5 * (self.v_b + v_b)
         rel_w_mean = vb_mean[:, BOGIE_OF_AXLE] - v_w_mean
         rel_b_mean = v_c_mean[:, None] - vb_mean
-        damping = (vp["c_guidance"] * v_rel_w * rel_w_mean).sum(1) + (vp["c_secondary"] * v_rel_b * rel_b_mean).sum(1)
-        increments = {
-            "disc": (m_b * omega_mean).sum(1),
-            "creep": (f * (v_w_mean - R * omega_mean)).sum(1),
-            "resistance": f_res * v_c_mean,
-            "damping": damping,
-            "coupler": coupler * v_c_mean,
-        }
+        energy = self.energy
+        energy["disc"] += h * (m_b * omega_mean).sum(1)
+        energy["creep"] += h * (f * (v_w_mean - R * omega_mean)).sum(1)
+        energy["resistance"] += h * f_res * v_c_mean
+        energy["damping"] += h * ((vp["c_guidance"] * v_rel_w * rel_w_mean).sum(1)
+                                  + (vp["c_secondary"] * v_rel_b * rel_b_mean).sum(1))
+        energy["coupler"] += h * coupler * v_c_mean
 
-        stopping = active & (v_c <= 0.0)
-        frac = np.where(stopping, self.v_c / np.maximum(self.v_c - v_c, 1e-12), 1.0)
-        self.stop_time = np.where(stopping, self.t + frac * h, self.stop_time)
-        self.stop_x = np.where(stopping, self.x_c + 0.5 * self.v_c * frac * h, self.stop_x)
-
-        def put(old, new):
-            keep = active.reshape((-1,) + (1,) * (np.ndim(old) - 1))
-            return np.where(keep, new, old)
-
-        for k, inc in increments.items():
-            self.energy[k] = self.energy[k] + np.where(active, inc * h, 0.0)
-        self.a_w = put(self.a_w, (v_w - self.v_w) / h)
-        self.a_b = put(self.a_b, a_b)
-        self.a_c = put(self.a_c, a_c)
-        self.d_w = put(self.d_w, self.d_w + h * (v_b[:, BOGIE_OF_AXLE] - v_w))
-        self.d_b = put(self.d_b, self.d_b + h * (v_c[:, None] - v_b))
-        self.x_c = put(self.x_c, np.where(stopping, self.stop_x, self.x_c + h * v_c))
-        self.v_w, self.v_b, self.v_c = put(self.v_w, v_w), put(self.v_b, v_b), put(self.v_c, v_c)
-        self.omega = put(self.omega, omega)
-        self.locked = put(self.locked, held)
-        self.force = put(self.force, f)
-        self.wheel_load = put(self.wheel_load, load)
-        self.stopped = self.stopped | stopping
-        pressure_before = self.cylinders.p.copy()
+        stopping = v_c <= 0.0
+        if stopping.any():
+            frac = np.where(stopping, self.v_c / np.maximum(self.v_c - v_c, 1e-12), 1.0)
+            self.stop_time = np.where(stopping, self.t + frac * h, self.stop_time)
+            self.stop_x = np.where(stopping, self.x_c + 0.5 * self.v_c * frac * h, self.stop_x)
+            self.stopped = self.stopped | stopping
+        self.a_w = (v_w - self.v_w) / h
+        self.a_b, self.a_c = a_b, a_c
+        self.d_w = self.d_w + h * (v_b[:, BOGIE_OF_AXLE] - v_w)
+        self.d_b = self.d_b + h * (v_c[:, None] - v_b)
+        self.x_c = np.where(stopping, self.stop_x, self.x_c + h * v_c)
+        self.v_w, self.v_b, self.v_c = v_w, v_b, v_c
+        self.omega, self.locked, self.force = omega, held, f
         self.cylinders.advance(command, p_h[:, None], h)
-        self.cylinders.p = put(pressure_before, self.cylinders.p)
         self.t += h
 
+    _STATE = ("x_c", "v_c", "d_b", "v_b", "d_w", "v_w", "omega", "locked", "a_c", "a_b", "a_w", "force")
+
+    def _freeze(self, rows):
+        """Copies of the state of the runs in ``rows`` (they have stopped and must not move on)."""
+        saved = {k: getattr(self, k)[rows].copy() for k in self._STATE}
+        saved["energy"] = {k: e[rows].copy() for k, e in self.energy.items()}
+        saved["p"] = self.cylinders.p[rows].copy()
+        saved["air"] = (self.cylinders.vented_free_air_l[rows].copy(), self.cylinders.refill_free_air_l[rows].copy())
+        return saved
+
+    def _restore(self, rows, saved):
+        for k in self._STATE:
+            getattr(self, k)[rows] = saved[k]
+        for k, e in self.energy.items():
+            e[rows] = saved["energy"][k]
+        self.cylinders.p[rows] = saved["p"]
+        self.cylinders.vented_free_air_l[rows], self.cylinders.refill_free_air_l[rows] = saved["air"]
+
     def advance(self, command, p_h, dt):
-        """Advance one control period ``dt`` with cylinder ``command`` (runs, 4) and ``p_h`` (runs,) [Pa]."""
+        """Advance one control period ``dt`` with cylinder ``command`` (runs, 4) and ``p_h`` (runs,) [Pa].
+
+        Runs that have come to a standstill stay frozen at their stopping state.
+        """
         self.h = dt / self.substeps
         self.omega_prev = self.omega.copy()
+        self.wheel_load = np.where(self.stopped[:, None], self.wheel_load, self._wheel_loads())
+        command, p_h = np.asarray(command, float), np.asarray(p_h, float)
         for _ in range(self.substeps):
-            self._substep(np.asarray(command, float), np.asarray(p_h, float), ~self.stopped)
+            rows = np.flatnonzero(self.stopped)
+            saved = self._freeze(rows) if rows.size else None
+            self._substep(command, p_h)
+            if saved is not None:
+                self._restore(rows, saved)
         self.ang_acc = (self.omega - self.omega_prev) / dt
 
     def observe(self, with_peak: bool = True) -> Observation:

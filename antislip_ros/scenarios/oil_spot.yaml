@@ -6,7 +6,7 @@ run:
   seed: 1
 patches:
   - name: oil spot
-    start_m: 150.0
+    start_m: 245.0
     length_m: 4.7
 control:
   strategy: root
