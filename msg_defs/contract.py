@@ -1,0 +1,269 @@
+"""Topics, message types, units, QoS and the lock-step handshake of the node graph.
+
+The only place where a topic name or a message type is spelled. Standard messages only
+(std_msgs, sensor_msgs, rosgraph_msgs), SI units on the wire. Pressures are gauge pressures
+(above atmosphere) in Pa, as brake pressures are quoted (3.8 bar); sensor_msgs/FluidPressure's
+comment says "absolute", this contract overrides it for every pressure topic below.
+
+Simulation time is integer nanoseconds: the control step k starts at ``t_k = k * dt_ns`` with
+``dt_ns = round(dt * 1e9)``. Every message a controller reads or writes carries
+``header.stamp = t_k`` of the step it belongs to (see :data:`STEP_RULE`).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+AXLES = (1, 2, 3, 4)
+AXLE_NAMES = tuple(f"axle{n}" for n in AXLES)
+"""``name`` entries of the per-axle vectors, in this order; ``header.frame_id`` of axle commands."""
+
+PLANT = "plant"
+TRACK = "track_tribology"
+DISTRIBUTOR = "distributor_valve"
+CONTROLLER = "axle_controller_{axle}"
+RECORDER = "mcap_recorder"
+"""Node names. ``CONTROLLER`` is templated by axle number 1..4."""
+
+END_REASONS = ("standstill", "max_time", "aborted")
+"""Why a run ended (``reason`` in the end-of-run message)."""
+
+REJECT_REASONS = ("not_finite", "negative", "over_range", "wrong_axle", "stale", "future", "off_grid")
+"""Why the plant rejects a cylinder-pressure command; counted per axle and reason."""
+
+
+@dataclass(frozen=True)
+class QoS:
+    """A QoS profile as plain data: ``reliability`` 'reliable' | 'best_effort', ``durability``
+    'volatile' | 'transient_local', ``history`` 'keep_last', ``depth`` samples kept."""
+
+    reliability: str
+    durability: str
+    history: str
+    depth: int
+
+    def text(self) -> str:
+        return f"{self.reliability}, {self.durability}, {self.history} {self.depth}"
+
+    def as_dict(self) -> dict:
+        return {"reliability": self.reliability, "durability": self.durability,
+                "history": self.history, "depth": self.depth}
+
+    def profile(self):
+        """The rclpy ``QoSProfile`` (rclpy is imported only here)."""
+        from rclpy.qos import (QoSDurabilityPolicy, QoSHistoryPolicy, QoSProfile,
+                               QoSReliabilityPolicy)
+        return QoSProfile(
+            reliability={"reliable": QoSReliabilityPolicy.RELIABLE,
+                         "best_effort": QoSReliabilityPolicy.BEST_EFFORT}[self.reliability],
+            durability={"volatile": QoSDurabilityPolicy.VOLATILE,
+                        "transient_local": QoSDurabilityPolicy.TRANSIENT_LOCAL}[self.durability],
+            history={"keep_last": QoSHistoryPolicy.KEEP_LAST}[self.history],
+            depth=self.depth)
+
+
+STEP_QOS = QoS("reliable", "volatile", "keep_last", 200)
+"""Per-step topics: reliable; 200 samples cover a subscriber lagging 200 steps (recorder)."""
+PH_QOS = QoS("reliable", "transient_local", "keep_last", 200)
+"""Distributor pressure: as STEP_QOS, and a late joiner gets p_h(t_0) (subscribe transient_local)."""
+LATCHED_QOS = QoS("reliable", "transient_local", "keep_last", 1)
+"""Published once per run; late joiners get it (subscribe transient_local)."""
+
+
+@dataclass(frozen=True)
+class Topic:
+    """One topic of the contract. ``name`` may hold ``{axle}`` (1..4): one topic per axle."""
+
+    name: str
+    type: str
+    fields: tuple[str, ...]
+    qos: QoS
+    publisher: str
+    subscribers: tuple[str, ...]
+    stamp: str
+    description: str
+
+    @property
+    def per_axle(self) -> bool:
+        return "{axle}" in self.name
+
+    def for_axle(self, axle: int) -> str:
+        """The topic name for ``axle`` (1..4)."""
+        if axle not in AXLES:
+            raise ValueError(f"axle must be one of {AXLES}, got {axle!r}")
+        return self.name.format(axle=axle)
+
+    def names(self) -> tuple[str, ...]:
+        """Every concrete topic name (four for a per-axle topic)."""
+        return tuple(self.for_axle(a) for a in AXLES) if self.per_axle else (self.name,)
+
+
+def axle_topic(topic: Topic, axle: int) -> str:
+    """The concrete name of a per-axle ``topic`` for ``axle`` (1..4)."""
+    return topic.for_axle(axle)
+
+
+_CTRL = CONTROLLER.format(axle="N")
+_ALL_CONTROLLERS = "axle_controller_1..4"
+
+CLOCK = Topic(
+    "/clock", "rosgraph_msgs/msg/Clock",
+    ("clock = t_k [s, ns]",),
+    STEP_QOS, PLANT, ("every node (use_sim_time)", RECORDER),
+    "t_k, once per step, after the step's state",
+    "Simulation time. Not part of the handshake: rclpy's time source subscribes best effort, "
+    "depth 1, and may drop samples.")
+
+SLIP = Topic(
+    "/wheelsets/slip", "sensor_msgs/msg/JointState",
+    ("name[i] = 'axle1'..'axle4'", "position[i] = creepage nu = (R omega - v)/v [1]",
+     "velocity[i] = angular acceleration epsilon [rad/s^2], negative while decelerating",
+     "effort = [] (unused)"),
+    STEP_QOS, PLANT, (_ALL_CONTROLLERS, RECORDER),
+    "t_k of the state",
+    "The state a controller acts on: true creepage and angular acceleration of each wheelset "
+    "at t_k (the paper's measured signals). Used as a stamped named vector.")
+
+JOINT_STATES = Topic(
+    "/wheelsets/joint_states", "sensor_msgs/msg/JointState",
+    ("name[i] = 'axle1'..'axle4'", "velocity[i] = wheel angular speed omega [rad/s]",
+     "position = [], effort = [] (unused)"),
+    STEP_QOS, PLANT, (_ALL_CONTROLLERS + " (reference-speed estimation)", RECORDER),
+    "t_k of the state",
+    "Wheel speeds as a speed sensor reports them, for a controller that estimates the "
+    "vehicle's reference speed from the four wheels itself.")
+
+COMMAND = Topic(
+    "/axle{axle}/cylinder_pressure_command", "sensor_msgs/msg/FluidPressure",
+    ("fluid_pressure = commanded cylinder pressure [Pa, gauge], 0 <= p <= p_max",
+     "header.frame_id = 'axleN'", "variance = 0"),
+    STEP_QOS, _CTRL, (PLANT, RECORDER),
+    "t_k of the state it answers",
+    "The controller's answer to the state of step k. The plant rejects and counts a command "
+    "that is not finite, negative, above p_max, for another axle (frame_id) or not stamped t_k.")
+
+CYLINDER = Topic(
+    "/axle{axle}/cylinder_pressure", "sensor_msgs/msg/FluidPressure",
+    ("fluid_pressure = actual cylinder pressure [Pa, gauge]", "header.frame_id = 'axleN'"),
+    STEP_QOS, PLANT, (RECORDER,),
+    "t_k",
+    "Brake-cylinder pressure of the axle at t_k.")
+
+DISTRIBUTOR_PRESSURE = Topic(
+    "/distributor/pressure", "sensor_msgs/msg/FluidPressure",
+    ("fluid_pressure = distributor-valve pressure p_h [Pa, gauge]",),
+    PH_QOS, DISTRIBUTOR, (PLANT, _ALL_CONTROLLERS, RECORDER),
+    "t_{k+1}, published on receipt of the brake demand of step k; t_0 at start",
+    "The common pressure p_h(t) that feeds the four axle cylinders. p_h(t_{k+1}) depends on the "
+    "demand up to t_k only, so it is ready before the state of step k+1.")
+
+BRAKE_DEMAND = Topic(
+    "/brake_demand", "sensor_msgs/msg/FluidPressure",
+    ("fluid_pressure = demanded cylinder pressure [Pa, gauge]",),
+    STEP_QOS, PLANT, (DISTRIBUTOR, RECORDER),
+    "t_k",
+    "The driver's (scenario's) brake demand at t_k, which the distributor valve follows.")
+
+TRIBOLOGY = Topic(
+    "/track/tribology", "std_msgs/msg/Float64MultiArray",
+    ("data_offset = 2; data[0] = x0 [m], data[1] = dx [m]",
+     "layout.dim[0]: label 'x', size n (grid points x0 + i dx), stride n*P",
+     "layout.dim[1]: label = the P parameter names, comma-separated, size P, stride P",
+     "data[2 + i*P + j] = parameter j at grid point i (row-major)"),
+    LATCHED_QOS, TRACK, (PLANT, RECORDER),
+    "unstamped; once per run",
+    "The realised stochastic tribology field p(x) along the track (adhesion parameters with "
+    "contaminated patches), sampled on a uniform grid.")
+
+DIAGNOSTIC_SCALARS = (("x", "m", "vehicle position"), ("v", "m/s", "vehicle speed"),
+                      ("p_h", "Pa", "distributor pressure applied in step k"))
+DIAGNOSTIC_PER_AXLE = (
+    ("axle_x", "m", "axle position along the track"),
+    ("mu_used", "1", "adhesion used (creep force / wheel load)"),
+    ("mu_peak", "1", "peak adhesion available at the axle"),
+    ("nu_peak", "1", "creepage at that peak"),
+    ("locked", "1", "1 when the wheelset is locked, else 0"),
+    ("p_cmd", "Pa", "cylinder-pressure command applied in step k"),
+    ("failsafe", "1", "1 when the axle brakes at p_h because its controller failed"),
+)
+
+
+def diagnostic_channels() -> tuple[str, ...]:
+    """The ``name`` entries of :data:`DIAGNOSTICS`: scalars, then each quantity for axles 1..4."""
+    return (tuple(n for n, _, _ in DIAGNOSTIC_SCALARS)
+            + tuple(f"{a}.{q}" for q, _, _ in DIAGNOSTIC_PER_AXLE for a in AXLE_NAMES))
+
+
+DIAGNOSTICS = Topic(
+    "/plant/diagnostics", "sensor_msgs/msg/JointState",
+    ("name = " + ", ".join(n for n, _, _ in DIAGNOSTIC_SCALARS)
+     + ", then axleN.Q for Q in " + ", ".join(q for q, _, _ in DIAGNOSTIC_PER_AXLE)
+     + " and N = 1..4",
+     "position[i] = value of name[i]: " + "; ".join(
+         f"{n} [{u}]" for n, u, _ in DIAGNOSTIC_SCALARS + DIAGNOSTIC_PER_AXLE),
+     "velocity = [], effort = []"),
+    STEP_QOS, PLANT, (RECORDER,),
+    "t_k, after the step's commands are in",
+    "What the controllers do not need but an analysis does: with /wheelsets/slip, "
+    "/wheelsets/joint_states and /axleN/cylinder_pressure it gives every column of a run's trace.")
+
+SCENARIO = Topic(
+    "/run/scenario", "std_msgs/msg/String",
+    ("data = the run's scenario as YAML (sections run, vehicle, brake, pneumatics, adhesion, "
+     "track, control; seed and strategy included)",),
+    LATCHED_QOS, PLANT, (RECORDER,),
+    "unstamped; once, before step 0",
+    "The complete configuration of the run, so a recording can reproduce it.")
+
+END_OF_RUN = Topic(
+    "/run/end", "std_msgs/msg/String",
+    ("data = JSON object: reason (" + ", ".join(END_REASONS) + "), steps, t_s, kpi, "
+     "rejected (per axle and reason), failsafe_events, timing",),
+    LATCHED_QOS, PLANT, (DISTRIBUTOR, _ALL_CONTROLLERS, TRACK, RECORDER),
+    "unstamped; once, at the end",
+    "The run is over (standstill or max time); every node exits on it.")
+
+TOPICS = (CLOCK, SLIP, JOINT_STATES, COMMAND, CYLINDER, DISTRIBUTOR_PRESSURE, BRAKE_DEMAND,
+          TRIBOLOGY, DIAGNOSTICS, SCENARIO, END_OF_RUN)
+"""Every topic of the graph."""
+
+STEP_RULE = (
+    "A stamp identifies its step: k = stamp_ns / dt_ns with stamp_ns = sec * 10^9 + nanosec; a "
+    "stamp that is not a whole multiple of dt_ns is off the grid. A command stamped for an "
+    "earlier step than the plant's current one is stale, for a later one is future; both are "
+    "rejected and counted, like a duplicate state a controller has already answered.")
+
+HANDSHAKE = (
+    "Before step 0 the plant waits until every expected participant is matched (the controllers' "
+    "command publishers, the subscribers of its state and demand topics, the recorder's "
+    "subscriptions when one is expected) and it holds the tribology grid and p_h(t_0).",
+    "Step k, lock-step: the plant publishes /wheelsets/slip and /wheelsets/joint_states stamped t_k, "
+    "then /clock, /brake_demand, /axleN/cylinder_pressure.",
+    "The distributor valve, on /brake_demand stamped t_k, publishes p_h(t_{k+1}) stamped t_{k+1}.",
+    "Each axle controller, once it holds its state and p_h stamped t_k, publishes its command "
+    "stamped t_k on /axleN/cylinder_pressure_command.",
+    "The plant, once it holds p_h(t_k) and a valid command stamped t_k from every axle not in "
+    "fail-safe, publishes /plant/diagnostics stamped t_k and advances to t_{k+1}. An axle whose "
+    "command has not come within the wall-time timeout brakes at p_h (fail-safe) until a valid "
+    "command from its controller arrives again.",
+    "Real-time: the plant steps on a wall-clock timer at the control period, applies the latest "
+    "valid command of each axle (zero-order hold) and measures each command's age; an axle "
+    "silent for longer than the timeout goes fail-safe the same way.",
+    "At standstill or max time the plant publishes /run/end and exits; the other nodes exit on it.",
+)
+
+
+def markdown_table() -> str:
+    """The interface table of the README, rendered from :data:`TOPICS`."""
+    rows = ["| Topic | Type | Fields and units | QoS | Publisher | Subscribers | Stamp |",
+            "|---|---|---|---|---|---|---|"]
+    for t in TOPICS:
+        name = t.name.replace("{axle}", "N")
+        rows.append("| " + " | ".join((
+            f"`{name}`", f"`{t.type}`", "<br>".join(t.fields), t.qos.text(), t.publisher,
+            ", ".join(t.subscribers), t.stamp)).replace("\n", " ") + " |")
+    return "\n".join(rows) + "\n"
+
+
+def markdown_handshake() -> str:
+    """The handshake and the step rule as a Markdown list."""
+    return "".join(f"{i}. {s}\n" for i, s in enumerate(HANDSHAKE, 1)) + "\n" + STEP_RULE + "\n"
