@@ -293,7 +293,7 @@ class Coach:
                                   + (vp["c_secondary"] * v_rel_b * rel_b_mean).sum(1))
         energy["coupler"] += h * coupler * v_c_mean
 
-        stopping = v_c <= 0.0
+        stopping = (v_c <= 0.0) & ~self.stopped
         if stopping.any():
             frac = np.where(stopping, self.v_c / np.maximum(self.v_c - v_c, 1e-12), 1.0)
             self.stop_time = np.where(stopping, self.t + frac * h, self.stop_time)
