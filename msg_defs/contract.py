@@ -171,16 +171,39 @@ TRIBOLOGY = Topic(
      "data[2 + i*P + j] = parameter j at grid point i (row-major)"),
     LATCHED_QOS, TRACK, (PLANT, RECORDER),
     "unstamped; once per run",
-    "The realised stochastic tribology field p(x) along the track (adhesion parameters with "
-    "contaminated patches), sampled on a uniform grid.")
+    "The realised random part of the tribology field p(x) along the track (the adhesion "
+    "parameters of the base rail condition), on a uniform grid, linearly interpolated.")
 
-DIAGNOSTIC_SCALARS = (("x", "m", "vehicle position"), ("v", "m/s", "vehicle speed"),
-                      ("p_h", "Pa", "distributor pressure applied in step k"))
+PATCHES = Topic(
+    "/track/patches", "std_msgs/msg/Float64MultiArray",
+    ("data_offset = 0", "layout.dim[0]: label 'patch', size m, stride m*C",
+     "layout.dim[1]: label 'start_m,length_m,edge_m,' + the P parameter names, size C = 3 + P, "
+     "stride C",
+     "data[i*C + j] = column j of patch i: start [m], length [m], edge width [m], parameters"),
+    LATCHED_QOS, TRACK, (PLANT, RECORDER),
+    "unstamped; once per run",
+    "Contaminated patches (the oil spot) laid over the grid: inside a patch the parameters blend "
+    "linearly over the edge width into the patch's values.")
+
+ADHESION_PEAK = Topic(
+    "/wheelsets/adhesion_peak", "sensor_msgs/msg/JointState",
+    ("name[i] = 'axle1'..'axle4'", "position[i] = creepage at the adhesion peak nu_peak [1]",
+     "velocity[i] = peak adhesion mu_peak [1]", "effort = [] (unused)"),
+    STEP_QOS, PLANT, (_ALL_CONTROLLERS + " (strategy adaptive)", RECORDER),
+    "t_k of the state",
+    "The adhesion peak of the local tribology at each wheelset, from which the adaptive strategy "
+    "takes its thresholds (paper, section 3).")
+
+DIAGNOSTIC_SCALARS = (
+    ("x", "m", "vehicle position"), ("v", "m/s", "vehicle speed"),
+    ("p_h", "Pa", "distributor pressure applied in step k"),
+    ("stopped", "1", "1 once the vehicle has stopped"),
+    ("stop_time", "s", "time of standstill, NaN before"),
+    ("stop_x", "m", "position of standstill, NaN before"))
 DIAGNOSTIC_PER_AXLE = (
     ("axle_x", "m", "axle position along the track"),
     ("mu_used", "1", "adhesion used (creep force / wheel load)"),
-    ("mu_peak", "1", "peak adhesion available at the axle"),
-    ("nu_peak", "1", "creepage at that peak"),
+    ("wheel_load", "N", "vertical wheel load of the wheelset"),
     ("locked", "1", "1 when the wheelset is locked, else 0"),
     ("p_cmd", "Pa", "cylinder-pressure command applied in step k"),
     ("failsafe", "1", "1 when the axle brakes at p_h because its controller failed"),
@@ -204,7 +227,8 @@ DIAGNOSTICS = Topic(
     STEP_QOS, PLANT, (RECORDER,),
     "t_k, after the step's commands are in",
     "What the controllers do not need but an analysis does: with /wheelsets/slip, "
-    "/wheelsets/joint_states and /axleN/cylinder_pressure it gives every column of a run's trace.")
+    "/wheelsets/joint_states, /wheelsets/adhesion_peak and /axleN/cylinder_pressure it gives "
+    "every column of a run's trace.")
 
 SCENARIO = Topic(
     "/run/scenario", "std_msgs/msg/String",
@@ -222,8 +246,8 @@ END_OF_RUN = Topic(
     "unstamped; once, at the end",
     "The run is over (standstill or max time); every node exits on it.")
 
-TOPICS = (CLOCK, SLIP, JOINT_STATES, COMMAND, CYLINDER, DISTRIBUTOR_PRESSURE, BRAKE_DEMAND,
-          TRIBOLOGY, DIAGNOSTICS, SCENARIO, END_OF_RUN)
+TOPICS = (CLOCK, SLIP, JOINT_STATES, ADHESION_PEAK, COMMAND, CYLINDER, DISTRIBUTOR_PRESSURE,
+          BRAKE_DEMAND, TRIBOLOGY, PATCHES, DIAGNOSTICS, SCENARIO, END_OF_RUN)
 """Every topic of the graph."""
 
 STEP_RULE = (
@@ -235,12 +259,15 @@ STEP_RULE = (
 HANDSHAKE = (
     "Before step 0 the plant waits until every expected participant is matched (the controllers' "
     "command publishers, the subscribers of its state and demand topics, the recorder's "
-    "subscriptions when one is expected) and it holds the tribology grid and p_h(t_0).",
-    "Step k, lock-step: the plant publishes /wheelsets/slip and /wheelsets/joint_states stamped t_k, "
-    "then /clock, /brake_demand, /axleN/cylinder_pressure.",
+    "subscriptions when one is expected) and it holds the tribology grid, the patches and "
+    "p_h(t_0).",
+    "Step k, lock-step: the plant publishes /wheelsets/slip, /wheelsets/joint_states and "
+    "/wheelsets/adhesion_peak stamped t_k, then /clock, /brake_demand, /axleN/cylinder_pressure.",
     "The distributor valve, on /brake_demand stamped t_k, publishes p_h(t_{k+1}) stamped t_{k+1}.",
-    "Each axle controller, once it holds its state and p_h stamped t_k, publishes its command "
-    "stamped t_k on /axleN/cylinder_pressure_command.",
+    "Each axle controller, once it holds p_h and its inputs stamped t_k (/wheelsets/slip, or "
+    "/wheelsets/joint_states when it estimates the reference speed itself, and "
+    "/wheelsets/adhesion_peak for the adaptive strategy), publishes its command stamped t_k on "
+    "/axleN/cylinder_pressure_command.",
     "The plant, once it holds p_h(t_k) and a valid command stamped t_k from every axle not in "
     "fail-safe, publishes /plant/diagnostics stamped t_k and advances to t_{k+1}. An axle whose "
     "command has not come within the wall-time timeout brakes at p_h (fail-safe) until a valid "

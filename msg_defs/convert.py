@@ -145,3 +145,31 @@ def grid_from_msg(msg) -> tuple[float, float, tuple[str, ...], np.ndarray]:
     if not np.all(np.isfinite(data)) or not data[1] > 0:
         raise ValueError("tribology grid: values must be finite and dx positive")
     return float(data[0]), float(data[1]), names, data[2:].reshape(n, p)
+
+
+PATCH_COLUMNS = ("start_m", "length_m", "edge_m")
+"""The first columns of a /track/patches row; the tribology parameters follow."""
+
+
+def patches_layout(patches: Sequence[dict], names: Sequence[str]):
+    """The /track/patches encoding: ``(dims, data_offset, data)`` as for :func:`grid_layout`;
+    each patch is a mapping with ``start_m``, ``length_m``, ``edge_m`` and one value per name."""
+    columns = PATCH_COLUMNS + tuple(names)
+    rows = np.array([[float(p[c]) for c in columns] for p in patches], dtype=float)
+    m, c = len(patches), len(columns)
+    return [("patch", m, m * c), (",".join(columns), c, c)], 0, rows.reshape(m * c)
+
+
+def patches_from_msg(msg) -> tuple[dict, ...]:
+    """The patches of a /track/patches message as mappings (see :func:`patches_layout`)."""
+    dims = list(msg.layout.dim)
+    if len(dims) != 2 or dims[0].label != "patch" or int(msg.layout.data_offset) != 0:
+        raise ValueError("patches: expected data_offset 0 and dims ('patch', columns)")
+    m, c = int(dims[0].size), int(dims[1].size)
+    columns = tuple(dims[1].label.split(","))
+    data = np.asarray(msg.data, dtype=float)
+    if columns[:3] != PATCH_COLUMNS or len(columns) != c or data.shape != (m * c,):
+        raise ValueError(f"patches: columns {columns} or size {data.size} do not match m={m}, C={c}")
+    if not np.all(np.isfinite(data)):
+        raise ValueError("patches: values must be finite")
+    return tuple({k: float(v) for k, v in zip(columns, row)} for row in data.reshape(m, c))

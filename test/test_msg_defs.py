@@ -129,7 +129,7 @@ def test_diagnostics_roundtrip():
     assert values.shape == (len(contract.diagnostic_channels()),)
     row = convert.diagnostics_row(NS(name=list(contract.diagnostic_channels()), position=values))
     assert row["x"] == scalars["x"] and row["p_h"] == scalars["p_h"]
-    np.testing.assert_array_equal(row["mu_peak"], per_axle["mu_peak"])
+    np.testing.assert_array_equal(row["wheel_load"], per_axle["wheel_load"])
     np.testing.assert_array_equal(row["failsafe"], per_axle["failsafe"])
 
 
@@ -159,3 +159,18 @@ def test_grid_rejects_bad_layout_and_values():
         convert.grid_from_msg(_grid_msg(dims, 0, data))
     with pytest.raises(ValueError):
         convert.grid_layout(0.0, 1.0, ("a,b", "c"), values)
+
+
+def test_patches_roundtrip_and_bad_columns():
+    names = ("mu_0", "k_A")
+    patches = [{"start_m": 245.0, "length_m": 4.7, "edge_m": 0.1, "mu_0": 0.06, "k_A": 0.3},
+               {"start_m": 300.0, "length_m": 1.0, "edge_m": 0.0, "mu_0": 0.1, "k_A": 0.2}]
+    dims, offset, data = convert.patches_layout(patches, names)
+    back = convert.patches_from_msg(_grid_msg(dims, offset, data))
+    assert list(back) == patches
+    dims, offset, data = convert.patches_layout([], names)
+    assert convert.patches_from_msg(_grid_msg(dims, offset, data)) == ()
+    dims, offset, data = convert.patches_layout(patches, names)
+    dims[1] = ("length_m,start_m,edge_m,mu_0,k_A", 5, 5)
+    with pytest.raises(ValueError):
+        convert.patches_from_msg(_grid_msg(dims, offset, data))
