@@ -33,6 +33,8 @@ def add_simulate_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--measurement", choices=("true", "estimated"), default=None,
                         help="controller inputs: the plant's true creepage, or estimated from wheel speeds")
     parser.add_argument("--json", action="store_true", help="print one JSON object per strategy and run")
+    parser.add_argument("--plot", metavar="DIR", default=None,
+                        help="write PNG plots of every strategy (first run) into DIR")
 
 
 def run_simulate(args) -> int:
@@ -52,18 +54,28 @@ def run_simulate(args) -> int:
     if args.runs < 1:
         raise ParameterError(f"--runs: expected at least 1, got {args.runs}")
     seeds = [scenario.run["seed"] + i for i in range(args.runs)]
-    rows = []
+    if args.plot is not None:
+        from .simulate_plots import output_dir, write_plots
+        plot_dir = output_dir(args.plot)
+    rows, recorded = [], []
     for i, strategy in enumerate(strategies):
         if strategy not in control.STRATEGIES:
             raise ParameterError(f"--strategy: unknown {strategy!r}; allowed: all, {', '.join(control.STRATEGIES)}")
         s = scenario if strategy == scenario.strategy else scenario.replace(control={"strategy": strategy, "q": {}})
         progress = _progress(f"{strategy} ({i + 1}/{len(strategies)})") if args.runs > 1 and not args.json else None
-        rows.extend(simulate(s, seeds, progress=progress).kpis)
+        one = len(seeds) == 1
+        result = simulate(s, seeds, record=args.plot is not None and one, progress=progress)
+        rows.extend(result.kpis)
+        if args.plot is not None:
+            recorded.append((s, result if one else simulate(s, seeds[:1], record=True, clean_rail=False)))
     if args.json:
         for row in rows:
             print(json.dumps(row))
     else:
         print_summary(rows, per_axle=len(rows) == 1)
+    if args.plot is not None:
+        for path in write_plots(plot_dir, recorded):
+            print(f"wrote {path}", file=sys.stderr)
     return 0
 
 
