@@ -1,6 +1,6 @@
 """The ``antislip`` command: in-process simulation, the node graph, recordings.
 
-    antislip simulate [SCENARIO] [--strategy NAME|all] [--seed N] [--runs N] [--json]
+    antislip simulate [SCENARIO] [--strategy NAME|all] [--seed N] [--runs N] [--json] [--plot DIR]
     antislip run      ...   the ROS 2 node graph (see ``antislip run --help``)
     antislip report   BAG [BAG ...]
     antislip replay   BAG [--rate R] [--topics ...]
