@@ -1,0 +1,275 @@
+"""``antislip run``: the node graph as separate processes, one per node.
+
+Starts ``track_tribology``, ``distributor_valve``, four ``axle_controller`` (less those served
+from outside, ``--external-controller N``), the ``mcap_recorder`` (unless ``--no-record``) and
+the ``plant``, each with ``--ros-args --params-file`` of a file generated from the scenario. It
+waits for the plant's end of run, prints the KPIs (the object of ``antislip simulate --json``)
+and stops every process. Each child runs in its own process group and is told to exit when this
+process dies; Ctrl-C or SIGTERM stop them all (SIGINT, then SIGTERM, then SIGKILL). The ROS
+environment (ROS_DOMAIN_ID, ...) is passed on unchanged.
+"""
+from __future__ import annotations
+
+import argparse
+import ctypes
+import json
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import yaml
+
+from msg_defs import contract
+
+from .core.params import ParameterError
+from .core.scenario import Scenario, load_scenario
+
+MODES = ("lockstep", "realtime")
+NODE_MODULE = "antislip_ros.nodes.{}"
+PR_SET_PDEATHSIG = 1
+STOP_GRACE_S = (5.0, 3.0, 2.0)
+"""Wall time given to a child after SIGINT, then after SIGTERM, before SIGKILL."""
+
+
+def add_run_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("scenario", nargs="?", help="scenario YAML file (default: the paper's oil-spot stop)")
+    parser.add_argument("--params-file", action="append", default=[],
+                        help="ROS parameter file given to every node after the generated one")
+    parser.add_argument("--strategy", default=None, help="controller strategy")
+    parser.add_argument("--seed", type=int, default=None, help="seed of the track tribology realisation")
+    parser.add_argument("--measurement", choices=("true", "estimated"), default=None,
+                        help="controller inputs: true creepage, or estimated from wheel speeds")
+    parser.add_argument("--mode", choices=MODES, default="lockstep",
+                        help="lockstep (deterministic, as fast as the graph goes) or realtime (wall clock)")
+    parser.add_argument("--json", action="store_true", help="print the KPI object as JSON")
+    parser.add_argument("--external-controller", type=int, action="append", default=[], metavar="N",
+                        choices=contract.AXLES, help="do not start axle N's controller; an outside "
+                        "process serves it (repeatable)")
+    parser.add_argument("--output", default=".", metavar="DIR", help="directory of the recording")
+    parser.add_argument("--no-record", action="store_true", help="do not record the run")
+    parser.add_argument("--command-timeout", type=float, default=1.0, metavar="S",
+                        help="wall time a controller may stay silent before its axle goes fail-safe")
+    parser.add_argument("--discovery-timeout", type=float, default=60.0, metavar="S",
+                        help="wall time to wait for every participant before step 0")
+    parser.add_argument("--executor", choices=("events", "single"), default="events",
+                        help="rclpy executor of the nodes")
+    parser.add_argument("--report", metavar="FILE", default=None,
+                        help="also write the plant's full end-of-run report (JSON) here")
+
+
+@dataclass
+class Child:
+    name: str
+    proc: subprocess.Popen
+    essential: bool = True
+
+
+@dataclass
+class GraphRun:
+    """The processes of one run and where their files go."""
+
+    children: list = field(default_factory=list)
+    workdir: Path | None = None
+
+    def alive(self):
+        return [c for c in self.children if c.proc.poll() is None]
+
+    def stop(self, names=None) -> None:
+        """SIGINT, then SIGTERM, then SIGKILL to the process groups of the children in ``names``."""
+        targets = [c for c in self.children if names is None or c.name in names]
+        for sig, grace in zip((signal.SIGINT, signal.SIGTERM, signal.SIGKILL), STOP_GRACE_S):
+            running = [c for c in targets if c.proc.poll() is None]
+            if not running:
+                break
+            for c in running:
+                _signal_group(c.proc, sig)
+            _wait_all(running, grace)
+        for c in targets:  # the group may hold a grandchild that outlived its leader
+            _signal_group(c.proc, signal.SIGKILL)
+
+
+def _signal_group(proc: subprocess.Popen, sig) -> None:
+    try:
+        os.killpg(proc.pid, sig)
+    except (ProcessLookupError, PermissionError):
+        pass
+
+
+def _wait_all(children, timeout: float) -> None:
+    end = time.monotonic() + timeout
+    for c in children:
+        try:
+            c.proc.wait(timeout=max(0.0, end - time.monotonic()))
+        except subprocess.TimeoutExpired:
+            pass
+
+
+def _die_with_parent() -> None:
+    """In the child before exec: SIGTERM when the parent dies (Linux), so no orphan is left."""
+    try:
+        ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
+    except (OSError, AttributeError):
+        pass
+
+
+def scenario_from_args(args) -> Scenario:
+    scenario = load_scenario(args.scenario)
+    control = {}
+    if args.strategy is not None:
+        control.update(strategy=args.strategy, q={} if args.strategy != scenario.strategy
+                       else scenario.control["q"])
+    if args.measurement is not None:
+        control["measurement"] = args.measurement
+    changes = {"control": control} if control else {}
+    if args.seed is not None:
+        changes["run"] = {"seed": args.seed}
+    return scenario.replace(**changes) if changes else scenario
+
+
+def write_params(workdir: Path, scenario: Scenario, *, mode: str, record: bool,
+                 command_timeout: float, discovery_timeout: float, executor: str) -> Path:
+    """The generated parameter file: the scenario for every node, the plant's run settings."""
+    scenario_file = workdir / "scenario.yaml"
+    scenario_file.write_text(yaml.safe_dump(scenario.to_dict(), sort_keys=False))
+    params = {
+        "/**": {"ros__parameters": {"scenario_file": str(scenario_file), "executor": executor}},
+        f"/{contract.PLANT}": {"ros__parameters": {
+            "timing_mode": mode, "recorder": record, "report_file": str(workdir / "report.json"),
+            "command_timeout": float(command_timeout), "discovery_timeout": float(discovery_timeout),
+            "use_sim_time": False}},
+    }
+    path = workdir / "params.yaml"
+    path.write_text(yaml.safe_dump(params, sort_keys=False))
+    return path
+
+
+def start_graph(scenario: Scenario, workdir: Path, *, mode: str = "lockstep", external=(),
+                record_dir: str | None = None, params_files=(), command_timeout: float = 1.0,
+                discovery_timeout: float = 60.0, executor: str = "events",
+                output=None) -> GraphRun:
+    """Start every node of the graph as a child process; ``output`` receives their output."""
+    params = write_params(workdir, scenario, mode=mode, record=record_dir is not None,
+                          command_timeout=command_timeout, discovery_timeout=discovery_timeout,
+                          executor=executor)
+    ros_args = ["--ros-args", "--params-file", str(params)]
+    for extra in params_files:
+        ros_args += ["--params-file", str(extra)]
+    sim_time = ["-p", "use_sim_time:=true"]
+    nodes = [(contract.TRACK, "track_tribology", sim_time, True),
+             (contract.DISTRIBUTOR, "distributor_valve", sim_time, True)]
+    nodes += [(contract.CONTROLLER.format(axle=a), "axle_controller", sim_time + ["-p", f"axle:={a}"], False)
+              for a in contract.AXLES if a not in external]
+    if record_dir is not None:
+        info = workdir / "run_info.json"
+        info.write_text(json.dumps({"scenario": scenario.flat(), "strategy": scenario.strategy,
+                                    "seed": scenario.run["seed"], "mode": mode}))
+        nodes.append((contract.RECORDER, contract.RECORDER, ["-p", f"output_dir:={record_dir}",
+                                                           "-p", f"run_info_file:={info}"], False))
+    nodes.append((contract.PLANT, "plant", [], True))
+    run = GraphRun(workdir=workdir)
+    stdout = output if output is not None else sys.stderr
+    for label, module, extra, essential in nodes:
+        cmd = [sys.executable, "-m", NODE_MODULE.format(module), *ros_args, *extra]
+        proc = subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=stdout, stderr=stdout,
+                                start_new_session=True, preexec_fn=_die_with_parent)
+        run.children.append(Child(label, proc, essential))
+    return run
+
+
+def wait_graph(run: GraphRun, stop_requested=lambda: False, poll_s: float = 0.1) -> dict | None:
+    """Wait for the plant to end; then let the nodes exit on /run/end, stop the recorder last.
+
+    Returns the plant's report, or None if the run was interrupted or failed before its end.
+    """
+    plant = next(c for c in run.children if c.name == contract.PLANT)
+    try:
+        while plant.proc.poll() is None:
+            if stop_requested():
+                return None
+            dead = [c for c in run.children if c.essential and c is not plant
+                    and c.proc.poll() not in (None, 0)]
+            if dead:
+                print(f"antislip run: {dead[0].name} exited with code {dead[0].proc.returncode}",
+                      file=sys.stderr)
+                return None
+            time.sleep(poll_s)
+        others = [c for c in run.children if c.name != contract.RECORDER]
+        _wait_all(others, STOP_GRACE_S[0])
+        report_file = run.workdir / "report.json"
+        return json.loads(report_file.read_text()) if report_file.is_file() else None
+    finally:
+        run.stop([c.name for c in run.children if c.name != contract.RECORDER])
+        run.stop([contract.RECORDER])
+
+
+def launch(scenario: Scenario, **options) -> dict | None:
+    """Run the graph once (options of :func:`start_graph`); the plant's report or None."""
+    with tempfile.TemporaryDirectory(prefix="antislip_run_") as tmp:
+        run = start_graph(scenario, Path(tmp), **options)
+        return wait_graph(run)
+
+
+def run_graph(args) -> int:
+    """``antislip run``: exit code 0 when the run reached its end, 1 if not, 130 on a signal."""
+    scenario = scenario_from_args(args)
+    if not (1e-3 <= args.command_timeout <= 600 and 0.1 <= args.discovery_timeout <= 3600):
+        raise ParameterError("--command-timeout must be in [0.001, 600] s, --discovery-timeout in [0.1, 3600] s")
+    record_dir = None
+    if not args.no_record:
+        record_dir = str(Path(args.output).resolve())
+        Path(record_dir).mkdir(parents=True, exist_ok=True)
+        if not os.access(record_dir, os.W_OK):
+            raise ParameterError(f"--output {record_dir}: directory is not writable")
+    signals = []
+    previous = {s: signal.signal(s, lambda n, _f: signals.append(n)) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        with tempfile.TemporaryDirectory(prefix="antislip_run_") as tmp:
+            run = start_graph(scenario, Path(tmp), mode=args.mode, external=args.external_controller,
+                              record_dir=record_dir, params_files=args.params_file,
+                              command_timeout=args.command_timeout,
+                              discovery_timeout=args.discovery_timeout, executor=args.executor)
+            report = wait_graph(run, lambda: bool(signals))
+    finally:
+        for s, handler in previous.items():
+            signal.signal(s, handler)
+    if signals:
+        print("antislip run: interrupted; every node stopped", file=sys.stderr)
+        return 130
+    if report is None or report.get("kpi") is None:
+        print("antislip run: the graph did not complete the run", file=sys.stderr)
+        return 1
+    if args.report:
+        Path(args.report).write_text(json.dumps(report, indent=1) + "\n")
+    if args.json:
+        print(json.dumps(report["kpi"]))
+    else:
+        from .summary import print_summary
+        print_summary([report["kpi"]], per_axle=True)
+        print(graph_summary(report))
+    return 0
+
+
+def graph_summary(report: dict) -> str:
+    """Rejected commands, fail-safe events and timing of a graph run, as text."""
+    t = report["timing"]
+    lines = [f"{report['reason']} after {report['steps']} steps; {t['mode']} mode: "
+             f"{t['ms_per_step']:.3f} ms per step, real-time factor {t['real_time_factor']:.1f}"]
+    if t["mode"] == "realtime":
+        lines.append(f"period jitter p99 {t['period_jitter_p99_ms']:.3f} ms; missed deadlines "
+                     + ", ".join(f"{k} {v}" for k, v in t["missed_deadlines"].items()))
+        for axle, lat in t["latency_ms"].items():
+            if lat["n"]:
+                lines.append(f"{axle} command latency: median {lat['median']:.3f} ms, "
+                             f"p99 {lat['p99']:.3f} ms, max {lat['max']:.3f} ms")
+    for axle, counts in report["rejected"].items():
+        if counts:
+            lines.append(f"{axle} rejected commands: "
+                         + ", ".join(f"{reason} {n}" for reason, n in sorted(counts.items())))
+    for e in report["failsafe_events"]:
+        lines.append(f"axle{e['axle']} {e['event']} at {e['t_s']:.3f} s: {e['reason']}")
+    return "\n".join(lines)

@@ -1,0 +1,145 @@
+"""``axle_controller``: the anti-slip device of one wheelset (parameter ``axle``, 1..4).
+
+For each step k it waits for p_h(t_k) and its inputs stamped t_k: /wheelsets/slip (true creepage
+and angular acceleration), or /wheelsets/joint_states when ``control.measurement`` is
+``estimated`` (the device estimates the reference speed from the four wheel speeds itself), and
+/wheelsets/adhesion_peak for the adaptive strategy. It then steps the core's controller once and
+publishes the commanded cylinder pressure stamped t_k. A state older than the last one answered
+is ignored and counted; an input that cannot be read counts as an invalid measurement, on which
+the core's controller commands p_h.
+"""
+from __future__ import annotations
+
+import sys
+
+import numpy as np
+from rcl_interfaces.msg import IntegerRange, ParameterType
+
+from msg_defs import contract, convert
+
+from ..core.simulate import make_controller, make_estimator
+from .common import GraphNode, descriptor, message_class, run_node
+from .scenario_params import declare_scenario
+
+
+class AxleControllerNode(GraphNode):
+    def __init__(self):
+        axle = _axle_from_args()
+        super().__init__(contract.CONTROLLER.format(axle=axle) if axle else "axle_controller")
+        d = descriptor("wheelset this controller serves, 1..4 in the running direction",
+                       kind=ParameterType.PARAMETER_INTEGER)
+        d.integer_range = [IntegerRange(from_value=1, to_value=4, step=1)]
+        self.axle = self.declare_parameter("axle", axle or 1, d).value
+        if self.axle not in contract.AXLES:
+            raise ValueError(f"axle: {self.axle} is not one of {contract.AXLES}")
+        self.index = self.axle - 1
+        scenario = declare_scenario(self, ("run.dt", "control."))
+        self.strategy = scenario.strategy
+        self.dt_ns = convert.dt_to_ns(scenario.run["dt"])
+        self.controller = make_controller(scenario, (1,))
+        self.estimator = (make_estimator(scenario, 1)
+                          if scenario.control["measurement"] == "estimated" else None)
+
+        self.inputs = [contract.SLIP if self.estimator is None else contract.JOINT_STATES]
+        if self.strategy == "adaptive":
+            self.inputs.append(contract.ADHESION_PEAK)
+        self.current_ns = -1
+        self.answered_ns = -1
+        self.held: dict[str, object] = {}
+        self.p_h: dict[int, float] = {}
+        self.ignored = 0
+        self.answered = 0
+        self.msg = message_class(contract.COMMAND)()
+        self.msg.header.frame_id = contract.AXLE_NAMES[self.index]
+        self.pub = self.publisher(contract.COMMAND, self.axle)
+        for topic in self.inputs:
+            self.subscribe(topic, lambda m, key=topic.name: self._on_input(key, m))
+        self.subscribe(contract.DISTRIBUTOR_PRESSURE, self._on_p_h)
+        self.get_logger().info(
+            f"axle {self.axle}: strategy {self.strategy}, inputs "
+            f"{', '.join(t.name for t in self.inputs)}")
+
+    def _on_input(self, key: str, msg) -> None:
+        t_ns = convert.stamp_to_ns(msg.header.stamp)
+        if t_ns <= self.answered_ns or (t_ns == self.current_ns and key in self.held):
+            self.ignored += 1
+            self.get_logger().warning(
+                f"{key} stamped {t_ns} ns ignored: step {self.current_ns} ns is current "
+                f"({self.ignored} ignored)", throttle_duration_sec=1.0)
+            return
+        if t_ns > self.current_ns:
+            self.current_ns = t_ns
+            self.held.clear()
+        self.held[key] = msg
+        self._answer()
+
+    def _on_p_h(self, msg) -> None:
+        t_ns = convert.stamp_to_ns(msg.header.stamp)
+        if t_ns >= self.current_ns:
+            self.p_h[t_ns] = float(msg.fluid_pressure)
+            self._answer()
+
+    def _answer(self) -> None:
+        p_h = self.p_h.get(self.current_ns)
+        if p_h is None or len(self.held) < len(self.inputs) or self.answered_ns == self.current_ns:
+            return
+        for t in [t for t in self.p_h if t <= self.current_ns]:
+            del self.p_h[t]
+        nu, eps = self._measure()
+        peak = {}
+        if self.strategy == "adaptive":
+            nu_peak, mu_peak = self._pair(contract.ADHESION_PEAK.name, "position", "velocity")
+            peak = {"nu_peak": nu_peak, "mu_peak": mu_peak}
+        command = self.controller.step(nu, eps, np.array([p_h]), **peak)
+        convert.set_stamp(self.msg.header.stamp, self.current_ns)
+        self.msg.fluid_pressure = float(command[0])
+        self.pub.publish(self.msg)
+        self.answered += 1
+        self.answered_ns = self.current_ns
+        self.held.clear()
+
+    def _measure(self):
+        if self.estimator is None:
+            return self._pair(contract.SLIP.name, "position", "velocity")
+        try:
+            omega = convert.wheel_speeds(self.held[contract.JOINT_STATES.name])
+        except ValueError as exc:
+            self._bad_input(exc)
+            omega = np.full(len(contract.AXLES), np.nan)
+        nu, eps, _ = self.estimator.step(omega[None, :])
+        return nu[0, self.index:self.index + 1], eps[0, self.index:self.index + 1]
+
+    def _pair(self, key: str, first: str, second: str):
+        """Two fields of a named vector at this axle, as (1,) arrays (NaN if unreadable)."""
+        msg = self.held[key]
+        i = self.index
+        try:
+            if list(msg.name) != list(contract.AXLE_NAMES):
+                return convert.vector(msg, first)[i:i + 1], convert.vector(msg, second)[i:i + 1]
+            return np.array([getattr(msg, first)[i]]), np.array([getattr(msg, second)[i]])
+        except (ValueError, IndexError) as exc:
+            self._bad_input(exc)
+            return np.array([np.nan]), np.array([np.nan])
+
+    def _bad_input(self, exc) -> None:
+        self.get_logger().warning(f"unreadable input: {exc}", throttle_duration_sec=1.0)
+
+
+def _axle_from_args() -> int | None:
+    """``-p axle:=N`` names the node ``axle_controller_N`` (the name is needed before the node
+    exists); otherwise the node is ``axle_controller`` (remap it with ``-r __node:=...``)."""
+    for arg in sys.argv:
+        if arg.startswith("axle:="):
+            try:
+                return int(arg.split(":=", 1)[1])
+            except ValueError:
+                return None
+    return None
+
+
+def main(args=None) -> None:
+    sys.exit(run_node(AxleControllerNode, args))
+
+
+if __name__ == "__main__":
+    main()

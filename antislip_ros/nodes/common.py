@@ -1,0 +1,108 @@
+"""What every node of the graph shares: endpoints from the contract, the executor, the run loop."""
+from __future__ import annotations
+
+import importlib
+import json
+import sys
+
+import rclpy
+from rcl_interfaces.msg import ParameterDescriptor, ParameterType
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+
+from msg_defs import contract
+
+EXECUTORS = ("events", "single")
+
+
+def message_class(topic: contract.Topic):
+    """The rclpy message class of a contract topic."""
+    package, kind, name = topic.type.split("/")
+    return getattr(importlib.import_module(f"{package}.{kind}"), name)
+
+
+def descriptor(text: str, *, read_only: bool = True, kind: int | None = None,
+               choices: tuple[str, ...] = ()) -> ParameterDescriptor:
+    d = ParameterDescriptor(description=text, read_only=read_only)
+    if kind is not None:
+        d.type = kind
+    if choices:
+        d.additional_constraints = "one of: " + ", ".join(choices)
+    return d
+
+
+class GraphNode(Node):
+    """A node of the graph: contract endpoints, an ``executor`` parameter, and an end that
+    comes with /run/end (or with :meth:`finish`)."""
+
+    def __init__(self, name: str, *, listen_for_end: bool = True, **kwargs):
+        super().__init__(name, **kwargs)
+        self.executor_kind = self.declare_parameter("executor", "events", descriptor(
+            "rclpy executor: 'events' (rclpy.experimental.EventsExecutor) or 'single' "
+            "(SingleThreadedExecutor)", kind=ParameterType.PARAMETER_STRING,
+            choices=EXECUTORS)).value
+        if self.executor_kind not in EXECUTORS:
+            raise ValueError(f"executor: {self.executor_kind!r} is not one of {', '.join(EXECUTORS)}")
+        self.exit_code: int | None = None
+        if listen_for_end:
+            self.subscribe(contract.END_OF_RUN, self._on_end)
+
+    def publisher(self, topic: contract.Topic, axle: int | None = None):
+        name = topic.for_axle(axle) if topic.per_axle else topic.name
+        return self.create_publisher(message_class(topic), name, topic.qos.profile())
+
+    def subscribe(self, topic: contract.Topic, callback, axle: int | None = None):
+        name = topic.for_axle(axle) if topic.per_axle else topic.name
+        return self.create_subscription(message_class(topic), name, callback, topic.qos.profile())
+
+    def finish(self, code: int = 0) -> None:
+        """Leave the run loop with exit code ``code``."""
+        if self.exit_code is None:
+            self.exit_code = code
+
+    def _on_end(self, msg) -> None:
+        try:
+            reason = json.loads(msg.data).get("reason", "?")
+        except (ValueError, AttributeError):
+            reason = "?"
+        self.get_logger().info(f"end of run ({reason})")
+        self.finish(0)
+
+
+def make_executor(kind: str):
+    if kind == "events":
+        from rclpy.experimental import EventsExecutor
+        return EventsExecutor()
+    return SingleThreadedExecutor()
+
+
+def run_node(factory, args=None) -> int:
+    """Create the node with ``factory()``, spin until it finishes or SIGINT/SIGTERM; exit code.
+
+    The loop uses ``spin_once``: the events executor's ``spin()`` does not return on a signal.
+    A node with a ``run(executor)`` method drives its own loop (the plant).
+    """
+    rclpy.init(args=args)
+    node = None
+    code = 0
+    try:
+        try:
+            node = factory()
+        except (ValueError, LookupError) as exc:
+            print(f"{factory.__name__}: error: {exc}", file=sys.stderr)
+            return 2
+        executor = make_executor(node.executor_kind)
+        executor.add_node(node)
+        if hasattr(node, "run"):
+            node.run(executor)
+        else:
+            while node.exit_code is None:
+                executor.spin_once(timeout_sec=0.2)
+        code = node.exit_code or 0
+    except (KeyboardInterrupt, ExternalShutdownException):
+        code = 130 if node is None or node.exit_code is None else node.exit_code
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code

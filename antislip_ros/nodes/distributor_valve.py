@@ -1,0 +1,63 @@
+"""``distributor_valve``: the common pressure p_h(t) that follows the brake demand.
+
+Publishes p_h(t_0) at start (transient-local, so late joiners get it); on each /brake_demand
+stamped t_k it advances its valve (``antislip_ros.core.pneumatics.DistributorValve``) by one
+control period and publishes p_h(t_{k+1}) stamped t_{k+1}. A demand stamped off the step grid,
+for a step already answered, or not finite is rejected with a warning.
+"""
+from __future__ import annotations
+
+import math
+import sys
+
+import numpy as np
+
+from msg_defs import contract, convert
+
+from ..core.pneumatics import DistributorValve as Valve
+from .common import GraphNode, message_class, run_node
+from .scenario_params import declare_scenario
+
+
+class DistributorValve(GraphNode):
+    def __init__(self):
+        super().__init__(contract.DISTRIBUTOR)
+        scenario = declare_scenario(self, ("run.dt", "distributor."))
+        self.dt = scenario.run["dt"]
+        self.dt_ns = convert.dt_to_ns(self.dt)
+        self.valve = Valve(scenario.distributor, (1,))
+        self.next_step = 0
+        self.rejected = 0
+        self.msg = message_class(contract.DISTRIBUTOR_PRESSURE)()
+        self.pub = self.publisher(contract.DISTRIBUTOR_PRESSURE)
+        self.subscribe(contract.BRAKE_DEMAND, self._on_demand)
+        self._publish(0, self.valve.p_h)
+
+    def _publish(self, step: int, p_h: np.ndarray) -> None:
+        convert.set_stamp(self.msg.header.stamp, step * self.dt_ns)
+        self.msg.fluid_pressure = float(p_h[0])
+        self.pub.publish(self.msg)
+
+    def _on_demand(self, msg) -> None:
+        t_ns = convert.stamp_to_ns(msg.header.stamp)
+        step = convert.step_of(t_ns, self.dt_ns)
+        demand = float(msg.fluid_pressure)
+        if step is None or step < self.next_step or not math.isfinite(demand):
+            self.rejected += 1
+            self.get_logger().warning(
+                f"brake demand stamped {t_ns} ns rejected (expected step {self.next_step}, "
+                f"value {demand!r}); {self.rejected} rejected so far", throttle_duration_sec=1.0)
+            return
+        if step > self.next_step:
+            self.get_logger().warning(f"brake demand jumped from step {self.next_step} to {step}")
+        p_h = self.valve.step(np.array([demand]), self.dt)
+        self.next_step = step + 1
+        self._publish(self.next_step, p_h)
+
+
+def main(args=None) -> None:
+    sys.exit(run_node(DistributorValve, args))
+
+
+if __name__ == "__main__":
+    main()

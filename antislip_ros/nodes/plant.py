@@ -1,0 +1,472 @@
+"""``plant``: the coach, its brake cylinders and the step coordinator of the graph.
+
+It runs the same control period as ``antislip_ros.core.simulate`` over topics: observe the coach
+at t_k and publish the state (``msg_defs.contract``), take p_h(t_k) from the distributor and one
+command per axle, account the KPIs, advance the coach to t_{k+1}. ``timing_mode``:
+
+- ``lockstep`` (default, deterministic): before step 0 it waits for every participant (see
+  ``contract.HANDSHAKE``); each step waits for p_h and every expected command stamped t_k.
+- ``realtime``: each step starts on a wall-clock tick of the control period; the latest valid
+  command of each axle is held (zero-order hold); command latency, period jitter and missed
+  deadlines are measured.
+
+An axle whose controller is silent for ``command_timeout`` (wall time) brakes at p_h (fail-safe)
+until a valid command of its controller arrives again. Invalid commands are rejected with a
+warning, counted per axle and reason, and never applied. At standstill or ``run.max_time`` the
+plant publishes /run/end with its report (KPIs, rejections, fail-safe events, timing), writes it to
+``report_file`` and exits. The clean-rail reference distance of the KPIs is the core's in-process
+run of the same scenario without patches.
+"""
+from __future__ import annotations
+
+import array
+import json
+import math
+import sys
+import time
+
+import numpy as np
+import yaml
+from rcl_interfaces.msg import FloatingPointRange, ParameterType
+from rclpy.duration import Duration
+
+from msg_defs import contract, convert
+
+from ..core import control
+from ..core.kpi import KpiAccumulator
+from ..core.simulate import TRACE_FIELDS, demand, simulate
+from ..core.tribology import TribologyGrid
+from ..core.vehicle import Coach
+from .common import GraphNode, descriptor, message_class, run_node
+from .scenario_params import declare_scenario
+
+MODES = ("lockstep", "realtime")
+N_AXLES = len(contract.AXLES)
+
+
+def _float_param(node, name, default, lo, hi, text):
+    d = descriptor(text, kind=ParameterType.PARAMETER_DOUBLE)
+    d.floating_point_range = [FloatingPointRange(from_value=lo, to_value=hi, step=0.0)]
+    return node.declare_parameter(name, default, d).value
+
+
+class _Vector:
+    """A prebuilt JointState used as named vector; ``fields`` are writable numpy views."""
+
+    def __init__(self, names, fields):
+        self.msg = message_class(contract.SLIP)()
+        self.msg.name = list(names)
+        self.views = []
+        for field in fields:
+            buf = array.array("d", bytes(8 * len(names)))
+            setattr(self.msg, field, buf)
+            self.views.append(np.frombuffer(buf, dtype=float))
+
+
+class Plant(GraphNode):
+    def __init__(self):
+        super().__init__(contract.PLANT, listen_for_end=False)
+        self.mode = self.declare_parameter("timing_mode", "lockstep", descriptor(
+            "'lockstep': step when every expected command is in (deterministic); 'realtime': "
+            "step on the wall clock at the control period, zero-order hold of commands",
+            kind=ParameterType.PARAMETER_STRING, choices=MODES)).value
+        if self.mode not in MODES:
+            raise ValueError(f"timing_mode: {self.mode!r} is not one of {', '.join(MODES)}")
+        self.command_timeout = _float_param(
+            self, "command_timeout", 1.0, 1e-3, 600.0,
+            "wall time [s] a controller may stay silent before its axle goes fail-safe")
+        self.discovery_timeout = _float_param(
+            self, "discovery_timeout", 30.0, 0.1, 3600.0,
+            "wall time [s] to wait for every participant before step 0")
+        self.settle_time = _float_param(
+            self, "settle_time", 0.2, 0.0, 10.0,
+            "wall time [s] between discovery and step 0, for every peer to match back")
+        d = descriptor("axles whose controllers are expected; the others brake at p_h "
+                       "from the start", kind=ParameterType.PARAMETER_INTEGER_ARRAY)
+        axles = list(self.declare_parameter("controller_axles", list(contract.AXLES), d).value)
+        if any(a not in contract.AXLES for a in axles) or len(set(axles)) != len(axles):
+            raise ValueError(f"controller_axles: {axles} must be distinct axles of {contract.AXLES}")
+        self.expected = np.array([a in axles for a in contract.AXLES])
+        self.wait_recorder = self.declare_parameter("recorder", False, descriptor(
+            f"wait for the {contract.RECORDER} node's subscriptions before step 0",
+            kind=ParameterType.PARAMETER_BOOL)).value
+        self.report_file = self.declare_parameter("report_file", "", descriptor(
+            "JSON file for the end-of-run report; '' = none",
+            kind=ParameterType.PARAMETER_STRING)).value
+        self.trace_file = self.declare_parameter("trace_file", "", descriptor(
+            "NPZ file for the time series at the control period; '' = none",
+            kind=ParameterType.PARAMETER_STRING)).value
+        self.scenario = declare_scenario(self)
+
+        run = self.scenario.run
+        self.dt = run["dt"]
+        self.dt_ns = convert.dt_to_ns(self.dt)
+        self.steps = int(np.ceil(run["max_time"] / self.dt))
+        self.p_max = max(self.scenario.distributor["p_max"], control.P_FULL)
+        self.seed = run["seed"]
+
+        self.grid = None
+        self.patches = None
+        self.p_h_by_ns: dict[int, float] = {}
+        self.failsafe = ~self.expected
+        self.got = np.zeros(N_AXLES, bool)
+        self.got_value = np.zeros(N_AXLES)
+        self.last_ns = np.full(N_AXLES, -1, dtype=np.int64)
+        self.last_value = np.zeros(N_AXLES)
+        self.last_wall = np.zeros(N_AXLES)
+        self.missing = 0
+        self.expect_ns = -1
+        self.rejected = {name: {} for name in contract.AXLE_NAMES}
+        self.events: list[dict] = []
+        self.p_h_missing = 0
+        self.publish_wall = np.full(self.steps + 1, np.nan)
+        self.latency: list[list[float]] = [[] for _ in contract.AXLES]
+        self.missed = np.zeros(N_AXLES, dtype=np.int64)
+
+        self.pub_slip = self.publisher(contract.SLIP)
+        self.pub_joint = self.publisher(contract.JOINT_STATES)
+        self.pub_peak = self.publisher(contract.ADHESION_PEAK)
+        self.pub_clock = self.publisher(contract.CLOCK)
+        self.pub_demand = self.publisher(contract.BRAKE_DEMAND)
+        self.pub_cyl = [self.publisher(contract.CYLINDER, a) for a in contract.AXLES]
+        self.pub_diag = self.publisher(contract.DIAGNOSTICS)
+        self.pub_scenario = self.publisher(contract.SCENARIO)
+        self.pub_end = self.publisher(contract.END_OF_RUN)
+        self.subscribe(contract.TRIBOLOGY, self._on_grid)
+        self.subscribe(contract.PATCHES, self._on_patches)
+        self.subscribe(contract.DISTRIBUTOR_PRESSURE, self._on_p_h)
+        self.command_subs = {a: self.subscribe(contract.COMMAND, lambda m, a=a: self._on_command(a, m), a)
+                             for a in contract.AXLES if self.expected[a - 1]}
+        self._build_messages()
+
+    # --- messages -------------------------------------------------------------------------
+    def _build_messages(self):
+        self.slip = _Vector(contract.AXLE_NAMES, ("position", "velocity"))
+        self.joint = _Vector(contract.AXLE_NAMES, ("velocity",))
+        self.peak = _Vector(contract.AXLE_NAMES, ("position", "velocity"))
+        self.diag = _Vector(contract.diagnostic_channels(), ("position",))
+        self.clock = message_class(contract.CLOCK)()
+        self.demand = message_class(contract.BRAKE_DEMAND)()
+        self.cyl = []
+        for name in contract.AXLE_NAMES:
+            m = message_class(contract.CYLINDER)()
+            m.header.frame_id = name
+            self.cyl.append(m)
+
+    def _publish_state(self, t_ns: int, obs, demand_pa: float) -> None:
+        sec, nsec = divmod(t_ns, convert.NS_PER_S)
+        for vec, pub, values in ((self.slip, self.pub_slip, (obs.creepage, obs.ang_acc)),
+                                 (self.joint, self.pub_joint, (obs.omega,)),
+                                 (self.peak, self.pub_peak, (obs.nu_peak, obs.mu_peak))):
+            stamp = vec.msg.header.stamp
+            stamp.sec, stamp.nanosec = sec, nsec
+            for view, value in zip(vec.views, values):
+                view[:] = value[0]
+            pub.publish(vec.msg)
+        self.demand.header.stamp.sec, self.demand.header.stamp.nanosec = sec, nsec
+        self.demand.fluid_pressure = demand_pa
+        self.pub_demand.publish(self.demand)
+        self.clock.clock.sec, self.clock.clock.nanosec = sec, nsec
+        self.pub_clock.publish(self.clock)
+        for i, (msg, pub) in enumerate(zip(self.cyl, self.pub_cyl)):
+            msg.header.stamp.sec, msg.header.stamp.nanosec = sec, nsec
+            msg.fluid_pressure = float(obs.p_cyl[0, i])
+            pub.publish(msg)
+
+    def _publish_diagnostics(self, t_ns, obs, command, p_h, failsafe) -> None:
+        stamp = self.diag.msg.header.stamp
+        stamp.sec, stamp.nanosec = divmod(t_ns, convert.NS_PER_S)
+        self.diag.views[0][:] = convert.diagnostics_values(
+            {"x": obs.x[0], "v": obs.v[0], "p_h": p_h, "stopped": float(obs.stopped[0]),
+             "stop_time": obs.stop_time[0], "stop_x": obs.stop_x[0]},
+            {"axle_x": obs.axle_x[0], "mu_used": obs.mu_used[0], "wheel_load": obs.wheel_load[0],
+             "locked": obs.locked[0], "p_cmd": command, "failsafe": failsafe})
+        self.pub_diag.publish(self.diag.msg)
+
+    # --- inputs ---------------------------------------------------------------------------
+    def _on_grid(self, msg) -> None:
+        try:
+            self.grid = convert.grid_from_msg(msg)
+        except ValueError as exc:
+            self.get_logger().error(f"tribology grid rejected: {exc}")
+
+    def _on_patches(self, msg) -> None:
+        try:
+            self.patches = convert.patches_from_msg(msg)
+        except ValueError as exc:
+            self.get_logger().error(f"patches rejected: {exc}")
+
+    def _on_p_h(self, msg) -> None:
+        value = float(msg.fluid_pressure)
+        t_ns = convert.stamp_to_ns(msg.header.stamp)
+        if convert.pressure_fault(value, self.p_max) or convert.step_of(t_ns, self.dt_ns) is None:
+            self.get_logger().warning(f"distributor pressure {value!r} stamped {t_ns} ns rejected",
+                                      throttle_duration_sec=1.0)
+            return
+        self.p_h_by_ns[t_ns] = value
+
+    def _on_command(self, axle: int, msg) -> None:
+        i = axle - 1
+        t_ns = convert.stamp_to_ns(msg.header.stamp)
+        value = float(msg.fluid_pressure)
+        fault = (("wrong_axle" if msg.header.frame_id != contract.AXLE_NAMES[i] else None)
+                 or convert.pressure_fault(value, self.p_max))
+        if fault is None:
+            if self.mode == "lockstep":
+                fault = convert.classify_stamp(t_ns, self.expect_ns, self.dt_ns)
+            elif convert.step_of(t_ns, self.dt_ns) is None:
+                fault = "off_grid"
+            elif t_ns > self.expect_ns:
+                fault = "future"
+            elif t_ns <= self.last_ns[i]:
+                fault = "stale"
+        if fault is not None:
+            counts = self.rejected[contract.AXLE_NAMES[i]]
+            counts[fault] = counts.get(fault, 0) + 1
+            self.get_logger().warning(
+                f"axle {axle}: command {value!r} stamped {t_ns} ns ({msg.header.frame_id!r}) "
+                f"rejected: {fault}", throttle_duration_sec=0.5)
+            if fault == "stale" and self.failsafe[i] and self.expected[i]:
+                self._restore(i, "its controller answers again")
+            return
+        now = time.monotonic()
+        step = t_ns // self.dt_ns
+        if step < self.publish_wall.size:
+            self.latency[i].append(now - self.publish_wall[step])
+        self.last_ns[i], self.last_value[i], self.last_wall[i] = t_ns, value, now
+        if t_ns == self.expect_ns and not self.got[i]:
+            self.got[i] = True
+            self.got_value[i] = value
+            self.missing -= 1
+        if self.failsafe[i]:
+            self._restore(i, "valid command")
+
+    def _restore(self, i: int, why: str) -> None:
+        self.failsafe[i] = False
+        self._event(i, "controlled", why)
+
+    def _event(self, i: int, event: str, why: str) -> None:
+        t = self.expect_ns / convert.NS_PER_S
+        self.events.append({"axle": i + 1, "event": event, "t_s": t, "reason": why})
+        log = self.get_logger().warning if event == "failsafe" else self.get_logger().info
+        log(f"axle {i + 1}: {event} at t = {t:.3f} s ({why})")
+
+    # --- discovery ------------------------------------------------------------------------
+    def _participants_missing(self) -> list[str]:
+        missing = []
+        if self.grid is None:
+            missing.append(contract.TRIBOLOGY.name)
+        if self.patches is None:
+            missing.append(contract.PATCHES.name)
+        if 0 not in self.p_h_by_ns:
+            missing.append("p_h(t_0)")
+        if self.pub_demand.get_subscription_count() < 1:
+            missing.append("a subscriber of " + contract.BRAKE_DEMAND.name)
+        readers = set()
+        for topic in (contract.SLIP, contract.JOINT_STATES):
+            readers |= {(e.node_namespace, e.node_name)
+                        for e in self.get_subscriptions_info_by_topic(topic.name)}
+        for axle, sub in self.command_subs.items():
+            writers = {(e.node_namespace, e.node_name)
+                       for e in self.get_publishers_info_by_topic(contract.COMMAND.for_axle(axle))}
+            if not writers & readers:
+                missing.append(f"the controller of axle {axle}")
+        if self.wait_recorder:
+            for name in (n for t in contract.TOPICS for n in t.names()):
+                if not any(e.node_name == contract.RECORDER
+                           for e in self.get_subscriptions_info_by_topic(name)):
+                    missing.append(f"{contract.RECORDER} on {name}")
+                    break
+        return missing
+
+    def _discover(self, executor) -> bool:
+        deadline = time.monotonic() + self.discovery_timeout
+        missing = self._participants_missing()
+        while missing and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.05)
+            missing = self._participants_missing()
+        essential = [m for m in missing if "controller" not in m and contract.RECORDER not in m]
+        for m in missing:
+            self.get_logger().error(f"after {self.discovery_timeout:g} s still missing: {m}")
+        if essential:
+            return False
+        for axle in self.command_subs:
+            if f"the controller of axle {axle}" in missing:
+                self.failsafe[axle - 1] = True
+                self.expect_ns = 0
+                self._event(axle - 1, "failsafe", "controller not found before step 0")
+        settle_end = time.monotonic() + self.settle_time
+        while (rest := settle_end - time.monotonic()) > 0:
+            executor.spin_once(timeout_sec=rest)
+        return True
+
+    # --- the run --------------------------------------------------------------------------
+    def run(self, executor) -> None:
+        scenario = self.scenario
+        self.clean_distance = simulate(scenario.replace(patches=[]), clean_rail=False).kpis[0][
+            "stopping_distance_m"]
+        self.pub_scenario.publish(message_class(contract.SCENARIO)(
+            data=yaml.safe_dump(scenario.to_dict(), sort_keys=False)))
+        if not self._discover(executor):
+            self._end(executor, "aborted", None, 0, 0.0)
+            self.finish(2)
+            return
+        x0, dx, names, values = self.grid
+        coach = Coach(scenario, TribologyGrid(x0, dx, names, values[None], self.patches), [self.seed])
+        acc = KpiAccumulator(1, self.dt, scenario.cylinder["volume"], scenario.run["demand_start"])
+        rows = [] if self.trace_file else None
+        p_h = 0.0
+        command = np.zeros(N_AXLES)
+        failsafe_now = np.zeros(N_AXLES)
+        self.wall0 = time.monotonic()
+        self.starts = np.full(self.steps + 1, np.nan)
+        k = 0
+        for k in range(self.steps + 1):
+            t_ns = k * self.dt_ns
+            obs = coach.observe()
+            if self.mode == "realtime":
+                self._sleep_until(executor, self.wall0 + k * self.dt)
+            self.expect_ns = t_ns
+            self.got[:] = False
+            waiting = self.expected & ~self.failsafe
+            self.missing = int(waiting.sum())
+            self.starts[k] = self.publish_wall[k] = time.monotonic()
+            self._publish_state(t_ns, obs, demand(scenario, k * self.dt))
+            if self.mode == "lockstep":
+                self._wait_lockstep(executor, t_ns)
+            else:
+                self._sleep_until(executor, self.wall0 + (k + 1) * self.dt)
+            p_h = self._p_h_at(t_ns, p_h)
+            self._commands(waiting, p_h, t_ns, command, failsafe_now)
+            p_h_arr = np.array([p_h])
+            acc.update(obs, command[None, :], p_h_arr)
+            self._publish_diagnostics(t_ns, obs, command, p_h, failsafe_now)
+            if rows is not None:
+                rows.append((obs, command.copy(), p_h))
+            if obs.stopped.all() or k == self.steps:
+                break
+            coach.advance(command[None, :], p_h_arr, self.dt)
+        self.wall_s = time.monotonic() - self.wall0
+        reason = "standstill" if obs.stopped.all() else "max_time"
+        kpi = acc.result({"strategy": scenario.strategy,
+                          "measurement": scenario.control["measurement"]}, [self.clean_distance])[0]
+        kpi["seed"] = self.seed
+        if rows is not None:
+            self._write_trace(rows)
+        self._end(executor, reason, kpi, k + 1, obs.t)
+        self.finish(0)
+
+    def _sleep_until(self, executor, wall: float) -> None:
+        while (rest := wall - time.monotonic()) > 0:
+            executor.spin_once(timeout_sec=rest)
+
+    def _wait_lockstep(self, executor, t_ns: int) -> None:
+        deadline = time.monotonic() + self.command_timeout
+        while self.missing > 0 or t_ns not in self.p_h_by_ns:
+            rest = deadline - time.monotonic()
+            if rest <= 0:
+                break
+            executor.spin_once(timeout_sec=rest)
+
+    def _p_h_at(self, t_ns: int, held: float) -> float:
+        """p_h(t_k): the distributor's value stamped t_k, else its latest one before (held)."""
+        value = self.p_h_by_ns.get(t_ns)
+        if value is None:
+            self.p_h_missing += 1
+            earlier = [t for t in self.p_h_by_ns if t < t_ns]
+            value = self.p_h_by_ns[max(earlier)] if earlier else held
+            self.get_logger().warning(f"no distributor pressure for t = {t_ns * 1e-9:.3f} s; "
+                                      f"holding {value:.0f} Pa", throttle_duration_sec=1.0)
+        for t in [t for t in self.p_h_by_ns if t < t_ns]:
+            del self.p_h_by_ns[t]
+        return value
+
+    def _commands(self, waiting, p_h, t_ns, command, failsafe_now) -> None:
+        """This step's command per axle into ``command``; fail-safe axles brake at p_h."""
+        now = time.monotonic()
+        for i in range(N_AXLES):
+            if self.got[i]:
+                command[i] = self.got_value[i]
+            elif self.mode == "lockstep":
+                if waiting[i]:
+                    self.failsafe[i] = True
+                    self._event(i, "failsafe", f"no valid command within {self.command_timeout:g} s")
+                command[i] = p_h
+            else:
+                if self.expected[i]:
+                    self.missed[i] += 1
+                heard = max(self.last_wall[i], self.wall0)
+                if self.expected[i] and not self.failsafe[i] and now - heard > self.command_timeout:
+                    self.failsafe[i] = True
+                    self._event(i, "failsafe", f"silent for more than {self.command_timeout:g} s")
+                held = self.last_ns[i] >= 0 and not self.failsafe[i]
+                command[i] = self.last_value[i] if held else p_h
+            failsafe_now[i] = float(self.failsafe[i] or not self.expected[i])
+
+    # --- the end --------------------------------------------------------------------------
+    def _write_trace(self, rows) -> None:
+        data = {"t": np.array([obs.t for obs, _, _ in rows])}
+        for f in TRACE_FIELDS:
+            data[f] = np.stack([getattr(obs, f) for obs, _, _ in rows], axis=1)
+        data["p_cmd"] = np.stack([c for _, c, _ in rows])[None]
+        data["p_h"] = np.array([p for _, _, p in rows])[None]
+        np.savez(self.trace_file, **data)
+
+    def _timing(self, steps: int) -> dict:
+        wall = getattr(self, "wall_s", 0.0)
+        out = {"mode": self.mode, "executor": self.executor_kind, "wall_s": wall,
+               "steps": steps, "ms_per_step": 1e3 * wall / steps if steps else None,
+               "real_time_factor": steps * self.dt / wall if wall > 0 else None}
+        if self.mode == "realtime" and steps > 1:
+            starts = self.starts[:steps]
+            period = np.diff(starts)
+            late = starts - (self.wall0 + self.dt * np.arange(steps))
+            out["period_jitter_p99_ms"] = float(1e3 * np.percentile(np.abs(period - self.dt), 99))
+            out["start_lateness_p99_ms"] = float(1e3 * np.percentile(late, 99))
+            out["missed_deadlines"] = {n: int(m) for n, m in zip(contract.AXLE_NAMES, self.missed)}
+            out["latency_ms"] = {
+                n: ({"n": len(lat), "median": float(1e3 * np.median(lat)),
+                     "p99": float(1e3 * np.percentile(lat, 99)), "max": float(1e3 * np.max(lat))}
+                    if lat else {"n": 0})
+                for n, lat in zip(contract.AXLE_NAMES, self.latency)}
+        return out
+
+    def _end(self, executor, reason, kpi, steps, t_s) -> None:
+        report = {"reason": reason, "steps": steps, "t_s": t_s, "kpi": kpi,
+                  "rejected": self.rejected, "failsafe_events": self.events,
+                  "distributor_pressure_missing": self.p_h_missing, "timing": self._timing(steps)}
+        text = json.dumps(_finite(report), allow_nan=False)
+        if self.report_file:
+            with open(self.report_file, "w", encoding="utf-8") as f:
+                f.write(text + "\n")
+        self.pub_end.publish(message_class(contract.END_OF_RUN)(data=text))
+        if kpi is not None:
+            self.get_logger().info(
+                f"{reason} after {steps} steps: stopping distance {kpi['stopping_distance_m']:.3f} m, "
+                f"braking time {kpi['braking_time_s']:.2f} s; "
+                f"{report['timing']['ms_per_step']:.3f} ms per step")
+        self.pub_end.wait_for_all_acked(Duration(seconds=2.0))
+        end = time.monotonic() + 0.1
+        while (rest := end - time.monotonic()) > 0:
+            executor.spin_once(timeout_sec=rest)
+
+
+def _finite(value):
+    """``value`` with numpy scalars as Python numbers and non-finite floats as None (JSON)."""
+    if isinstance(value, dict):
+        return {k: _finite(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_finite(v) for v in value]
+    if isinstance(value, (np.floating, np.integer, np.bool_)):
+        value = value.item()
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
+
+
+def main(args=None) -> None:
+    sys.exit(run_node(Plant, args))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,88 @@
+"""A scenario as ROS parameters: ``scenario_file`` plus one read-only parameter per setting.
+
+The flat names are :meth:`Scenario.flat`'s (``run.v0``, ``patches.0.start_m``, ``control.q.nu_0``
+...). Each numeric parameter is declared with the description, unit, source and range of its
+:class:`~antislip_ros.core.params.Spec`; the values of ``scenario_file`` (or the built-in default)
+are the defaults, a parameter file or ``-p`` overrides them, and the result is validated as a
+scenario file would be.
+"""
+from __future__ import annotations
+
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType
+
+from ..core import control, estimator, scenario as scenario_mod
+from ..core.params import Spec
+from ..core.scenario import Scenario, load_scenario
+
+
+def spec_of(name: str, strategy: str) -> Spec | None:
+    """The Spec of flat scenario key ``name`` (None for strings and lists)."""
+    parts = name.split(".")
+    if parts[0] in scenario_mod.SECTIONS and len(parts) == 2:
+        return scenario_mod.SECTIONS[parts[0]].get(parts[1])
+    if parts[0] == "patches" and len(parts) == 3:
+        return scenario_mod.PATCH_SPECS.get(parts[2])
+    if parts[:2] == ["control", "q"]:
+        return control.q_specs(strategy).get(parts[2])
+    if parts[:2] == ["control", "estimator"]:
+        return estimator.ESTIMATOR_SPECS.get(parts[2])
+    if name == "control.safety_timer_s":
+        return control.CONTROLLER_SPECS["safety_timer_s"]
+    return None
+
+
+def descriptor_for(name: str, value, strategy: str) -> ParameterDescriptor:
+    """A read-only descriptor with the Spec's description, unit, source and range."""
+    spec = spec_of(name, strategy)
+    d = ParameterDescriptor(read_only=True)
+    if spec is not None:
+        d.description = f"{spec.description} [{spec.unit}]; default {spec.default:g}: {spec.source}"
+        if spec.integer:
+            d.type = ParameterType.PARAMETER_INTEGER
+            d.integer_range = [IntegerRange(from_value=int(spec.lo), to_value=int(spec.hi), step=1)]
+        else:
+            d.type = ParameterType.PARAMETER_DOUBLE
+            d.floating_point_range = [FloatingPointRange(from_value=float(spec.lo),
+                                                         to_value=float(spec.hi), step=0.0)]
+    elif name == "control.strategy":
+        d.type = ParameterType.PARAMETER_STRING
+        d.description = "anti-slip control strategy (paper, section 3)"
+        d.additional_constraints = "one of: " + ", ".join(control.STRATEGIES)
+    elif name == "control.measurement":
+        d.type = ParameterType.PARAMETER_STRING
+        d.description = ("controller inputs: 'true' creepage and angular acceleration of the plant, or "
+                         "'estimated' from the four wheel speeds")
+        d.additional_constraints = "one of: " + ", ".join(scenario_mod.MEASUREMENTS)
+    elif isinstance(value, list):
+        d.type = ParameterType.PARAMETER_DOUBLE_ARRAY
+        d.description = {"coupler.time_s": "coupler force sample times [s], increasing",
+                         "coupler.force_N": "coupler force on the body, positive forward [N]"}.get(name, name)
+    else:
+        d.type = ParameterType.PARAMETER_STRING
+        d.description = "patch name" if name.endswith(".name") else name
+    return d
+
+
+def _plain(value):
+    """Array parameters come back as array.array or tuple; the scenario takes lists."""
+    return value if isinstance(value, (str, int, float, bool)) else list(value)
+
+
+def declare_scenario(node, prefixes: tuple[str, ...] | None = None) -> Scenario:
+    """Declare ``scenario_file`` and the flat parameters starting with ``prefixes`` (all when
+    None) on ``node``; returns the validated scenario (a ParameterError if it is not valid)."""
+    path = node.declare_parameter("scenario_file", "", ParameterDescriptor(
+        description="scenario YAML file; '' = the built-in default (the paper's oil-spot stop). "
+                    "The flat parameters override its values.",
+        type=ParameterType.PARAMETER_STRING, read_only=True)).value
+    base = load_scenario(path or None)
+    strategy = node.declare_parameter(
+        "control.strategy", base.strategy, descriptor_for("control.strategy", None, "")).value
+    if strategy != base.strategy:
+        base = base.replace(control={"strategy": strategy, "q": {}})
+    flat = base.flat()
+    names = [k for k in flat if k != "control.strategy"
+             and (prefixes is None or k.startswith(prefixes))]
+    node.declare_parameters("", [(k, flat[k], descriptor_for(k, flat[k], strategy)) for k in names])
+    values = {k: _plain(node.get_parameter(k).value) for k in names}
+    return Scenario.from_flat({**flat, **values, "control.strategy": strategy})

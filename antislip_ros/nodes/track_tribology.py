@@ -1,0 +1,51 @@
+"""``track_tribology``: realise the scenario's stochastic tribology field and publish it once.
+
+The field of the run's seed (``antislip_ros.core.tribology.realise``) goes out on /track/tribology
+(the random grid) and /track/patches (the contaminated patches), both transient-local so that a
+node joining later still gets them. The node stays up until /run/end.
+"""
+from __future__ import annotations
+
+import array
+import sys
+
+from std_msgs.msg import MultiArrayDimension
+
+from msg_defs import contract, convert
+
+from ..core.tribology import realise
+from .common import GraphNode, message_class, run_node
+from .scenario_params import declare_scenario
+
+
+def _array_message(topic, dims, offset, data):
+    msg = message_class(topic)()
+    msg.layout.dim = [MultiArrayDimension(label=l, size=s, stride=st) for l, s, st in dims]
+    msg.layout.data_offset = offset
+    msg.data = array.array("d", data.tobytes())
+    return msg
+
+
+class TrackTribology(GraphNode):
+    def __init__(self):
+        super().__init__(contract.TRACK)
+        scenario = declare_scenario(self, ("run.seed", "track.", "patches."))
+        grid = realise(scenario.track, list(scenario.patches), [scenario.run["seed"]])
+        self.grid_pub = self.publisher(contract.TRIBOLOGY)
+        self.patch_pub = self.publisher(contract.PATCHES)
+        self.grid_pub.publish(_array_message(
+            contract.TRIBOLOGY, *convert.grid_layout(grid.x0, grid.dx, grid.names, grid.values[0])))
+        self.patch_pub.publish(_array_message(
+            contract.PATCHES, *convert.patches_layout(grid.patches, grid.names)))
+        self.get_logger().info(
+            f"published the tribology field of seed {scenario.run['seed']}: "
+            f"{grid.values.shape[1]} points from {grid.x0:g} m every {grid.dx:g} m, "
+            f"{len(grid.patches)} patch(es)")
+
+
+def main(args=None) -> None:
+    sys.exit(run_node(TrackTribology, args))
+
+
+if __name__ == "__main__":
+    main()
