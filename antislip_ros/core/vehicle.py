@@ -132,7 +132,7 @@ class Observation:
 class Coach:
     """State and step of a batch of ``n_runs`` independent coaches."""
 
-    def __init__(self, scenario, grid: TribologyGrid, seeds):
+    def __init__(self, scenario, grid: TribologyGrid, seeds, track_energy: bool = True):
         vp, bp = scenario.vehicle, scenario.brake
         n = len(seeds)
         self.grid = grid
@@ -177,6 +177,8 @@ class Coach:
         self.wheel_load = np.full((n, 4), self.q_static)
         self.omega_prev = self.omega.copy()
         self.ang_acc = np.zeros((n, 4))
+        self.track_energy = track_energy
+        """Account the energy dissipated (disc, creep, resistance, damping) and the coupler's work."""
         self.energy = {k: np.zeros(n) for k in ("disc", "creep", "resistance", "damping", "coupler")}
         self.initial_kinetic = self.kinetic_energy()
 
@@ -236,49 +238,11 @@ class Coach:
             s = s - step
         return s, f - df * step
 
-    def _substep(self, command, p_h):
-        vp, h, R, J = self.vp, self.h, self.R, self.J
-        axle_x = self.axle_positions()
-        p = self.grid.sample(axle_x)
-        v_rel_w = self.v_b[:, BOGIE_OF_AXLE] - self.v_w
-        f_guid = vp["k_guidance"] * self.d_w + vp["c_guidance"] * v_rel_w
-        v_rel_b = self.v_c[:, None] - self.v_b
-        f_sec = vp["k_secondary"] * self.d_b + vp["c_secondary"] * v_rel_b
-        load = self.wheel_load
-        m_f = self.brake_moment()
-        v_ref = np.maximum(np.abs(self.v_w), self.v_min)
-
-        # A locked wheel stays locked while the disc holds the creep moment at full sliding.
-        held = self.locked
-        if held.any():
-            f_slide = creep_force(self.v_w, v_ref, load, p, self.contact, derivative=False)
-            held = held & (R * f_slide <= self.static_hold * m_f)
-        slip0 = self.v_w - R * self.omega
-        s0 = np.where(held, self.v_w, slip0)
-        accel = f_guid / self.m_w + np.where(held, 0.0, R * m_f / J)
-        m = np.where(held, self.m_w, self.m_eff)
-        s, f = self._solve_slip(s0, accel, m, v_ref, load, p, slip0)
-        omega = np.where(held, 0.0, self.omega + h * (R * f - m_f) / J)
-        locking = omega < 0.0
-        if locking.any():
-            held = held | locking
-            s_l, f_l = self._solve_slip(self.v_w, f_guid / self.m_w, self.m_w, v_ref, load, p, self.v_w)
-            f = np.where(locking, f_l, f)
-            omega = np.where(locking, 0.0, omega)
-        v_w = self.v_w + h * (f_guid - f) / self.m_w
-        # the moment the disc really exerted (kinetic M_f while turning, the holding moment otherwise)
+    def _account(self, h, held, f, m_f, omega, v_w, v_b, v_c, v_rel_w, v_rel_b, f_res, coupler):
+        """Energy bookkeeping of a substep with its mean velocities (exact for the kinetic energy)."""
+        vp, R, J = self.vp, self.R, self.J
+        # the moment the disc really exerted: kinetic M_f while turning, the holding moment otherwise
         m_b = np.where(held, R * f + J * self.omega / h, m_f)
-
-        a_b = (f_sec - f_guid.reshape(-1, 2, 2).sum(2)) / self.m_b
-        v_b = self.v_b + h * a_b
-        t_coupler, f_coupler = self.coupler
-        coupler = float(np.interp(self.t, t_coupler, f_coupler)) if t_coupler.size else 0.0
-        c0, c2 = self.resistance
-        f_res = np.where(self.v_c > 0.0, self.mass * G * (c0 + c2 * self.v_c ** 2), 0.0)
-        a_c = (coupler - f_res - f_sec.sum(1)) / self.m_c
-        v_c = self.v_c + h * a_c
-
-        # energy bookkeeping with the mean velocities of the substep (exact for the kinetic energy)
         omega_mean = 0.5 * (self.omega + omega)
         v_w_mean = 0.5 * (self.v_w + v_w)
         v_c_mean = 0.5 * (self.v_c + v_c)
@@ -292,6 +256,51 @@ class Coach:
         energy["damping"] += h * ((vp["c_guidance"] * v_rel_w * rel_w_mean).sum(1)
                                   + (vp["c_secondary"] * v_rel_b * rel_b_mean).sum(1))
         energy["coupler"] += h * coupler * v_c_mean
+
+    def _substep(self, command, p_h):
+        vp, h, R, J = self.vp, self.h, self.R, self.J
+        axle_x = self.axle_positions()
+        p = self.grid.sample(axle_x)
+        v_rel_w = self.v_b[:, BOGIE_OF_AXLE] - self.v_w
+        f_guid = vp["k_guidance"] * self.d_w + vp["c_guidance"] * v_rel_w
+        v_rel_b = self.v_c[:, None] - self.v_b
+        f_sec = vp["k_secondary"] * self.d_b + vp["c_secondary"] * v_rel_b
+        load = self.wheel_load
+        m_f = self.brake_moment()
+        v_ref = np.maximum(np.abs(self.v_w), self.v_min)
+
+        # A locked wheel stays locked while the disc holds the creep moment at full sliding.
+        slip0 = self.v_w - R * self.omega
+        held = self.locked
+        if held.any():
+            f_slide = creep_force(self.v_w, v_ref, load, p, self.contact, derivative=False)
+            held = held & (R * f_slide <= self.static_hold * m_f)
+            s0 = np.where(held, self.v_w, slip0)
+            accel = f_guid / self.m_w + np.where(held, 0.0, R * m_f / J)
+            m = np.where(held, self.m_w, self.m_eff)
+        else:
+            s0, accel, m = slip0, f_guid / self.m_w + R * m_f / J, self.m_eff
+        s, f = self._solve_slip(s0, accel, m, v_ref, load, p, slip0)
+        omega = np.where(held, 0.0, self.omega + h * (R * f - m_f) / J)
+        locking = omega < 0.0
+        if locking.any():
+            held = held | locking
+            s_l, f_l = self._solve_slip(self.v_w, f_guid / self.m_w, self.m_w, v_ref, load, p, self.v_w)
+            f = np.where(locking, f_l, f)
+            omega = np.where(locking, 0.0, omega)
+        v_w = self.v_w + h * (f_guid - f) / self.m_w
+
+        a_b = (f_sec - f_guid.reshape(-1, 2, 2).sum(2)) / self.m_b
+        v_b = self.v_b + h * a_b
+        t_coupler, f_coupler = self.coupler
+        coupler = float(np.interp(self.t, t_coupler, f_coupler)) if t_coupler.size else 0.0
+        c0, c2 = self.resistance
+        f_res = np.where(self.v_c > 0.0, self.mass * G * (c0 + c2 * self.v_c ** 2), 0.0)
+        a_c = (coupler - f_res - f_sec.sum(1)) / self.m_c
+        v_c = self.v_c + h * a_c
+
+        if self.track_energy:
+            self._account(h, held, f, m_f, omega, v_w, v_b, v_c, v_rel_w, v_rel_b, f_res, coupler)
 
         stopping = (v_c <= 0.0) & ~self.stopped
         if stopping.any():
