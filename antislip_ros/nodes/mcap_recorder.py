@@ -65,22 +65,13 @@ SYSTEM_TOPICS = (
 )
 
 
-def _attr(entry: Any, *names: str) -> Any:
-    for name in names:
-        if isinstance(entry, dict) and name in entry:
-            return entry[name]
-        if hasattr(entry, name):
-            return getattr(entry, name)
-    raise AttributeError(f"contract entry {entry!r} has none of {names}")
-
-
 def contract_topics() -> list[RecordedTopic]:
-    """Every topic of the wire contract, then the system topics it does not list."""
+    """Every topic of the wire contract (per-axle topics once per axle), then the system topics
+    it does not list."""
     from msg_defs import contract
 
-    topics = [RecordedTopic(_attr(t, "name"), _attr(t, "type", "msg_type", "type_name"),
-                            _attr(t, "qos", "qos_profile"))
-              for t in contract.TOPICS]
+    topics = [RecordedTopic(name, t.type, t.qos.profile())
+              for t in contract.TOPICS for name in t.names()]
     names = {t.name for t in topics}
     return topics + [t for t in SYSTEM_TOPICS if t.name not in names]
 

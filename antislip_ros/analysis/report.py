@@ -1,0 +1,148 @@
+"""``antislip report BAG [BAG ...]``: KPIs and plots of recorded runs, from the recordings alone.
+
+Each bag is decoded with rosbags (no rclpy, no re-simulation); its run description gives the
+scenario; the recorded plant state, distributor pressure and controller commands are put back
+together step by step (by their stamps) into the time series of the run, and the core's
+:class:`~antislip_ros.core.kpi.KpiAccumulator` computes the KPIs from them exactly as the
+in-process simulation does. Several bags are compared side by side.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from antislip_ros.core.kpi import KpiAccumulator
+from antislip_ros.core.scenario import Scenario
+
+from . import bag_reader, plots
+from .bag_trace import TraceError, end_of_run, scenario_of, trace_from_recording
+
+
+@dataclass
+class RecordedRun:
+    """One bag's run: its label, scenario, time series and KPIs."""
+
+    bag: Path
+    label: str
+    scenario: Scenario
+    trace: dict
+    kpis: dict
+
+
+def add_report_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("bags", nargs="+", metavar="BAG", help="bag directories to report on")
+    parser.add_argument("--output", "-o", metavar="DIR",
+                        help="where report.json and the PNG plots go (default: the bag "
+                             "directory for one bag, <parent>/comparison for several)")
+    parser.add_argument("--json", action="store_true",
+                        help="print the KPI objects as JSON instead of the table")
+    parser.add_argument("--no-plots", action="store_true", help="write no PNG plots")
+
+
+class _Obs:
+    """One control period of a trace with the attribute names KpiAccumulator reads."""
+
+    def __init__(self, trace: dict, k: int):
+        for name, series in trace.items():
+            value = series[k]
+            setattr(self, name, value if name == "t" else np.asarray(value)[None, ...])
+        self.t = float(trace["t"][k])
+
+
+def compute_kpis(trace: dict, scenario: Scenario, labels: dict | None = None,
+                 clean_rail_distance: float | None = None) -> dict:
+    """The core's KPIs of one recorded run (``trace``: arrays over control periods)."""
+    acc = KpiAccumulator(1, scenario.run["dt"], scenario.cylinder["volume"],
+                         scenario.run["demand_start"])
+    for k in range(len(trace["t"])):
+        obs = _Obs(trace, k)
+        acc.update(obs, obs.p_cmd, obs.p_h)
+    clean = None if clean_rail_distance is None else [clean_rail_distance]
+    return acc.result(labels, clean)[0]
+
+
+def load_run(path: str | Path) -> RecordedRun:
+    """Read one bag and compute its KPIs. The clean-rail distance (for the extension figures)
+    is the one the run recorded, if any: the report does not simulate."""
+    rec = bag_reader.read(path)
+    scenario = scenario_of(rec)
+    trace = trace_from_recording(rec)
+    info = rec.run_info
+    seed = info.get("seed", scenario.run["seed"])
+    end = end_of_run(rec) or {}
+    clean = info.get("clean_rail_stopping_distance_m",
+                     (end.get("kpi") or {}).get("clean_rail_stopping_distance_m"))
+    labels = {"bag": str(rec.path), "strategy": scenario.strategy,
+              "measurement": scenario.control["measurement"], "seed": seed,
+              "mode": info.get("mode")}
+    kpis = compute_kpis(trace, scenario, labels, clean)
+    return RecordedRun(rec.path, f"{rec.name}: {scenario.strategy}, seed {seed}", scenario,
+                       trace, kpis)
+
+
+ROWS = (("stopping distance [m]", "stopping_distance_m", "{:.3f}"),
+        ("braking time [s]", "braking_time_s", "{:.3f}"),
+        ("mean deceleration [m/s^2]", "mean_deceleration_m_s2", "{:.4f}"),
+        ("clean-rail distance [m]", "clean_rail_stopping_distance_m", "{:.3f}"),
+        ("extension [m]", "stopping_distance_extension_m", "{:+.3f}"),
+        ("adhesion utilisation", "adhesion_utilisation", "{:.4f}"),
+        ("air consumption [l]", "air_consumption_l", "{:.2f}"))
+AXLE_ROWS = (("max |creepage|", "max_abs_creepage", "{:.4f}"),
+             ("beyond peak [s]", "time_beyond_peak_s", "{:.2f}"),
+             ("locked [s]", "locked_time_s", "{:.2f}"),
+             ("slid locked [m]", "locked_distance_m", "{:.3f}"),
+             ("air [l]", "air_consumption_l", "{:.2f}"))
+
+
+def _cell(fmt: str, value) -> str:
+    return "-" if value is None else fmt.format(value)
+
+
+def table(runs: list[RecordedRun]) -> str:
+    """The KPI table, one column per bag, per-axle rows below."""
+    heads = [r.bag.name for r in runs]
+    rows = [("strategy", [r.kpis["strategy"] for r in runs]),
+            ("seed", [str(r.kpis.get("seed")) for r in runs]),
+            ("stopped", ["yes" if r.kpis["stopped"] else "NO" for r in runs])]
+    rows += [(name, [_cell(fmt, r.kpis.get(key)) for r in runs]) for name, key, fmt in ROWS]
+    for i in range(plots.AXLES):
+        rows += [(f"axle {i + 1} {name}", [_cell(fmt, r.kpis["axles"][i][key]) for r in runs])
+                 for name, key, fmt in AXLE_ROWS]
+    width = max(len(name) for name, _ in rows)
+    cols = [max(len(h), *(len(v[j]) for _, v in rows)) for j, h in enumerate(heads)]
+    lines = [" " * width + "  " + "  ".join(h.rjust(c) for h, c in zip(heads, cols))]
+    lines += [name.ljust(width) + "  " + "  ".join(v.rjust(c) for v, c in zip(vals, cols))
+              for name, vals in rows]
+    return "\n".join(lines)
+
+
+def _output_dir(args, runs: list[RecordedRun]) -> Path:
+    if args.output:
+        return Path(args.output)
+    return runs[0].bag if len(runs) == 1 else runs[0].bag.parent / "comparison"
+
+
+def run_report(args: argparse.Namespace) -> int:
+    """Report on ``args.bags``; returns the exit code."""
+    try:
+        runs = [load_run(p) for p in args.bags]
+    except (bag_reader.BagError, TraceError, ValueError) as exc:
+        print(f"report: {exc}", file=sys.stderr)
+        return 1
+    out = _output_dir(args, runs)
+    out.mkdir(parents=True, exist_ok=True)
+    kpis = [r.kpis for r in runs]
+    (out / "report.json").write_text(json.dumps(kpis, indent=1) + "\n")
+    written = [] if args.no_plots else plots.write_all(
+        [plots.Run(r.label, r.trace, r.scenario) for r in runs], out)
+    if args.json:
+        print(json.dumps(kpis, indent=1))
+    else:
+        print(table(runs))
+        print(f"\nwritten: {out / 'report.json'}" + "".join(f"\n         {p}" for p in written))
+    return 0
