@@ -104,17 +104,13 @@ def trial(rate: float, seconds: float, out_dir: Path) -> dict:
 
 
 def graph_rate_at_1ms() -> str:
-    try:
-        from msg_defs import contract  # noqa: PLC0415
-    except ImportError:
-        return "wire contract not available"
-    per_step = getattr(contract, "MESSAGES_PER_STEP", None)
-    if per_step is None:
-        per_step = len(contract.TOPICS)
-        note = f"{per_step} topics, one message each per step"
-    else:
-        note = f"{per_step} messages per step"
-    return f"{per_step * 1000:.0f} messages/s ({note})"
+    """Messages per second of the graph at a 1 ms control period: one message per step on every
+    topic of the contract that is not latched (/clock counted on every step, its upper bound)."""
+    sys.path.insert(0, str(REPO))
+    from msg_defs import contract  # noqa: PLC0415
+
+    per_step = sum(len(t.names()) for t in contract.TOPICS if t.qos != contract.LATCHED_QOS)
+    return f"{per_step * 1000} messages/s ({per_step} per control step)"
 
 
 def main() -> None:
