@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import json
+import resource
 import signal
 import subprocess
 import sys
@@ -21,8 +22,8 @@ from rosbags.highlevel import AnyReader
 from rosbags.rosbag2 import Reader, ReaderError
 from rosbags.typesys import Stores, get_typestore
 
-from antislip_ros.recording import (BagWriter, RecordingError, decode_run_info, recover,
-                                    run_info, schemas)
+from antislip_ros.recording import BagWriter, RecordingError, decode_run_info, run_info, schemas
+from antislip_ros.recording.recover import recover
 from antislip_ros.recording.metadata import qos_entry
 from test_recording_helpers import (REPO, go, ros_env, start_publisher, start_recorder,
                                     wait_for_line)
@@ -254,6 +255,31 @@ def test_recorder_node_records_every_message_published(tmp_path):
     assert values["/p"][123].header.stamp.nanosec == 230_000_000
     assert values["/p"][5].header.frame_id == "axle2"
     assert values["/latched"][0].data == "scenario-42"
+
+
+def _file_size_limit():
+    # in the recorder's process: files may not grow beyond 300 kB ("disk full")
+    signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+    resource.setrlimit(resource.RLIMIT_FSIZE, (300_000, 300_000))
+
+
+def test_recorder_exits_at_once_when_the_disk_fills(tmp_path):
+    env = ros_env()
+    rec = start_recorder(tmp_path, "full", env, preexec_fn=_file_size_limit)
+    pub = start_publisher(5000, 0.0005, env)
+    try:
+        wait_for_line(rec, "matched the publishers")
+        wait_for_line(pub, "matched")
+        go(pub)
+        started = time.monotonic()
+        log, _ = rec.communicate(timeout=30)
+        took = time.monotonic() - started
+    finally:
+        pub.kill()
+        pub.communicate()
+    assert rec.returncode == 1, log
+    assert "File too large; the recording stops here" in log
+    assert took < 2.5  # 5000 messages take 2.5 s to publish: it stopped while they came in
 
 
 def test_recorder_refuses_an_unwritable_path(tmp_path):

@@ -86,13 +86,15 @@ PUBLISHER = textwrap.dedent("""
 """)
 
 
-def start_recorder(out_dir: Path, bag_name: str, env: dict, *params: str) -> subprocess.Popen:
+def start_recorder(out_dir: Path, bag_name: str, env: dict, *params: str,
+                   preexec_fn=None) -> subprocess.Popen:
     ros_args = ["--ros-args", "-p", f"output_dir:={out_dir}", "-p", f"bag_name:={bag_name}"]
     for p in params:
         ros_args += ["-p", p]
     return subprocess.Popen(
         [sys.executable, "-c", RECORDER.format(topics=TEST_TOPICS), *ros_args],
-        env=env, cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+        env=env, cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+        preexec_fn=preexec_fn)
 
 
 def start_publisher(n: int, period: float, env: dict) -> subprocess.Popen:

@@ -171,16 +171,6 @@ def load_run_info_file(path: str | os.PathLike) -> dict[str, str]:
     return run_info(scenario, **data)
 
 
-def write_run_info_file(path: str | os.PathLike, scenario_flat: Mapping[str, Any],
-                        **fields: Any) -> Path:
-    """Write the JSON file :func:`load_run_info_file` reads (how a launcher hands it over)."""
-    body = {"scenario": {k: _plain(v) for k, v in scenario_flat.items()}}
-    body.update({k: _plain(v) for k, v in fields.items()})
-    path = Path(path)
-    path.write_text(json.dumps(body, indent=1), encoding="utf-8")
-    return path
-
-
 def decode_run_info(record: Mapping[str, str]) -> dict[str, Any]:
     """The stored run description back as Python values (``scenario`` a flat dict)."""
     out: dict[str, Any] = {}

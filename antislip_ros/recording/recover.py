@@ -120,10 +120,12 @@ def recover(path: str | Path) -> dict:
     return info
 
 
-def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+def add_recover_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("bag", help="bag directory or .mcap file")
-    args = parser.parse_args(argv)
+
+
+def run_recover(args: argparse.Namespace) -> int:
+    """Recover ``args.bag``; returns the exit code."""
     try:
         found = salvage(args.bag)
         info = recover(args.bag)
@@ -134,6 +136,12 @@ def main(argv: list[str] | None = None) -> int:
     print(f"{args.bag}: {state}; {info['message_count']} messages in "
           f"{len(info['topics_with_message_count'])} topics, metadata.yaml written")
     return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    add_recover_arguments(parser)
+    return run_recover(parser.parse_args(argv))
 
 
 if __name__ == "__main__":
