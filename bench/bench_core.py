@@ -126,7 +126,7 @@ def main(argv=None) -> int:
         vs_n1 = f"{r['rate'] / n1['rate']:7.1f}" if n1 else f"{'-':>7}"
         goal = f">= {GOAL_RUNS_PER_S:g} runs/s: {'met' if r['rate'] >= GOAL_RUNS_PER_S else 'NOT met'}" \
             if n == 1000 else ""
-        print(f"{n:>5}  {workers:>7}  {r['wall']:9.2f}  {r['rate']:9.2f}  {r['rate'] / baseline:8.1f}  "
+        print(f"{n:>5}  {workers:>7}  {r['wall']:9.2f}  {r['rate']:9.2f}  {r['rate'] / baseline:8.2f}  "
               f"{vs_n1}  {goal}")
     if n1:
         per_10ms = 1e3 * n1["wall"] / n1["periods"] * 0.01 / scenario.run["dt"]
