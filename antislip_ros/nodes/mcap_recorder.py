@@ -1,10 +1,11 @@
 """``mcap_recorder``: record every topic of the graph into a rosbag2-compatible MCAP bag.
 
 Subscribes (raw: the serialized CDR bytes as received, never decoded) to every topic of the wire
-contract ``msg_defs.contract.TOPICS`` plus ``/clock``, ``/rosout`` and ``/parameter_events``, with
-the contract's QoS (reliability and durability as offered, so TRANSIENT_LOCAL data is received
-too, and a deeper history so a burst is not dropped). It subscribes at start-up, before the
-plant's step 0, which waits for its subscribers.
+contract ``msg_defs.contract.TOPICS`` (``/clock`` included) plus ``/rosout`` and
+``/parameter_events``, with the contract's QoS (reliability and durability as offered, so
+TRANSIENT_LOCAL data is received too, and a deeper history so a burst is not dropped). It
+subscribes at start-up, before the plant's step 0, which waits for its subscriptions, and logs
+"matched the publishers of all N topics" once every contract topic has a matched publisher.
 
 Times, as rosbag2 records them: a message's log time is its receive time on this node's clock,
 the system clock unless ``use_sim_time`` is set; the publish time is the same (rclpy's events
@@ -25,14 +26,13 @@ import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
 import rclpy
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
-from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy,
-                       qos_profile_parameter_events, qos_profile_rosout_default)
+from rclpy.qos import (HistoryPolicy, QoSProfile, qos_profile_parameter_events,
+                       qos_profile_rosout_default)
 from rclpy.signals import SignalHandlerOptions
 
 from antislip_ros.recording import BagWriter, RecordingError, load_run_info_file
@@ -51,14 +51,7 @@ class RecordedTopic:
     expect_publisher: bool = True
 
 
-def _clock_qos() -> QoSProfile:
-    # How the plant offers /clock when the contract does not list it (rclpy's time source
-    # subscribes best effort, depth 1).
-    return QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
-
-
 SYSTEM_TOPICS = (
-    RecordedTopic("/clock", "rosgraph_msgs/msg/Clock", _clock_qos()),
     RecordedTopic("/rosout", "rcl_interfaces/msg/Log", qos_profile_rosout_default, False),
     RecordedTopic("/parameter_events", "rcl_interfaces/msg/ParameterEvent",
                   qos_profile_parameter_events, False),
