@@ -109,7 +109,7 @@ CLOCK = Topic(
     "/clock", "rosgraph_msgs/msg/Clock",
     ("clock = t_k [s, ns]",),
     STEP_QOS, PLANT, ("every node (use_sim_time)", RECORDER),
-    "t_k, once per step, after the step's state",
+    "t_k of every step k that is a multiple of the plant's clock_period (default 0.1 s)",
     "Simulation time. Not part of the handshake: rclpy's time source subscribes best effort, "
     "depth 1, and may drop samples.")
 

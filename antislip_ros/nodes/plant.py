@@ -58,9 +58,9 @@ class _Vector:
         self.msg.name = list(names)
         self.views = []
         for field in fields:
-            buf = array.array("d", bytes(8 * len(names)))
-            setattr(self.msg, field, buf)
-            self.views.append(np.frombuffer(buf, dtype=float))
+            setattr(self.msg, field, array.array("d", bytes(8 * len(names))))
+            # the message may hold a copy of what was set: view the array it holds
+            self.views.append(np.frombuffer(getattr(self.msg, field), dtype=float))
 
 
 class Plant(GraphNode):
@@ -90,6 +90,10 @@ class Plant(GraphNode):
         self.wait_recorder = self.declare_parameter("recorder", False, descriptor(
             f"wait for the {contract.RECORDER} node's subscriptions before step 0",
             kind=ParameterType.PARAMETER_BOOL)).value
+        self.clock_period = _float_param(
+            self, "clock_period", 0.1, 0.0, 10.0,
+            "simulated time [s] between /clock messages (0 = every control step); every clock "
+            "message costs each node on simulation time a callback")
         self.report_file = self.declare_parameter("report_file", "", descriptor(
             "JSON file for the end-of-run report; '' = none",
             kind=ParameterType.PARAMETER_STRING)).value
@@ -104,6 +108,7 @@ class Plant(GraphNode):
         self.steps = int(np.ceil(run["max_time"] / self.dt))
         self.p_max = max(self.scenario.distributor["p_max"], control.P_FULL)
         self.seed = run["seed"]
+        self.clock_every = max(1, round(self.clock_period / self.dt))
 
         self.grid = None
         self.patches = None
@@ -153,7 +158,7 @@ class Plant(GraphNode):
             m.header.frame_id = name
             self.cyl.append(m)
 
-    def _publish_state(self, t_ns: int, obs, demand_pa: float) -> None:
+    def _publish_state(self, k: int, t_ns: int, obs, demand_pa: float) -> None:
         sec, nsec = divmod(t_ns, convert.NS_PER_S)
         for vec, pub, values in ((self.slip, self.pub_slip, (obs.creepage, obs.ang_acc)),
                                  (self.joint, self.pub_joint, (obs.omega,)),
@@ -166,8 +171,9 @@ class Plant(GraphNode):
         self.demand.header.stamp.sec, self.demand.header.stamp.nanosec = sec, nsec
         self.demand.fluid_pressure = demand_pa
         self.pub_demand.publish(self.demand)
-        self.clock.clock.sec, self.clock.clock.nanosec = sec, nsec
-        self.pub_clock.publish(self.clock)
+        if k % self.clock_every == 0:
+            self.clock.clock.sec, self.clock.clock.nanosec = sec, nsec
+            self.pub_clock.publish(self.clock)
         for i, (msg, pub) in enumerate(zip(self.cyl, self.pub_cyl)):
             msg.header.stamp.sec, msg.header.stamp.nanosec = sec, nsec
             msg.fluid_pressure = float(obs.p_cyl[0, i])
@@ -331,7 +337,7 @@ class Plant(GraphNode):
             waiting = self.expected & ~self.failsafe
             self.missing = int(waiting.sum())
             self.starts[k] = self.publish_wall[k] = time.monotonic()
-            self._publish_state(t_ns, obs, demand(scenario, k * self.dt))
+            self._publish_state(k, t_ns, obs, demand(scenario, k * self.dt))
             if self.mode == "lockstep":
                 self._wait_lockstep(executor, t_ns)
             else:

@@ -1,0 +1,199 @@
+"""The node graph across real processes and DDS: agreement with the core, fail-safe, bad commands,
+an outside controller, and a clean shutdown. Each test runs a short stop in a domain of its own."""
+from __future__ import annotations
+
+import json
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+import yaml
+
+from antislip_ros import graph
+from antislip_ros.core.scenario import load_scenario
+from antislip_ros.core.simulate import simulate
+from test_graph_helpers import (BAD_COMMANDS, EXAMPLE, EXPECTED_REJECTS, alive, descendants,
+                                short_scenario)
+
+COMPARED = ("x", "v", "omega", "creepage", "ang_acc", "p_cyl", "locked", "p_cmd", "p_h")
+
+
+def _plant_params(tmp_path, **values):
+    path = tmp_path / "plant_extra.yaml"
+    path.write_text(yaml.safe_dump({"/plant": {"ros__parameters": values}}))
+    return path
+
+
+def _run(tmp_path, scenario, log_name="graph.log", **options):
+    """One graph run with a trace; (report, trace arrays, log text)."""
+    trace = tmp_path / f"{log_name}.npz"
+    extra = [_plant_params(tmp_path, trace_file=str(trace))]
+    work = tmp_path / f"{log_name}.d"
+    work.mkdir()
+    with open(tmp_path / log_name, "w") as log:
+        run = graph.start_graph(scenario, work, params_files=extra, output=log,
+                                discovery_timeout=60.0, **options)
+        report = graph.wait_graph(run)
+    text = (tmp_path / log_name).read_text()
+    assert report is not None, text[-3000:]
+    return report, dict(np.load(trace)), text
+
+
+def _assert_close(a, b, where="kpi"):
+    """Equal structure; numbers equal to 1e-9 relative."""
+    if isinstance(a, dict):
+        assert set(a) == set(b), where
+        for k in a:
+            _assert_close(a[k], b[k], f"{where}.{k}")
+    elif isinstance(a, list):
+        assert len(a) == len(b), where
+        for i, (x, y) in enumerate(zip(a, b)):
+            _assert_close(x, y, f"{where}[{i}]")
+    elif isinstance(a, float) and not isinstance(b, bool):
+        assert a == pytest.approx(b, rel=1e-9, abs=1e-12), where
+    else:
+        assert a == b, where
+
+
+def _cli(*args, env, timeout=240):
+    return subprocess.run([sys.executable, "-m", "antislip_ros.cli", *args], env=env, timeout=timeout,
+                          capture_output=True, text=True)
+
+
+def test_lockstep_equals_the_core_and_repeats(ros_env, tmp_path):
+    path = short_scenario(tmp_path)
+    done = _cli("run", str(path), "--json", "--no-record", env=ros_env)
+    assert done.returncode == 0, done.stderr[-3000:]
+    graph_kpi = json.loads(done.stdout.strip().splitlines()[-1])
+    core_kpi = json.loads(_cli("simulate", str(path), "--json", env=ros_env).stdout.strip().splitlines()[-1])
+    assert graph_kpi["stopping_distance_m"] == pytest.approx(core_kpi["stopping_distance_m"], rel=1e-9)
+    _assert_close(graph_kpi, core_kpi)
+    assert core_kpi["air_consumption_l"] > 0.0  # the device acted on the spot
+
+    scenario = load_scenario(path)
+    report, trace, _ = _run(tmp_path, scenario)
+    assert report["reason"] == "standstill"
+    assert report["kpi"] == graph_kpi  # a second run with the same seed is identical
+    assert report["failsafe_events"] == [] and all(not c for c in report["rejected"].values())
+    core = simulate(scenario, record=True, clean_rail=False)
+    np.testing.assert_allclose(trace["t"], core.t, rtol=1e-12)
+    for field in COMPARED:
+        np.testing.assert_allclose(trace[field], core.trace[field], rtol=1e-9, atol=1e-12, err_msg=field)
+
+
+def test_killed_controller_goes_failsafe_and_the_run_completes(ros_env, tmp_path):
+    import rclpy
+    from sensor_msgs.msg import FluidPressure
+
+    from msg_defs import contract
+
+    scenario = load_scenario(short_scenario(tmp_path))
+    trace_file = tmp_path / "kill.npz"
+    work = tmp_path / "w"
+    work.mkdir()
+    rclpy.init()
+    node = rclpy.create_node("kill_watch")
+    seen = []
+    node.create_subscription(FluidPressure, contract.COMMAND.for_axle(3), seen.append,
+                             contract.COMMAND.qos.profile())
+    try:
+        with open(tmp_path / "graph.log", "w") as log:
+            run = graph.start_graph(scenario, work, output=log, command_timeout=0.3,
+                                    params_files=[_plant_params(tmp_path, trace_file=str(trace_file))])
+            victim = next(c for c in run.children if c.name == "axle_controller_3")
+            deadline = time.monotonic() + 90
+            while len(seen) < 150 and time.monotonic() < deadline:
+                rclpy.spin_once(node, timeout_sec=0.1)
+            assert len(seen) >= 150, (tmp_path / "graph.log").read_text()[-3000:]
+            victim.proc.kill()
+            report = graph.wait_graph(run)
+    finally:
+        node.destroy_node()
+        rclpy.shutdown()
+    assert report is not None and report["reason"] == "standstill"
+    events = report["failsafe_events"]
+    assert [e["axle"] for e in events] == [3] and events[0]["event"] == "failsafe"
+    t_fail = events[0]["t_s"]
+    assert t_fail >= 1.4
+    trace = np.load(trace_file)
+    after = trace["t"] > t_fail
+    np.testing.assert_array_equal(trace["p_cmd"][0, after, 2], trace["p_h"][0, after])
+    assert "failsafe" in (tmp_path / "graph.log").read_text()
+
+
+def test_invalid_commands_are_rejected_counted_and_never_applied(ros_env, tmp_path):
+    scenario = load_scenario(short_scenario(tmp_path, max_time=1.0))
+    helper = subprocess.Popen([sys.executable, str(EXAMPLE.parent.parent / "test" / "test_graph_helpers.py"),
+                               "--ros-args", "-p", "axle:=2"], env=ros_env,
+                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        report, trace, log = _run(tmp_path, scenario, external=(2,))
+    finally:
+        helper.kill()
+        helper.wait()
+    assert report["reason"] == "max_time"
+    assert report["rejected"]["axle2"] == EXPECTED_REJECTS
+    assert all(not report["rejected"][a] for a in ("axle1", "axle3", "axle4"))
+    assert report["failsafe_events"] == []
+    np.testing.assert_array_equal(trace["p_cmd"][0, :, 1], 0.5 * trace["p_h"][0])
+    assert max(BAD_COMMANDS) < trace["t"].size
+    assert "rejected: not_finite" in log and "rejected: wrong_axle" in log
+
+
+@pytest.mark.parametrize("mode", ["lockstep", "realtime"])
+def test_external_example_controller_serves_axle_2(ros_env, tmp_path, mode):
+    scenario = load_scenario(short_scenario(tmp_path, max_time=2.5 if mode == "realtime" else 120.0))
+    outside = subprocess.Popen([sys.executable, str(EXAMPLE), "--ros-args", "-p", "axle:=2"],
+                               env=ros_env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    try:
+        report, trace, _ = _run(tmp_path, scenario, mode=mode, external=(2,))
+        assert outside.wait(timeout=20) == 0  # it exits on /run/end
+    finally:
+        outside.kill()
+    assert report["failsafe_events"] == []
+    assert all(not c for c in report["rejected"].values())
+    core = simulate(scenario, record=True, clean_rail=False)
+    steps = trace["t"].size
+    if mode == "lockstep":
+        assert report["reason"] == "standstill"
+        np.testing.assert_allclose(trace["p_cmd"][0, :, 1], core.trace["p_cmd"][0, :steps, 1],
+                                   rtol=1e-9, atol=1e-6)
+        assert report["kpi"]["stopping_distance_m"] == pytest.approx(
+            simulate(scenario).kpis[0]["stopping_distance_m"], rel=1e-9)
+    else:
+        timing = report["timing"]
+        assert report["reason"] == "max_time" and timing["mode"] == "realtime"
+        assert timing["latency_ms"]["axle2"]["n"] > 0.9 * steps
+        assert timing["real_time_factor"] == pytest.approx(1.0, rel=0.1)
+        # zero-order hold: every applied command is one the outside controller sent
+        assert np.all(trace["p_cmd"][0, :, 1] <= trace["p_h"][0].max() + 1e-9)
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGKILL])
+def test_stopping_antislip_run_leaves_no_process(ros_env, tmp_path, sig):
+    path = short_scenario(tmp_path, max_time=60.0)
+    proc = subprocess.Popen([sys.executable, "-m", "antislip_ros.cli", "run", str(path), "--mode", "realtime",
+                             "--no-record"], env=ros_env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True)
+    try:
+        deadline = time.monotonic() + 60
+        kids = set()
+        while time.monotonic() < deadline and len(kids) < 7:
+            time.sleep(0.5)
+            kids = descendants(proc.pid)
+        assert len(kids) >= 7, f"only {len(kids)} processes started"
+        time.sleep(3.0)
+        proc.send_signal(sig)
+        proc.wait(timeout=30)
+        deadline = time.monotonic() + 20
+        while time.monotonic() < deadline and any(alive(p) for p in kids):
+            time.sleep(0.2)
+        assert not [p for p in kids if alive(p)]
+        if sig == signal.SIGINT:
+            assert proc.returncode == 130
+    finally:
+        if proc.poll() is None:
+            proc.kill()

@@ -1,0 +1,134 @@
+"""Helpers of the graph tests: a short scenario, a misbehaving controller, process inspection.
+
+Run as a script, this module is the misbehaving controller:
+``python test_graph_helpers.py --ros-args -p axle:=2``.
+"""
+from __future__ import annotations
+
+import math
+import os
+import sys
+from pathlib import Path
+
+import yaml
+
+HERE = Path(__file__).resolve().parent
+EXAMPLE = HERE.parent / "examples" / "external_controller.py"
+
+# step -> (fluid_pressure, frame_id or None for the right one, stamp offset in ns)
+DT_NS = 10_000_000
+BAD_COMMANDS = {
+    20: (math.nan, None, 0),
+    21: (math.inf, None, 0),
+    22: (-1.0e3, None, 0),
+    23: (1.0e7, None, 0),
+    24: ("half", "axle3", 0),
+    25: ("half", None, -DT_NS),
+    26: ("half", None, DT_NS),
+    27: ("half", None, 1),
+}
+EXPECTED_REJECTS = {"not_finite": 2, "negative": 1, "over_range": 1, "wrong_axle": 1,
+                    "stale": 1, "future": 1, "off_grid": 1}
+
+
+def short_scenario(directory: Path, **run) -> Path:
+    """The oil-spot stop from 6 m/s with the spot 12 m ahead: without a device the rear wheels
+    lock, the square-root device keeps them rolling; about 8 s of braking."""
+    data = {"run": {"v0": 6.0, "seed": 3, **run},
+            "patches": [{"name": "oil spot", "start_m": 12.0, "length_m": 4.7}],
+            "control": {"strategy": "root"}}
+    path = directory / "short.yaml"
+    path.write_text(yaml.safe_dump(data))
+    return path
+
+
+def descendants(pid: int) -> set[int]:
+    """Every living process below ``pid`` (from /proc)."""
+    children: dict[int, list[int]] = {}
+    for entry in os.listdir("/proc"):
+        if entry.isdigit():
+            try:
+                with open(f"/proc/{entry}/stat") as f:
+                    ppid = int(f.read().rsplit(")", 1)[1].split()[1])
+            except (OSError, IndexError, ValueError):
+                continue
+            children.setdefault(ppid, []).append(int(entry))
+    out, todo = set(), [pid]
+    while todo:
+        for child in children.get(todo.pop(), []):
+            out.add(child)
+            todo.append(child)
+    return out
+
+
+def alive(pid: int) -> bool:
+    """True while ``pid`` exists and is not a zombie."""
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            return f.read().rsplit(")", 1)[1].split()[0] != "Z"
+    except OSError:
+        return False
+
+
+def bad_controller() -> int:
+    """Serve an axle with half of p_h, sending the invalid commands of BAD_COMMANDS first."""
+    import rclpy
+    from rclpy.executors import ExternalShutdownException
+    from rclpy.node import Node
+    from sensor_msgs.msg import FluidPressure, JointState
+    from std_msgs.msg import String
+
+    from msg_defs import contract, convert
+
+    rclpy.init()
+    node = Node("bad_controller")
+    axle = node.declare_parameter("axle", 2).value
+    pub = node.create_publisher(FluidPressure, contract.COMMAND.for_axle(axle), contract.COMMAND.qos.profile())
+    state = {"t": None, "p_h": {}, "done": False}
+
+    def send(t_ns, value, frame):
+        msg = FluidPressure()
+        convert.set_stamp(msg.header.stamp, t_ns)
+        msg.header.frame_id = frame
+        msg.fluid_pressure = float(value)
+        pub.publish(msg)
+
+    def answer():
+        t = state["t"]
+        if t is None or t not in state["p_h"]:
+            return
+        half = 0.5 * state["p_h"].pop(t)
+        own = contract.AXLE_NAMES[axle - 1]
+        bad = BAD_COMMANDS.get(t // DT_NS)
+        if bad is not None:
+            value, frame, offset = bad
+            send(t + offset, half if value == "half" else value, frame or own)
+        send(t, half, own)
+        state["t"] = None
+
+    def on_slip(msg):
+        state["t"] = convert.stamp_to_ns(msg.header.stamp)
+        answer()
+
+    def on_p_h(msg):
+        state["p_h"][convert.stamp_to_ns(msg.header.stamp)] = msg.fluid_pressure
+        answer()
+
+    node.create_subscription(JointState, contract.SLIP.name, on_slip, contract.SLIP.qos.profile())
+    node.create_subscription(FluidPressure, contract.DISTRIBUTOR_PRESSURE.name, on_p_h,
+                             contract.DISTRIBUTOR_PRESSURE.qos.profile())
+    node.create_subscription(String, contract.END_OF_RUN.name, lambda m: state.update(done=True),
+                             contract.END_OF_RUN.qos.profile())
+    try:
+        while not state["done"]:
+            rclpy.spin_once(node, timeout_sec=0.2)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(bad_controller())
