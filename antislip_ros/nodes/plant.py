@@ -229,9 +229,12 @@ class Plant(GraphNode):
         if fault is not None:
             counts = self.rejected[contract.AXLE_NAMES[i]]
             counts[fault] = counts.get(fault, 0) + 1
-            self.get_logger().warning(
-                f"axle {axle}: command {value!r} stamped {t_ns} ns ({msg.header.frame_id!r}) "
-                f"rejected: {fault}", throttle_duration_sec=0.5)
+            text = (f"axle {axle}: command {value!r} stamped {t_ns} ns ({msg.header.frame_id!r}) "
+                    f"rejected: {fault} ({counts[fault]} so far)")
+            if counts[fault] == 1:  # the first of each reason always, then at most 2 per second
+                self.get_logger().warning(text)
+            else:
+                self.get_logger().warning(text, throttle_duration_sec=0.5)
             if fault == "stale" and self.failsafe[i] and self.expected[i]:
                 self._restore(i, "its controller answers again")
             return
