@@ -6,6 +6,7 @@ import math
 COLUMNS = (
     ("strategy", "strategy", "{}"),
     ("seed", "seed", "{}"),
+    ("stopped", "stopped", "{}"),
     ("stopping_distance_m", "stop [m]", "{:.2f}"),
     ("clean_rail_stopping_distance_m", "clean [m]", "{:.2f}"),
     ("stopping_distance_extension_pct", "ext [%]", "{:+.2f}"),

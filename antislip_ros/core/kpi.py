@@ -87,7 +87,7 @@ class KpiAccumulator:
                 "stopped": bool(stopped[k]),
                 "stopping_distance_m": float(distance[k]),
                 "braking_time_s": float(braking_time[k]),
-                "mean_deceleration_m_s2": float(self.v_start[k] / braking_time[k]) if braking_time[k] > 0 else None,
+                "mean_deceleration_m_s2": float(self.v_start[k] / braking_time[k]) if stopped[k] else None,
                 "adhesion_utilisation": _num(utilisation[k]),
                 "air_consumption_l": float(self.vented[k].sum()),
             })

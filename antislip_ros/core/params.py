@@ -33,7 +33,8 @@ class Spec:
     integer: bool = False
 
     def range_text(self) -> str:
-        return f"[{self.lo:g}, {self.hi:g}] {self.unit}".rstrip()
+        unit = "" if self.unit == "1" else f" {self.unit}"
+        return f"[{self.lo:g}, {self.hi:g}]{unit}"
 
 
 def check(name: str, value: object, spec: Spec) -> float:
@@ -41,11 +42,11 @@ def check(name: str, value: object, spec: Spec) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise ParameterError(
             f"{name}: expected a number in {spec.range_text()}, got {type(value).__name__} {value!r}")
-    if spec.integer and float(value) != int(value):
-        raise ParameterError(f"{name}: expected an integer in {spec.range_text()}, got {value!r}")
     x = float(value)
     if not math.isfinite(x):
         raise ParameterError(f"{name}: {value!r} is not finite; allowed {spec.range_text()}")
+    if spec.integer and x != int(x):
+        raise ParameterError(f"{name}: expected an integer in {spec.range_text()}, got {value!r}")
     if not spec.lo <= x <= spec.hi:
         raise ParameterError(f"{name}: {x:g} is outside the allowed range {spec.range_text()}")
     return int(x) if spec.integer else x

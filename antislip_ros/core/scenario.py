@@ -10,6 +10,7 @@ The built-in default is ``antislip_ros/scenarios/oil_spot.yaml``.
 from __future__ import annotations
 
 import copy
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Mapping
@@ -118,9 +119,6 @@ class Scenario:
                                  f"allowed: {', '.join(sorted(allowed))}")
         sections = {name: check_all(name, _mapping(name, data.get(name)), specs)
                     for name, specs in SECTIONS.items()}
-        track = sections["track"]
-        if not track["end_m"] > track["start_m"] + track["grid_step_m"]:
-            raise ParameterError("track.end_m must exceed track.start_m by at least one grid step")
         return cls(**sections, patches=_patches(data.get("patches", [])),
                    coupler=_coupler(data.get("coupler")), control=_control(data.get("control")))
 
@@ -164,13 +162,23 @@ def load_scenario(path=None) -> Scenario:
     except OSError as exc:
         raise ParameterError(f"scenario file {path}: {exc.strerror or exc}") from None
     try:
-        data = yaml.safe_load(text)
+        data = yaml.load(text, Loader=_Loader)
     except yaml.YAMLError as exc:
         raise ParameterError(f"scenario file {path}: not valid YAML: {exc}") from None
     try:
         return Scenario.from_dict(data)
     except ParameterError as exc:
         raise ParameterError(f"scenario file {path}: {exc}") from None
+
+
+class _Loader(yaml.SafeLoader):
+    """YAML with the YAML 1.2 float syntax too: ``3.8e5`` is a number, not a string."""
+
+
+_Loader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"^[-+]?(?:[0-9][0-9_]*)(?:\.[0-9_]*)?[eE][-+]?[0-9]+$"),
+    list("-+0123456789"))
 
 
 def _mapping(name, value):
@@ -193,7 +201,9 @@ def _patches(items) -> tuple:
     out = []
     for i, item in enumerate(items):
         item = dict(_mapping(f"patches[{i}]", item))
-        name = str(item.pop("name", f"patch {i}"))
+        name = item.pop("name", f"patch {i}")
+        if not isinstance(name, str):
+            raise ParameterError(f"patches[{i}].name: expected a string, got {type(name).__name__} {name!r}")
         patch = check_all(f"patches[{i}]", item, PATCH_SPECS)
         out.append({"name": name, **patch})
     return tuple(out)
@@ -226,10 +236,18 @@ def _control(value) -> dict:
         "measurement": _choice("control.measurement", value.get("measurement", "true"), MEASUREMENTS),
         "safety_timer_s": check("control.safety_timer_s", value.get("safety_timer_s", 7.0),
                                 control.CONTROLLER_SPECS["safety_timer_s"]),
-        "q": control.validate_q(strategy, _mapping("control.q", value.get("q"))),
+        "q": _prefixed("control.", control.validate_q, strategy, _mapping("control.q", value.get("q"))),
         "estimator": check_all("control.estimator", _mapping("control.estimator", value.get("estimator")),
                                estimator.ESTIMATOR_SPECS),
     }
+
+
+def _prefixed(prefix, check, *args):
+    """``check(*args)`` with ``prefix`` put before the key its error names."""
+    try:
+        return check(*args)
+    except ParameterError as exc:
+        raise ParameterError(f"{prefix}{exc}") from None
 
 
 def _flatten(data, prefix=""):

@@ -34,6 +34,7 @@ BODY_SIGN = 0.5 * np.array([1.0, 1.0, -1.0, -1.0])
 BOGIE_SIGN = np.array([1.0, -1.0, 1.0, -1.0])
 """Sign of the load transferred inside a bogie at each axle."""
 NEWTON_ITERATIONS = 1
+CROSSING_ITERATIONS = 6
 
 VEHICLE_SPECS = {
     "m_body": Spec("kg", 35200.0, 5000.0, 80000.0,
@@ -226,13 +227,23 @@ class Coach:
 
     # --- the step ---------------------------------------------------------------------------
     def _solve_slip(self, s0, accel, m, v_ref, load, p, guess):
-        """Backward Euler for the slip: s = s0 + h*(accel - F(s)/m) by Newton; returns (s, F(s)).
+        """Backward Euler for the slip: s = s0 + h*(accel - F(s)/m); returns (s, F(s)).
 
-        The force at the last iterate is carried to the root by its tangent (second-order small).
+        One Newton step from ``guess``; the force at the iterate is carried to the root by its
+        tangent (second-order small). Where the step crosses zero slip, across the creep curve's
+        steep middle, the tangent of the saturated branch is no guide: those elements restart from
+        zero slip and iterate to convergence (elementwise, so a batch gives what single runs give).
         """
+        s, f = self._newton(s0, accel, m, v_ref, load, p, guess, NEWTON_ITERATIONS)
+        crossing = (s * guess < 0.0) & (np.abs(guess) > 0.0)
+        if crossing.any():
+            s_c, f_c = self._newton(s0, accel, m, v_ref, load, p, np.zeros_like(s), CROSSING_ITERATIONS)
+            s, f = np.where(crossing, s_c, s), np.where(crossing, f_c, f)
+        return s, f
+
+    def _newton(self, s0, accel, m, v_ref, load, p, s, iterations):
         h = self.h
-        s = guess
-        for _ in range(NEWTON_ITERATIONS):
+        for _ in range(iterations):
             f, df = creep_force(s, v_ref, load, p, self.contact)
             step = (s - s0 - h * (accel - f / m)) / (1.0 + h * df / m)
             s = s - step
