@@ -160,7 +160,7 @@ BRAKE_DEMAND = Topic(
     "/brake_demand", "sensor_msgs/msg/FluidPressure",
     ("fluid_pressure = demanded cylinder pressure [Pa, gauge]",),
     STEP_QOS, PLANT, (DISTRIBUTOR, RECORDER),
-    "t_k",
+    "t_k, once the step's commands are in",
     "The driver's (scenario's) brake demand at t_k, which the distributor valve follows.")
 
 TRIBOLOGY = Topic(
@@ -225,7 +225,7 @@ DIAGNOSTICS = Topic(
          f"{n} [{u}]" for n, u, _ in DIAGNOSTIC_SCALARS + DIAGNOSTIC_PER_AXLE),
      "velocity = [], effort = []"),
     STEP_QOS, PLANT, (RECORDER,),
-    "t_k, after the step's commands are in",
+    "t_k, once the step's commands are in",
     "What the controllers do not need but an analysis does: with /wheelsets/slip, "
     "/wheelsets/joint_states, /wheelsets/adhesion_peak and /axleN/cylinder_pressure it gives "
     "every column of a run's trace.")
@@ -262,16 +262,18 @@ HANDSHAKE = (
     "subscriptions when one is expected) and it holds the tribology grid, the patches and "
     "p_h(t_0).",
     "Step k, lock-step: the plant publishes /wheelsets/slip, /wheelsets/joint_states and "
-    "/wheelsets/adhesion_peak stamped t_k, then /clock, /brake_demand, /axleN/cylinder_pressure.",
-    "The distributor valve, on /brake_demand stamped t_k, publishes p_h(t_{k+1}) stamped t_{k+1}.",
+    "/wheelsets/adhesion_peak stamped t_k.",
     "Each axle controller, once it holds p_h and its inputs stamped t_k (/wheelsets/slip, or "
     "/wheelsets/joint_states when it estimates the reference speed itself, and "
     "/wheelsets/adhesion_peak for the adaptive strategy), publishes its command stamped t_k on "
     "/axleN/cylinder_pressure_command.",
     "The plant, once it holds p_h(t_k) and a valid command stamped t_k from every axle not in "
-    "fail-safe, publishes /plant/diagnostics stamped t_k and advances to t_{k+1}. An axle whose "
-    "command has not come within the wall-time timeout brakes at p_h (fail-safe) until a valid "
-    "command from its controller arrives again.",
+    "fail-safe, publishes /brake_demand, /clock, /axleN/cylinder_pressure and /plant/diagnostics "
+    "stamped t_k and advances to t_{k+1}. An axle whose command has not come within the "
+    "wall-time timeout brakes at p_h (fail-safe) until a valid command from its controller "
+    "arrives again.",
+    "The distributor valve, on /brake_demand stamped t_k, publishes p_h(t_{k+1}) stamped t_{k+1} "
+    "(while the plant advances).",
     "Real-time: the plant steps on a wall-clock timer at the control period, applies the latest "
     "valid command of each axle (zero-order hold) and measures each command's age; an axle "
     "silent for longer than the timeout goes fail-safe the same way.",

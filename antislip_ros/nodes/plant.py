@@ -158,7 +158,8 @@ class Plant(GraphNode):
             m.header.frame_id = name
             self.cyl.append(m)
 
-    def _publish_state(self, k: int, t_ns: int, obs, demand_pa: float) -> None:
+    def _publish_state(self, t_ns: int, obs) -> None:
+        """What the controllers wait for: the state at t_k (the critical path)."""
         sec, nsec = divmod(t_ns, convert.NS_PER_S)
         for vec, pub, values in ((self.slip, self.pub_slip, (obs.creepage, obs.ang_acc)),
                                  (self.joint, self.pub_joint, (obs.omega,)),
@@ -168,6 +169,11 @@ class Plant(GraphNode):
             for view, value in zip(vec.views, values):
                 view[:] = value[0]
             pub.publish(vec.msg)
+
+    def _publish_outputs(self, k: int, t_ns: int, obs, demand_pa, command, p_h, failsafe) -> None:
+        """The rest of step k, once its commands are in: the brake demand (so the distributor
+        computes p_h(t_{k+1}) while the coach advances), /clock, cylinder pressures, diagnostics."""
+        sec, nsec = divmod(t_ns, convert.NS_PER_S)
         self.demand.header.stamp.sec, self.demand.header.stamp.nanosec = sec, nsec
         self.demand.fluid_pressure = demand_pa
         self.pub_demand.publish(self.demand)
@@ -178,10 +184,8 @@ class Plant(GraphNode):
             msg.header.stamp.sec, msg.header.stamp.nanosec = sec, nsec
             msg.fluid_pressure = float(obs.p_cyl[0, i])
             pub.publish(msg)
-
-    def _publish_diagnostics(self, t_ns, obs, command, p_h, failsafe) -> None:
         stamp = self.diag.msg.header.stamp
-        stamp.sec, stamp.nanosec = divmod(t_ns, convert.NS_PER_S)
+        stamp.sec, stamp.nanosec = sec, nsec
         self.diag.views[0][:] = convert.diagnostics_values(
             {"x": obs.x[0], "v": obs.v[0], "p_h": p_h, "stopped": float(obs.stopped[0]),
              "stop_time": obs.stop_time[0], "stop_x": obs.stop_x[0]},
@@ -340,7 +344,7 @@ class Plant(GraphNode):
             waiting = self.expected & ~self.failsafe
             self.missing = int(waiting.sum())
             self.starts[k] = self.publish_wall[k] = time.monotonic()
-            self._publish_state(k, t_ns, obs, demand(scenario, k * self.dt))
+            self._publish_state(t_ns, obs)
             if self.mode == "lockstep":
                 self._wait_lockstep(executor, t_ns)
             else:
@@ -349,7 +353,7 @@ class Plant(GraphNode):
             self._commands(waiting, p_h, t_ns, command, failsafe_now)
             p_h_arr = np.array([p_h])
             acc.update(obs, command[None, :], p_h_arr)
-            self._publish_diagnostics(t_ns, obs, command, p_h, failsafe_now)
+            self._publish_outputs(k, t_ns, obs, demand(scenario, k * self.dt), command, p_h, failsafe_now)
             if rows is not None:
                 rows.append((obs, command.copy(), p_h))
             if obs.stopped.all() or k == self.steps:
