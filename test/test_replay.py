@@ -2,7 +2,6 @@
 from __future__ import annotations
 
 import json
-import statistics
 import subprocess
 import sys
 import textwrap
@@ -107,20 +106,24 @@ def _replay(bag, *options):
                                 stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     try:
         wait_for_line(listener, "listening")
-        player = subprocess.run([sys.executable, "-c", REPLAY, str(bag), "--delay", "1.5",
-                                 *options], env=env, cwd=REPO, capture_output=True, text=True,
+        player = subprocess.run([sys.executable, "-c", REPLAY, str(bag), "--delay", "1.0",
+                                 "--wait-subscribers", "30", *options], env=env, cwd=REPO, capture_output=True, text=True,
                                 timeout=60)
         out, _ = listener.communicate(timeout=60)
     finally:
         listener.kill()
     assert player.returncode == 0, player.stdout + player.stderr
+    assert "no subscriber" not in player.stdout
     return json.loads(out.strip().splitlines()[-1]), player.stdout
 
 
+SKIP = 10  # the first messages may arrive in a burst while discovery completes
+
+
 def _interval(got) -> float:
-    """Median spacing of the received /a messages [s] (robust to a discovery burst at start)."""
-    times = [t for _, t in got["/a"]]
-    return statistics.median(b - a for a, b in zip(times, times[1:]))
+    """Mean spacing of the received /a messages after the first ``SKIP`` [s]."""
+    times = [t for _, t in got["/a"]][SKIP:]
+    return (times[-1] - times[0]) / (len(times) - 1)
 
 
 def test_replay_in_log_timing_republishes_values_and_clock(bag):

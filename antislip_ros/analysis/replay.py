@@ -41,6 +41,9 @@ def add_replay_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--delay", type=float, default=1.0,
                         help="wall time to wait for subscribers to be discovered before the "
                              "first message [s] (default 1.0)")
+    parser.add_argument("--wait-subscribers", type=float, default=0.0, metavar="S",
+                        help="first wait up to S seconds until every replayed topic has a "
+                             "subscriber (default 0: do not wait)")
 
 
 def _clock_ns(raw: bytes, store) -> int:
@@ -89,6 +92,15 @@ def _message_class(type_name: str):
     return getattr(importlib.import_module(f"{package}.{kind}"), name)
 
 
+def _wait_for_subscribers(pubs: dict, timeout: float) -> None:
+    end = time.monotonic() + timeout
+    while time.monotonic() < end and any(p.get_subscription_count() < 1 for p in pubs.values()):
+        time.sleep(0.01)
+    missing = sorted(t for t, p in pubs.items() if p.get_subscription_count() < 1)
+    if timeout > 0 and missing:
+        print(f"replay: no subscriber after {timeout:g} s on {', '.join(missing)}; replaying anyway")
+
+
 def run_replay(args: argparse.Namespace) -> int:
     """Replay ``args.bag``; returns the exit code."""
     import rclpy  # noqa: PLC0415  (the report and this module's schedule need no rclpy)
@@ -123,6 +135,7 @@ def run_replay(args: argparse.Namespace) -> int:
             timed = [c for c in reader.connections
                      if c.topic in wanted or (args.timing == "sim" and c.topic == CLOCK)]
             stream = ((c.topic, t, raw) for c, t, raw in reader.messages(connections=timed))
+            _wait_for_subscribers(pubs, args.wait_subscribers)
             time.sleep(max(0.0, args.delay))
             start = time.monotonic()
             for offset, topic, raw in schedule(stream, args.rate, args.timing):
