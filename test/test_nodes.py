@@ -16,6 +16,7 @@ from antislip_ros.core.scenario import load_scenario
 from antislip_ros.core.simulate import make_controller
 from antislip_ros.core.tribology import realise
 from msg_defs import contract, convert
+from conftest import REPO
 
 DT_NS = 10_000_000
 
@@ -209,3 +210,22 @@ def test_out_of_range_parameter_stops_the_node_with_a_clear_error(ros_env):
                           text=True, timeout=60)
     assert done.returncode != 0
     assert "distributor.filling_time" in done.stderr
+
+
+def test_installed_parameter_file_is_the_default_scenario(ros_env):
+    import rclpy
+
+    from antislip_ros.nodes.plant import Plant
+    from antislip_ros.nodes.scenario_params import default_parameter_file
+
+    path = REPO / "config" / "default.yaml"
+    assert path.read_text() == default_parameter_file(), \
+        "regenerate: python -m antislip_ros.nodes.scenario_params > config/default.yaml"
+    rclpy.init(args=["--ros-args", "--params-file", str(path)])
+    try:
+        plant = Plant()
+        assert plant.scenario.flat() == load_scenario(None).flat()
+        assert plant.mode == "lockstep" and plant.clock_period == 0.1
+        plant.destroy_node()
+    finally:
+        rclpy.shutdown()

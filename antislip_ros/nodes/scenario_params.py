@@ -86,3 +86,41 @@ def declare_scenario(node, prefixes: tuple[str, ...] | None = None) -> Scenario:
     node.declare_parameters("", [(k, flat[k], descriptor_for(k, flat[k], strategy)) for k in names])
     values = {k: _plain(node.get_parameter(k).value) for k in names}
     return Scenario.from_flat({**flat, **values, "control.strategy": strategy})
+
+
+def parameter_tree(scenario: Scenario) -> dict:
+    """The flat parameters of ``scenario`` nested by their dots, as a ROS parameter file holds them.
+    Empty lists are left out: a parameter file cannot give an empty array its type."""
+    tree: dict = {}
+    for name, value in scenario.flat().items():
+        if isinstance(value, list) and not value:
+            continue
+        node = tree
+        *parents, leaf = name.split(".")
+        for part in parents:
+            node = node.setdefault(part, {})
+        node[leaf] = value
+    return tree
+
+
+_HEADER = """\
+# ROS parameters of the default scenario (the paper's oil-spot stop) for every node of the graph:
+#   ros2 run antislip_ros plant --ros-args --params-file <share>/antislip_ros/config/default.yaml
+# Each value's unit, source and allowed range are in its parameter descriptor and in
+# antislip_ros/core. Written by `python -m antislip_ros.nodes.scenario_params` from the built-in
+# scenario (test/test_nodes.py checks that the two agree).
+"""
+
+
+def default_parameter_file() -> str:
+    """The text of config/default.yaml: every node's scenario parameters, the plant's run settings."""
+    import yaml
+    doc = {"/**": {"ros__parameters": {"scenario_file": "", **parameter_tree(load_scenario(None))}},
+           "/plant": {"ros__parameters": {"timing_mode": "lockstep", "command_timeout": 1.0,
+                                          "discovery_timeout": 30.0, "clock_period": 0.1,
+                                          "controller_axles": [1, 2, 3, 4]}}}
+    return _HEADER + yaml.safe_dump(doc, sort_keys=False)
+
+
+if __name__ == "__main__":
+    print(default_parameter_file(), end="")

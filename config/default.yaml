@@ -1,0 +1,108 @@
+# ROS parameters of the default scenario (the paper's oil-spot stop) for every node of the graph:
+#   ros2 run antislip_ros plant --ros-args --params-file <share>/antislip_ros/config/default.yaml
+# Each value's unit, source and allowed range are in its parameter descriptor and in
+# antislip_ros/core. Written by `python -m antislip_ros.nodes.scenario_params` from the built-in
+# scenario (test/test_nodes.py checks that the two agree).
+/**:
+  ros__parameters:
+    scenario_file: ''
+    run:
+      v0: 22.22
+      dt: 0.01
+      substeps: 2
+      max_time: 120.0
+      seed: 1
+      demand_pressure: 380000.0
+      demand_start: 0.0
+    vehicle:
+      m_body: 35200.0
+      m_bogie: 3200.0
+      m_wheelset: 1600.0
+      J_wheelset: 110.0
+      wheel_radius: 0.46
+      axle_spacing: 2.5
+      bogie_distance: 19.0
+      h_body: 1.8
+      h_secondary: 0.9
+      h_bogie: 0.6
+      k_guidance: 10000000.0
+      c_guidance: 25000.0
+      k_secondary: 5000000.0
+      c_secondary: 50000.0
+      resistance_c0: 0.0015
+      resistance_c2: 2.5e-06
+      load_sigma: 0.05
+      load_correlation_length: 2.0
+    brake:
+      pad_friction: 0.35
+      friction_radius: 0.25
+      discs_per_axle: 2
+      return_pressure: 20000.0
+      clamp_gain: 0.050278
+      static_hold: 1.0
+    distributor:
+      p_max: 380000.0
+      filling_time: 4.0
+      release_time: 17.0
+    cylinder:
+      volume: 0.0015
+      vent_rate: 1000000.0
+      refill_rate: 400000.0
+      time_constant: 0.03
+    adhesion:
+      contact_stiffness_N: 9700000.0
+      v_min: 0.1
+    track:
+      start_m: -40.0
+      end_m: 800.0
+      grid_step_m: 0.5
+      correlation_length_m: 10.0
+      base_mu_0: 0.55
+      base_k_A: 1.0
+      base_k_S: 0.4
+      base_A: 0.4
+      base_B: 0.6
+      sigma_mu_0: 0.08
+      sigma_k_A: 0.1
+      sigma_k_S: 0.1
+      sigma_A: 0.0
+      sigma_B: 0.0
+    patches:
+      '0':
+        name: oil spot
+        start_m: 245.0
+        length_m: 4.7
+        edge_m: 0.1
+        mu_0: 0.06
+        k_A: 0.3
+        k_S: 0.1
+        A: 0.4
+        B: 0.2
+    control:
+      strategy: root
+      measurement: 'true'
+      safety_timer_s: 7.0
+      q:
+        nu_0: -0.04
+        eps_0: -10.0
+        c: 1.0
+        lambda_nu: 2687005.7685088804
+        lambda_eps: 169941.16628998402
+        n: 2.0
+      estimator:
+        wheel_radius: 0.46
+        speed_resolution: 0.01
+        max_ref_decel: 1.8
+        min_speed: 0.5
+        acc_filter_time: 0.02
+/plant:
+  ros__parameters:
+    timing_mode: lockstep
+    command_timeout: 1.0
+    discovery_timeout: 30.0
+    clock_period: 0.1
+    controller_axles:
+    - 1
+    - 2
+    - 3
+    - 4
