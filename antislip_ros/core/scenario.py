@@ -29,8 +29,10 @@ RUN_SPECS = {
     "v0": Spec("m/s", 22.22, 1.0, 70.0, "80 km/h; see the default scenario file for the choice",
                "speed when braking starts"),
     "dt": Spec("s", 0.01, 1e-3, 0.1, "10 ms, a common WSP control period (typical)", "control period"),
-    "substeps": Spec("1", 4, 1, 50, "2.5 ms integration step: well inside the 13 Hz guidance mode",
-                     "integration substeps per control period", integer=True),
+    "substeps": Spec("1", 2, 1, 50,
+                     "5 ms integration step: h*omega = 0.4 for the 13 Hz guidance mode (stable below 2); "
+                     "on the default stop every strategy's stopping distance agrees with 16 substeps "
+                     "to 0.1 m", "integration substeps per control period", integer=True),
     "max_time": Spec("s", 120.0, 1.0, 1200.0, "far beyond any service stop from 250 km/h",
                      "simulated time after which a run ends without standstill"),
     "seed": Spec("1", 1, 0, 2**31 - 1, "any", "seed of the tribology field and wheel-load fluctuation",
