@@ -4,6 +4,7 @@
     antislip run      ...   the ROS 2 node graph (see ``antislip run --help``)
     antislip report   BAG [BAG ...]
     antislip replay   BAG [--rate R] [--topics ...]
+    antislip recover  BAG
 """
 from __future__ import annotations
 
@@ -20,6 +21,8 @@ COMMANDS = {
                "KPI table, JSON and plots from recordings"),
     "replay": ("antislip_ros.analysis.replay", "add_replay_arguments", "run_replay",
                "republish a recording with its timing and /clock"),
+    "recover": ("antislip_ros.recording.recover", "add_recover_arguments", "run_recover",
+                "make a recording cut by a crash readable again"),
 }
 
 
