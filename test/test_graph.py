@@ -86,9 +86,10 @@ def test_lockstep_equals_the_core_and_repeats(ros_env, tmp_path):
 
 def test_killed_controller_goes_failsafe_and_the_run_completes(ros_env, tmp_path):
     import rclpy
+    from rclpy.experimental import EventsExecutor
     from sensor_msgs.msg import FluidPressure
 
-    from msg_defs import contract
+    from msg_defs import contract, convert
 
     scenario = load_scenario(short_scenario(tmp_path))
     trace_file = tmp_path / "kill.npz"
@@ -96,18 +97,23 @@ def test_killed_controller_goes_failsafe_and_the_run_completes(ros_env, tmp_path
     work.mkdir()
     rclpy.init()
     node = rclpy.create_node("kill_watch")
-    seen = []
-    node.create_subscription(FluidPressure, contract.COMMAND.for_axle(3), seen.append,
+    latest = [0]  # newest stamp [ns] of a command of axle 3
+    node.create_subscription(FluidPressure, contract.COMMAND.for_axle(3),
+                             lambda m: latest.__setitem__(0, convert.stamp_to_ns(m.header.stamp)),
                              contract.COMMAND.qos.profile())
+    executor = EventsExecutor()
+    executor.add_node(node)
     try:
         with open(tmp_path / "graph.log", "w") as log:
             run = graph.start_graph(scenario, work, output=log, command_timeout=0.3,
-                                    params_files=[_plant_params(tmp_path, trace_file=str(trace_file))])
+                                    params_files=[_plant_params(tmp_path, trace_file=str(trace_file),
+                                                                settle_time=2.0)])
             victim = next(c for c in run.children if c.name == "axle_controller_3")
             deadline = time.monotonic() + 90
-            while len(seen) < 150 and time.monotonic() < deadline:
-                rclpy.spin_once(node, timeout_sec=0.1)
-            assert len(seen) >= 150, (tmp_path / "graph.log").read_text()[-3000:]
+            while latest[0] < 1.5e9 and time.monotonic() < deadline:
+                executor.spin_once(timeout_sec=0.05)
+            assert latest[0] >= 1.5e9, (latest, node.count_publishers(contract.COMMAND.for_axle(3)),
+                                        (tmp_path / "graph.log").read_text()[-3000:])
             victim.proc.kill()
             report = graph.wait_graph(run)
     finally:
@@ -117,9 +123,9 @@ def test_killed_controller_goes_failsafe_and_the_run_completes(ros_env, tmp_path
     events = report["failsafe_events"]
     assert [e["axle"] for e in events] == [3] and events[0]["event"] == "failsafe"
     t_fail = events[0]["t_s"]
-    assert t_fail >= 1.4
+    assert t_fail >= 1.5
     trace = np.load(trace_file)
-    after = trace["t"] > t_fail
+    after = trace["t"] >= t_fail - 1e-9
     np.testing.assert_array_equal(trace["p_cmd"][0, after, 2], trace["p_h"][0, after])
     assert "failsafe" in (tmp_path / "graph.log").read_text()
 
