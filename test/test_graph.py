@@ -84,6 +84,18 @@ def test_lockstep_equals_the_core_and_repeats(ros_env, tmp_path):
         np.testing.assert_allclose(trace[field], core.trace[field], rtol=1e-9, atol=1e-12, err_msg=field)
 
 
+def test_lockstep_adaptive_on_estimated_speeds_equals_the_core(ros_env, tmp_path):
+    """Controllers fed /wheelsets/joint_states (own reference speed) and /wheelsets/adhesion_peak."""
+    scenario = load_scenario(short_scenario(tmp_path)).replace(
+        control={"strategy": "adaptive", "q": {}, "measurement": "estimated"})
+    report, trace, _ = _run(tmp_path, scenario)
+    core = simulate(scenario, record=True)
+    _assert_close(report["kpi"], core.kpis[0])
+    assert core.kpis[0]["air_consumption_l"] > 0.0
+    for field in COMPARED:
+        np.testing.assert_allclose(trace[field], core.trace[field], rtol=1e-9, atol=1e-12, err_msg=field)
+
+
 def test_killed_controller_goes_failsafe_and_the_run_completes(ros_env, tmp_path):
     import rclpy
     from rclpy.experimental import EventsExecutor
