@@ -124,7 +124,9 @@ def main() -> None:
                    executor=args.executor)["timing"]
     lat = ", ".join(f"{a} {v['median']:.2f}/{v['p99']:.2f}" for a, v in rt["latency_ms"].items() if v["n"])
     print(f"real-time graph at {1e3 / dt_ms:g} Hz for {args.realtime_s:g} s: period jitter p99 "
-          f"{rt['period_jitter_p99_ms']:.3f} ms, start lateness p99 {rt['start_lateness_p99_ms']:.3f} ms, "
+          f"{rt['period_jitter_p99_ms']:.3f} ms (the state's publication; the tick itself: lateness p99 "
+          f"{rt['tick_lateness_p99_ms']:.3f} ms), state published p99 {rt['start_lateness_p99_ms']:.3f} ms "
+          f"after its tick, "
           f"missed deadlines {sum(rt['missed_deadlines'].values())}, command latency median/p99 [ms]: {lat}")
 
 

@@ -333,6 +333,7 @@ class Plant(GraphNode):
         failsafe_now = np.zeros(N_AXLES)
         self.wall0 = time.monotonic()
         self.starts = np.full(self.steps + 1, np.nan)
+        self.wakes = np.full(self.steps + 1, np.nan)
         k = 0
         for k in range(self.steps + 1):
             t_ns = k * self.dt_ns
@@ -349,6 +350,7 @@ class Plant(GraphNode):
                 self._wait_lockstep(executor, t_ns)
             else:
                 self._sleep_until(executor, self.wall0 + (k + 1) * self.dt)
+                self.wakes[k] = time.monotonic()
             p_h = self._p_h_at(t_ns, p_h)
             self._commands(waiting, p_h, t_ns, command, failsafe_now)
             p_h_arr = np.array([p_h])
@@ -434,8 +436,10 @@ class Plant(GraphNode):
             starts = self.starts[:steps]
             period = np.diff(starts)
             late = starts - (self.wall0 + self.dt * np.arange(steps))
+            tick_late = self.wakes[:steps - 1] - (self.wall0 + self.dt * np.arange(1, steps))
             out["period_jitter_p99_ms"] = float(1e3 * np.percentile(np.abs(period - self.dt), 99))
             out["start_lateness_p99_ms"] = float(1e3 * np.percentile(late, 99))
+            out["tick_lateness_p99_ms"] = float(1e3 * np.percentile(tick_late, 99))
             out["missed_deadlines"] = {n: int(m) for n, m in zip(contract.AXLE_NAMES, self.missed)}
             out["latency_ms"] = {
                 n: ({"n": len(lat), "median": float(1e3 * np.median(lat)),
