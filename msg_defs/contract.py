@@ -134,7 +134,8 @@ JOINT_STATES = Topic(
 
 COMMAND = Topic(
     "/axle{axle}/cylinder_pressure_command", "sensor_msgs/msg/FluidPressure",
-    ("fluid_pressure = commanded cylinder pressure [Pa, gauge], 0 <= p <= p_max",
+    ("fluid_pressure = commanded cylinder pressure [Pa, gauge], 0 <= p <= p_max = the larger of "
+     "distributor.p_max and 3.8 bar",
      "header.frame_id = 'axleN'", "variance = 0"),
     STEP_QOS, _CTRL, (PLANT, RECORDER),
     "t_k of the state it answers",
@@ -232,8 +233,8 @@ DIAGNOSTICS = Topic(
 
 SCENARIO = Topic(
     "/run/scenario", "std_msgs/msg/String",
-    ("data = the run's scenario as YAML (sections run, vehicle, brake, pneumatics, adhesion, "
-     "track, control; seed and strategy included)",),
+    ("data = the run's scenario as YAML (sections run, vehicle, brake, distributor, cylinder, "
+     "adhesion, track, patches, coupler, control; seed and strategy included)",),
     LATCHED_QOS, PLANT, (RECORDER,),
     "unstamped; once, before step 0",
     "The complete configuration of the run, so a recording can reproduce it.")
@@ -252,9 +253,10 @@ TOPICS = (CLOCK, SLIP, JOINT_STATES, ADHESION_PEAK, COMMAND, CYLINDER, DISTRIBUT
 
 STEP_RULE = (
     "A stamp identifies its step: k = stamp_ns / dt_ns with stamp_ns = sec * 10^9 + nanosec; a "
-    "stamp that is not a whole multiple of dt_ns is off the grid. A command stamped for an "
-    "earlier step than the plant's current one is stale, for a later one is future; both are "
-    "rejected and counted, like a duplicate state a controller has already answered.")
+    "stamp that is not a whole multiple of dt_ns is off the grid. A command stamped for a later "
+    "step than the plant's current one is future; in lock-step one for an earlier step is stale, "
+    "in real time one not newer than the axle's last accepted command (a late command is held). "
+    "Such commands are rejected and counted; a controller ignores a state it has already answered.")
 
 HANDSHAKE = (
     "Before step 0 the plant waits until every expected participant is matched (the controllers' "
