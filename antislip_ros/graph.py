@@ -76,9 +76,6 @@ class GraphRun:
     children: list = field(default_factory=list)
     workdir: Path | None = None
 
-    def alive(self):
-        return [c for c in self.children if c.proc.poll() is None]
-
     def stop(self, names=None) -> None:
         """SIGINT, then SIGTERM, then SIGKILL to the process groups of the children in ``names``."""
         targets = [c for c in self.children if names is None or c.name in names]
