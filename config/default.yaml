@@ -106,3 +106,21 @@
     - 2
     - 3
     - 4
+/track_tribology:
+  ros__parameters:
+    use_sim_time: true
+/distributor_valve:
+  ros__parameters:
+    use_sim_time: true
+/axle_controller_1:
+  ros__parameters:
+    use_sim_time: true
+/axle_controller_2:
+  ros__parameters:
+    use_sim_time: true
+/axle_controller_3:
+  ros__parameters:
+    use_sim_time: true
+/axle_controller_4:
+  ros__parameters:
+    use_sim_time: true

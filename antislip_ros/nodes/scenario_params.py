@@ -115,10 +115,15 @@ _HEADER = """\
 def default_parameter_file() -> str:
     """The text of config/default.yaml: every node's scenario parameters, the plant's run settings."""
     import yaml
+
+    from msg_defs import contract
     doc = {"/**": {"ros__parameters": {"scenario_file": "", **parameter_tree(load_scenario(None))}},
-           "/plant": {"ros__parameters": {"timing_mode": "lockstep", "command_timeout": 1.0,
-                                          "discovery_timeout": 30.0, "clock_period": 0.1,
-                                          "controller_axles": [1, 2, 3, 4]}}}
+           f"/{contract.PLANT}": {"ros__parameters": {
+               "timing_mode": "lockstep", "command_timeout": 1.0, "discovery_timeout": 30.0,
+               "clock_period": 0.1, "controller_axles": list(contract.AXLES)}}}
+    for name in (contract.TRACK, contract.DISTRIBUTOR,
+                 *(contract.CONTROLLER.format(axle=a) for a in contract.AXLES)):
+        doc[f"/{name}"] = {"ros__parameters": {"use_sim_time": True}}
     return _HEADER + yaml.safe_dump(doc, sort_keys=False)
 
 
