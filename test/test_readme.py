@@ -1,0 +1,13 @@
+"""The README states the handshake the contract defines."""
+from pathlib import Path
+
+from msg_defs import contract
+
+README = Path(__file__).resolve().parents[1] / "README.md"
+
+
+def test_readme_handshake_section_is_the_contracts():
+    text = README.read_text(encoding="utf-8")
+    begin, end = "<!-- handshake:begin -->", "<!-- handshake:end -->"
+    assert begin in text and end in text
+    assert text.split(begin, 1)[1].split(end, 1)[0].strip() == contract.markdown_handshake().strip()
