@@ -79,7 +79,7 @@ class Plant(GraphNode):
             self, "discovery_timeout", 30.0, 0.1, 3600.0,
             "wall time [s] to wait for every participant before step 0")
         self.settle_time = _float_param(
-            self, "settle_time", 0.2, 0.0, 10.0,
+            self, "settle_time", 0.5, 0.0, 10.0,
             "wall time [s] between discovery and step 0, for every peer to match back")
         d = descriptor("axles whose controllers are expected; the others brake at p_h "
                        "from the start", kind=ParameterType.PARAMETER_INTEGER_ARRAY)
