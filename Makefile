@@ -10,7 +10,7 @@ BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
 # The command `make demo` runs: `antislip $(DEMO_ARGS)`.
-DEMO_ARGS ?= simulate --strategy all
+DEMO_ARGS ?= run
 PYTEST_ARGS ?=
 
 ROS_WHEELS := "ros-rclpy>=9.1,<10" ros-std-msgs ros-sensor-msgs ros-rosgraph-msgs \

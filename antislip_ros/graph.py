@@ -50,7 +50,10 @@ def add_run_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--external-controller", type=int, action="append", default=[], metavar="N",
                         choices=contract.AXLES, help="do not start axle N's controller; an outside "
                         "process serves it (repeatable)")
-    parser.add_argument("--output", default=".", metavar="DIR", help="directory of the recording")
+    parser.add_argument("--output", default="runs", metavar="DIR",
+                        help="directory the recording (a rosbag2 bag directory) goes into")
+    parser.add_argument("--bag-name", default="", metavar="NAME",
+                        help="name of the bag directory under --output (default: strategy, seed and time)")
     parser.add_argument("--no-record", action="store_true", help="do not record the run")
     parser.add_argument("--command-timeout", type=float, default=1.0, metavar="S",
                         help="wall time a controller may stay silent before its axle goes fail-safe")
@@ -146,10 +149,14 @@ def write_params(workdir: Path, scenario: Scenario, *, mode: str, record: bool,
 
 
 def start_graph(scenario: Scenario, workdir: Path, *, mode: str = "lockstep", external=(),
-                record_dir: str | None = None, params_files=(), command_timeout: float = 1.0,
-                discovery_timeout: float = 60.0, executor: str = "events",
-                output=None) -> GraphRun:
-    """Start every node of the graph as a child process; ``output`` receives their output."""
+                record_dir: str | None = None, bag_name: str = "", params_files=(),
+                command_timeout: float = 1.0, discovery_timeout: float = 60.0,
+                executor: str = "events", output=None) -> GraphRun:
+    """Start every node of the graph as a child process; ``output`` receives their output.
+
+    With ``record_dir`` the recorder writes the bag ``record_dir/bag_name`` (a fresh name when
+    ``bag_name`` is empty); a recorder that fails ends the run.
+    """
     params = write_params(workdir, scenario, mode=mode, record=record_dir is not None,
                           command_timeout=command_timeout, discovery_timeout=discovery_timeout,
                           executor=executor)
@@ -165,8 +172,9 @@ def start_graph(scenario: Scenario, workdir: Path, *, mode: str = "lockstep", ex
         info = workdir / "run_info.json"
         info.write_text(json.dumps({"scenario": scenario.flat(), "strategy": scenario.strategy,
                                     "seed": scenario.run["seed"], "mode": mode}))
-        nodes.append((contract.RECORDER, contract.RECORDER, ["-p", f"output_dir:={record_dir}",
-                                                           "-p", f"run_info_file:={info}"], False))
+        nodes.append((contract.RECORDER, contract.RECORDER,
+                      ["-p", f"output_dir:={record_dir}", "-p", f"run_info_file:={info}",
+                       *(["-p", f"bag_name:={bag_name}"] if bag_name else [])], True))
     nodes.append((contract.PLANT, "plant", [], True))
     run = GraphRun(workdir=workdir)
     stdout = output if output is not None else sys.stderr
@@ -198,10 +206,16 @@ def wait_graph(run: GraphRun, stop_requested=lambda: False, poll_s: float = 0.1)
         others = [c for c in run.children if c.name != contract.RECORDER]
         _wait_all(others, STOP_GRACE_S[0])
         report_file = run.workdir / "report.json"
-        return json.loads(report_file.read_text()) if report_file.is_file() else None
+        report = json.loads(report_file.read_text()) if report_file.is_file() else None
     finally:
         run.stop([c.name for c in run.children if c.name != contract.RECORDER])
         run.stop([contract.RECORDER])
+    recorder = next((c for c in run.children if c.name == contract.RECORDER), None)
+    if recorder is not None and recorder.proc.returncode != 0:
+        print(f"antislip run: {contract.RECORDER} exited with code {recorder.proc.returncode}: "
+              "the recording is incomplete", file=sys.stderr)
+        return None
+    return report
 
 
 def launch(scenario: Scenario, **options) -> dict | None:
@@ -216,18 +230,23 @@ def run_graph(args) -> int:
     scenario = scenario_from_args(args)
     if not (1e-3 <= args.command_timeout <= 600 and 0.1 <= args.discovery_timeout <= 3600):
         raise ParameterError("--command-timeout must be in [0.001, 600] s, --discovery-timeout in [0.1, 3600] s")
-    record_dir = None
+    record_dir, bag = None, None
     if not args.no_record:
-        record_dir = str(Path(args.output).resolve())
-        Path(record_dir).mkdir(parents=True, exist_ok=True)
-        if not os.access(record_dir, os.W_OK):
-            raise ParameterError(f"--output {record_dir}: directory is not writable")
+        from .recording import RecordingError, prepare_bag_dir
+        record_dir = Path(args.output).resolve()
+        bag = record_dir / (args.bag_name or f"{scenario.strategy}_seed{scenario.run['seed']}_"
+                            f"{time.strftime('%Y%m%d_%H%M%S')}")
+        try:
+            prepare_bag_dir(bag)  # writable, with space, before anything starts
+        except RecordingError as exc:
+            raise ParameterError(f"--output: {exc}") from None
     signals = []
     previous = {s: signal.signal(s, lambda n, _f: signals.append(n)) for s in (signal.SIGINT, signal.SIGTERM)}
     try:
         with tempfile.TemporaryDirectory(prefix="antislip_run_") as tmp:
             run = start_graph(scenario, Path(tmp), mode=args.mode, external=args.external_controller,
-                              record_dir=record_dir, params_files=args.params_file,
+                              record_dir=record_dir and str(record_dir), bag_name=bag and bag.name,
+                              params_files=args.params_file,
                               command_timeout=args.command_timeout,
                               discovery_timeout=args.discovery_timeout, executor=args.executor)
             report = wait_graph(run, lambda: bool(signals))
@@ -248,6 +267,29 @@ def run_graph(args) -> int:
         from .summary import print_summary
         print_summary([report["kpi"]], per_axle=True)
         print(graph_summary(report))
+    if bag is not None:
+        return _report_beside(bag, report["kpi"], quiet=args.json)
+    return 0
+
+
+def _report_beside(bag: Path, kpi: dict, quiet: bool) -> int:
+    """Write the report's JSON and plots into the bag directory, from the recording alone."""
+    from .analysis.bag_reader import BagError
+    from .analysis.bag_trace import TraceError
+    from .analysis.report import load_run, write_report
+    try:
+        run = load_run(bag)
+    except (BagError, TraceError, ValueError) as exc:
+        print(f"antislip run: the recording {bag} cannot be read back: {exc}", file=sys.stderr)
+        return 1
+    written = write_report([run], bag)
+    if run.kpis["stopping_distance_m"] != kpi["stopping_distance_m"]:
+        print(f"antislip run: the recording's stopping distance {run.kpis['stopping_distance_m']} m "
+              f"differs from the plant's {kpi['stopping_distance_m']} m", file=sys.stderr)
+        return 1
+    if not quiet:
+        print(f"recording: {bag}")
+        print("plots:     " + "\n           ".join(str(p) for p in written))
     return 0
 
 

@@ -127,6 +127,13 @@ def _output_dir(args, runs: list[RecordedRun]) -> Path:
     return runs[0].bag if len(runs) == 1 else runs[0].bag.parent / "comparison"
 
 
+def write_report(runs: list[RecordedRun], out: Path, plot: bool = True) -> list[Path]:
+    """Write ``report.json`` and, if ``plot``, the PNG plots into ``out``; the PNG paths."""
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "report.json").write_text(json.dumps([r.kpis for r in runs], indent=1) + "\n")
+    return plots.write_all([plots.Run(r.label, r.trace, r.scenario) for r in runs], out) if plot else []
+
+
 def run_report(args: argparse.Namespace) -> int:
     """Report on ``args.bags``; returns the exit code."""
     try:
@@ -135,11 +142,8 @@ def run_report(args: argparse.Namespace) -> int:
         print(f"report: {exc}", file=sys.stderr)
         return 1
     out = _output_dir(args, runs)
-    out.mkdir(parents=True, exist_ok=True)
+    written = write_report(runs, out, plot=not args.no_plots)
     kpis = [r.kpis for r in runs]
-    (out / "report.json").write_text(json.dumps(kpis, indent=1) + "\n")
-    written = [] if args.no_plots else plots.write_all(
-        [plots.Run(r.label, r.trace, r.scenario) for r in runs], out)
     if args.json:
         print(json.dumps(kpis, indent=1))
     else:

@@ -1,0 +1,51 @@
+"""``antislip run`` as a user starts it: recording, the report beside it, and bad output paths."""
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from antislip_ros.analysis.report import load_run
+from antislip_ros.core.scenario import load_scenario
+from antislip_ros.core.simulate import simulate
+from test_graph_helpers import short_scenario
+
+PNG = b"\x89PNG\r\n\x1a\n"
+
+
+def _antislip(*args, env, timeout=240):
+    return subprocess.run([sys.executable, "-m", "antislip_ros.cli", *args], env=env, capture_output=True,
+                          text=True, timeout=timeout)
+
+
+def test_run_records_and_writes_the_report_beside_the_recording(ros_env, tmp_path):
+    scenario = short_scenario(tmp_path)
+    out = tmp_path / "runs"
+    done = _antislip("run", str(scenario), "--output", str(out), "--bag-name", "stop", "--json", env=ros_env)
+    assert done.returncode == 0, done.stderr[-3000:]
+    kpi = json.loads(done.stdout.strip().splitlines()[-1])
+    bag = out / "stop"
+    assert (bag / "metadata.yaml").is_file() and (bag / "stop.mcap").is_file()
+    for name in ("speed_distance", "creepage", "pressures", "adhesion"):
+        assert (bag / f"{name}.png").read_bytes()[:8] == PNG
+    (reported,) = json.loads((bag / "report.json").read_text())
+    in_process = simulate(load_scenario(scenario)).kpis[0]
+    assert reported["stopping_distance_m"] == kpi["stopping_distance_m"]
+    assert kpi["stopping_distance_m"] == pytest.approx(in_process["stopping_distance_m"], rel=1e-9)
+    # the recording alone reproduces the run: its scenario is inside
+    assert load_run(bag).scenario == load_scenario(scenario)
+    # a second run into the same bag name is refused before anything starts
+    again = _antislip("run", str(scenario), "--output", str(out), "--bag-name", "stop", env=ros_env, timeout=60)
+    assert again.returncode == 2 and "not an empty directory" in again.stderr
+    assert "Traceback" not in again.stderr
+
+
+def test_run_refuses_an_output_it_cannot_write_before_starting(ros_env, tmp_path):
+    blocker = tmp_path / "a_file"
+    blocker.write_text("not a directory")
+    done = _antislip("run", "--output", str(blocker / "runs"), env=ros_env, timeout=60)
+    assert done.returncode == 2
+    assert "cannot record into" in done.stderr and "Traceback" not in done.stderr
+    assert "[plant]" not in done.stderr  # no node was started
