@@ -72,14 +72,20 @@ class TribologyGrid:
         return self.x0 + self.dx * np.arange(self.values.shape[-2])
 
 
-def ar1(xi: np.ndarray, rho: float) -> np.ndarray:
-    """Stationary unit-variance AR(1) along axis 0 (lag-one correlation ``rho``) driven by ``xi``."""
+def correlated_normals(seeds, stream: int, n: int, count: int, rho: float) -> np.ndarray:
+    """Per seed, ``count`` independent stationary unit-variance AR(1) sequences of length ``n``
+    with lag-one correlation ``rho``, from child ``stream`` of the seed's SeedSequence.
+
+    Shape (runs, n, count); each run's rows depend on its own seed only.
+    """
+    xi = np.stack([np.random.default_rng(np.random.SeedSequence(int(seed)).spawn(2)[stream])
+                   .standard_normal((n, count)) for seed in seeds], axis=1)
     z = np.empty_like(xi)
     z[0] = xi[0]
     scale = np.sqrt(1.0 - rho * rho)
-    for i in range(1, xi.shape[0]):
+    for i in range(1, n):
         z[i] = rho * z[i - 1] + scale * xi[i]
-    return z
+    return np.moveaxis(z, 0, 1)
 
 
 def patch_weight(x, start, length, edge):
@@ -104,11 +110,7 @@ def realise(track: dict, patches: list, seeds) -> TribologyGrid:
     base = np.array([track[f"base_{k}"] for k in P_NAMES])
     sigma = np.array([track[f"sigma_{k}"] for k in P_NAMES])
     rho = float(np.exp(-dx / track["correlation_length_m"]))
-    xi = np.stack([
-        np.random.default_rng(np.random.SeedSequence(int(seed)).spawn(2)[SEED_STREAM_FIELD])
-        .standard_normal((n, len(P_NAMES)))
-        for seed in seeds], axis=1)
-    z = np.moveaxis(ar1(xi, rho), 0, 1)
+    z = correlated_normals(seeds, SEED_STREAM_FIELD, n, len(P_NAMES), rho)
     values = base * np.exp(sigma * z - 0.5 * sigma * sigma)
     lo = np.array([P_SPECS[k].lo for k in P_NAMES])
     hi = np.array([P_SPECS[k].hi for k in P_NAMES])

@@ -23,7 +23,7 @@ import numpy as np
 from .adhesion import adhesion_peak, creep_force
 from .params import BAR, G, Spec
 from .pneumatics import AxleCylinders
-from .tribology import TribologyGrid, ar1
+from .tribology import TribologyGrid, correlated_normals
 
 SEED_STREAM_LOAD = 0
 """Child index of a run's SeedSequence used for the wheel-load fluctuation."""
@@ -189,10 +189,7 @@ class Coach:
         dx = track["grid_step_m"]
         n = int(np.floor((track["end_m"] - track["start_m"]) / dx)) + 1
         rho = float(np.exp(-dx / vp["load_correlation_length"]))
-        xi = np.stack([
-            np.random.default_rng(np.random.SeedSequence(int(s)).spawn(2)[SEED_STREAM_LOAD]).standard_normal(n)
-            for s in seeds], axis=1)
-        z = ar1(xi, rho).T
+        z = correlated_normals(seeds, SEED_STREAM_LOAD, n, 1, rho)[..., 0]
         return TribologyGrid(track["start_m"], dx, ("load",), (1.0 + vp["load_sigma"] * z)[..., None])
 
     # --- quantities -----------------------------------------------------------------------------
