@@ -9,7 +9,7 @@ import pytest
 
 from antislip_ros.core import control
 from antislip_ros.core.control import AxleController, P_FULL
-from antislip_ros.core.params import BAR, G, ParameterError
+from antislip_ros.core.params import G, ParameterError
 
 NU_GRID = [-1.0, -0.3, -0.1, -0.071, -0.05, -0.04, -0.035, -0.0301, -0.03, -0.02, -0.003, 0.0, 0.05]
 EPS_GRID = [-300.0, -40.0, -17.5, -12.0, -9.0, -8.0, -7.99, -6.0, -2.4, 0.0, 5.0]
