@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from antislip_ros.core.params import BAR, G
-from antislip_ros.core.scenario import load_scenario
+from antislip_ros.core.scenario import DEFAULT_SCENARIO, load_scenario
 from antislip_ros.core.simulate import simulate
 from antislip_ros.core.tribology import realise
 from antislip_ros.core.vehicle import Coach
@@ -209,3 +209,13 @@ def test_coupler_force_pushing_from_behind_lengthens_the_stop():
 def test_full_service_pressure_is_the_paper_figure():
     assert load_scenario().distributor["p_max"] == 3.8 * BAR
     assert math.isclose(load_scenario().patches[0]["length_m"], 4.7)
+
+
+def test_on_a_long_oily_section_the_device_shortens_the_stop_and_keeps_wheels_rolling():
+    path = DEFAULT_SCENARIO.parent / "oily_section.yaml"
+    none = simulate(load_scenario(path).replace(control={"strategy": "none", "q": {}})).kpis[0]
+    root = simulate(load_scenario(path)).kpis[0]
+    assert min(a["locked_distance_m"] for a in none["axles"]) > 30.0  # every wheel slides locked
+    assert max(a["locked_time_s"] for a in root["axles"]) == 0.0
+    assert root["stopping_distance_m"] < none["stopping_distance_m"] - 3.0
+    assert none["stopping_distance_extension_m"] > 0.1 * none["clean_rail_stopping_distance_m"]
