@@ -247,8 +247,17 @@ END_OF_RUN = Topic(
     "unstamped; once, at the end",
     "The run is over (standstill or max time); every node exits on it.")
 
+RECORDER_READY = Topic(
+    "/recorder/ready", "std_msgs/msg/String",
+    ("data = JSON object: topic name -> publishers its subscription has matched",),
+    LATCHED_QOS, RECORDER, (PLANT, RECORDER),
+    "unstamped; once, before step 0",
+    "The recorder's subscription to every other topic of this table has matched each publisher "
+    "of it that its node has discovered, and at least one: from now on it receives every "
+    "message. A plant that expects a recorder does not start step 0 before it.")
+
 TOPICS = (CLOCK, SLIP, JOINT_STATES, ADHESION_PEAK, COMMAND, CYLINDER, DISTRIBUTOR_PRESSURE,
-          BRAKE_DEMAND, TRIBOLOGY, PATCHES, DIAGNOSTICS, SCENARIO, END_OF_RUN)
+          BRAKE_DEMAND, TRIBOLOGY, PATCHES, DIAGNOSTICS, SCENARIO, RECORDER_READY, END_OF_RUN)
 """Every topic of the graph."""
 
 STEP_RULE = (
@@ -260,9 +269,10 @@ STEP_RULE = (
 
 HANDSHAKE = (
     "Before step 0 the plant waits until every expected participant is matched (the controllers' "
-    "command publishers, the subscribers of its state and demand topics, the recorder's "
-    "subscriptions when one is expected) and it holds the tribology grid, the patches and "
-    "p_h(t_0).",
+    "command publishers, the subscribers of its state and demand topics, each of its step "
+    "publishers matched with every subscriber it has discovered) and it holds the tribology "
+    "grid, the patches and p_h(t_0). When it expects a recorder, it also waits for "
+    "/recorder/ready and for the recorder's subscription on each of its step topics.",
     "Step k, lock-step: the plant publishes /wheelsets/slip, /wheelsets/joint_states and "
     "/wheelsets/adhesion_peak stamped t_k.",
     "Each axle controller, once it holds p_h and its inputs stamped t_k (/wheelsets/slip, or "

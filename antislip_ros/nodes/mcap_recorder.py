@@ -4,8 +4,10 @@ Subscribes (raw: the serialized CDR bytes as received, never decoded) to every t
 contract ``msg_defs.contract.TOPICS`` (``/clock`` included) plus ``/rosout`` and
 ``/parameter_events``, with the contract's QoS (reliability and durability as offered, so
 TRANSIENT_LOCAL data is received too, and a deeper history so a burst is not dropped). It
-subscribes at start-up, before the plant's step 0, which waits for its subscriptions, and logs
-"matched the publishers of all N topics" once every contract topic has a matched publisher.
+subscribes at start-up. Once each subscription has matched every publisher of its topic that
+this node has discovered, and at least one (a volatile sample is only received from a publisher
+already matched), it logs "matched the publishers of all N topics" and publishes /recorder/ready
+(latched); the plant, when it expects a recorder, starts step 0 only after it.
 
 Times, as rosbag2 records them: a message's log time is its receive time on this node's clock,
 the system clock unless ``use_sim_time`` is set; the publish time is the same (rclpy's events
@@ -21,6 +23,7 @@ from __future__ import annotations
 import datetime
 import functools
 import importlib
+import json
 import signal
 import sys
 import time
@@ -36,9 +39,12 @@ from rclpy.qos import (HistoryPolicy, QoSProfile, qos_profile_parameter_events,
 from rclpy.signals import SignalHandlerOptions
 
 from antislip_ros.recording import BagWriter, RecordingError, load_run_info_file
+from msg_defs import contract
 
 RECORD_DEPTH = 1000
 """History depth of the recorder's subscriptions (messages buffered while it writes)."""
+UNMATCHED_WARNING_S = 5.0
+"""Wall time after start-up from which topics still unmatched are named in a warning."""
 
 
 @dataclass(frozen=True)
@@ -61,8 +67,6 @@ SYSTEM_TOPICS = (
 def contract_topics() -> list[RecordedTopic]:
     """Every topic of the wire contract (per-axle topics once per axle), then the system topics
     it does not list."""
-    from msg_defs import contract
-
     topics = [RecordedTopic(name, t.type, t.qos.profile())
               for t in contract.TOPICS for name in t.names()]
     names = {t.name for t in topics}
@@ -130,20 +134,32 @@ class McapRecorder(Node):
             self._recorded.append(sub)
             if topic.expect_publisher:
                 self._awaited.append(sub)
+        self._ready = self.create_publisher(
+            message_class(contract.RECORDER_READY.type), contract.RECORDER_READY.name,
+            contract.RECORDER_READY.qos.profile())
         self.create_timer(flush_period / 2, self._flush)
+        self._started = time.monotonic()
         self._match_timer = self.create_timer(0.02, self._check_matched)
         self.get_logger().info(
             f"recording {len(self._recorded)} topics into {self.writer.path}")
 
-    @property
-    def matched(self) -> bool:
-        """Whether every topic that has a publisher in the graph is matched with one."""
-        return all(sub.get_publisher_count() > 0 for sub in self._awaited)
+    def unmatched(self) -> list[str]:
+        """Awaited topics whose subscription has matched fewer publishers than this node has
+        discovered on the topic, or none."""
+        return [sub.topic_name for sub in self._awaited
+                if sub.get_publisher_count() < max(1, self.count_publishers(sub.topic_name))]
 
     def _check_matched(self) -> None:
-        if self.matched:
-            self._match_timer.cancel()
-            self.get_logger().info(f"matched the publishers of all {len(self._awaited)} topics")
+        missing = self.unmatched()
+        if missing:
+            if time.monotonic() - self._started > UNMATCHED_WARNING_S:
+                self.get_logger().warning(f"not yet matched with every publisher on {', '.join(missing)}",
+                                          throttle_duration_sec=5.0)
+            return
+        self._match_timer.cancel()
+        counts = {sub.topic_name: sub.get_publisher_count() for sub in self._awaited}
+        self._ready.publish(message_class(contract.RECORDER_READY.type)(data=json.dumps(counts)))
+        self.get_logger().info(f"matched the publishers of all {len(self._awaited)} topics")
 
     def _now_ns(self) -> int:
         return self.get_clock().now().nanoseconds if self._sim_time else time.time_ns()

@@ -88,8 +88,8 @@ class Plant(GraphNode):
             raise ValueError(f"controller_axles: {axles} must be distinct axles of {contract.AXLES}")
         self.expected = np.array([a in axles for a in contract.AXLES])
         self.wait_recorder = self.declare_parameter("recorder", False, descriptor(
-            f"wait for the {contract.RECORDER} node's subscriptions before step 0",
-            kind=ParameterType.PARAMETER_BOOL)).value
+            f"wait for {contract.RECORDER_READY.name} and the {contract.RECORDER} node's "
+            "subscriptions before step 0", kind=ParameterType.PARAMETER_BOOL)).value
         self.clock_period = _float_param(
             self, "clock_period", 0.1, 0.0, 10.0,
             "simulated time [s] between /clock messages (0 = every control step); every clock "
@@ -137,6 +137,13 @@ class Plant(GraphNode):
         self.pub_diag = self.publisher(contract.DIAGNOSTICS)
         self.pub_scenario = self.publisher(contract.SCENARIO)
         self.pub_end = self.publisher(contract.END_OF_RUN)
+        self.step_pubs = [(self.pub_slip, contract.SLIP.name), (self.pub_joint, contract.JOINT_STATES.name),
+                          (self.pub_peak, contract.ADHESION_PEAK.name), (self.pub_clock, contract.CLOCK.name),
+                          (self.pub_demand, contract.BRAKE_DEMAND.name), (self.pub_diag, contract.DIAGNOSTICS.name),
+                          *zip(self.pub_cyl, contract.CYLINDER.names())]
+        self.recorder_ready = None
+        if self.wait_recorder:
+            self.subscribe(contract.RECORDER_READY, self._on_recorder_ready)
         self.subscribe(contract.TRIBOLOGY, self._on_grid)
         self.subscribe(contract.PATCHES, self._on_patches)
         self.subscribe(contract.DISTRIBUTOR_PRESSURE, self._on_p_h)
@@ -206,6 +213,9 @@ class Plant(GraphNode):
         except ValueError as exc:
             self.get_logger().error(f"patches rejected: {exc}")
 
+    def _on_recorder_ready(self, msg) -> None:
+        self.recorder_ready = msg.data
+
     def _on_p_h(self, msg) -> None:
         value = float(msg.fluid_pressure)
         t_ns = convert.stamp_to_ns(msg.header.stamp)
@@ -261,35 +271,45 @@ class Plant(GraphNode):
     def _event(self, i: int, event: str, why: str) -> None:
         t = self.expect_ns / convert.NS_PER_S
         self.events.append({"axle": i + 1, "event": event, "t_s": t, "reason": why})
-        log = self.get_logger().warning if event == "failsafe" else self.get_logger().info
-        log(f"axle {i + 1}: {event} at t = {t:.3f} s ({why})")
+        text = f"axle {i + 1}: {event} at t = {t:.3f} s ({why})"
+        # rclpy's logger refuses another severity from the same call site
+        if event == "failsafe":
+            self.get_logger().warning(text)
+        else:
+            self.get_logger().info(text)
 
     # --- discovery ------------------------------------------------------------------------
-    def _participants_missing(self) -> list[str]:
+    def _participants_missing(self) -> list[tuple[str, str]]:
+        """What step 0 still waits for, as (kind, text): kind 'essential' (the run cannot
+        start without it), 'controller' (its axle starts fail-safe), 'match' or 'recorder'
+        (the run starts, but a subscriber may miss the first messages)."""
         missing = []
         if self.grid is None:
-            missing.append(contract.TRIBOLOGY.name)
+            missing.append(("essential", contract.TRIBOLOGY.name))
         if self.patches is None:
-            missing.append(contract.PATCHES.name)
+            missing.append(("essential", contract.PATCHES.name))
         if 0 not in self.p_h_by_ns:
-            missing.append("p_h(t_0)")
+            missing.append(("essential", "p_h(t_0)"))
         if self.pub_demand.get_subscription_count() < 1:
-            missing.append("a subscriber of " + contract.BRAKE_DEMAND.name)
+            missing.append(("essential", "a subscriber of " + contract.BRAKE_DEMAND.name))
         readers = set()
         for topic in (contract.SLIP, contract.JOINT_STATES):
             readers |= {(e.node_namespace, e.node_name)
                         for e in self.get_subscriptions_info_by_topic(topic.name)}
-        for axle, sub in self.command_subs.items():
+        for axle in self.command_subs:
             writers = {(e.node_namespace, e.node_name)
                        for e in self.get_publishers_info_by_topic(contract.COMMAND.for_axle(axle))}
             if not writers & readers:
-                missing.append(f"the controller of axle {axle}")
-        if self.wait_recorder:
-            for name in (n for t in contract.TOPICS for n in t.names()):
-                if not any(e.node_name == contract.RECORDER
-                           for e in self.get_subscriptions_info_by_topic(name)):
-                    missing.append(f"{contract.RECORDER} on {name}")
-                    break
+                missing.append(("controller", f"the controller of axle {axle}"))
+        for pub, name in self.step_pubs:
+            # a volatile sample reaches only the subscribers its publisher has matched
+            subscribers = self.get_subscriptions_info_by_topic(name)
+            if pub.get_subscription_count() < len(subscribers):
+                missing.append(("match", f"a match with every subscriber of {name}"))
+            if self.wait_recorder and not any(e.node_name == contract.RECORDER for e in subscribers):
+                missing.append(("recorder", f"{contract.RECORDER} on {name}"))
+        if self.wait_recorder and self.recorder_ready is None:
+            missing.append(("recorder", contract.RECORDER_READY.name))
         return missing
 
     def _discover(self, executor) -> bool:
@@ -298,13 +318,16 @@ class Plant(GraphNode):
         while missing and time.monotonic() < deadline:
             executor.spin_once(timeout_sec=0.05)
             missing = self._participants_missing()
-        essential = [m for m in missing if "controller" not in m and contract.RECORDER not in m]
-        for m in missing:
-            self.get_logger().error(f"after {self.discovery_timeout:g} s still missing: {m}")
-        if essential:
+        for kind, text in missing:
+            consequence = {"essential": "", "controller": "; its axle starts fail-safe",
+                           "match": "; a subscriber may miss the first messages",
+                           "recorder": "; the recording may miss the first messages"}[kind]
+            self.get_logger().error(
+                f"after {self.discovery_timeout:g} s still missing: {text}{consequence}")
+        if any(kind == "essential" for kind, _ in missing):
             return False
         for axle in self.command_subs:
-            if f"the controller of axle {axle}" in missing:
+            if ("controller", f"the controller of axle {axle}") in missing:
                 self.failsafe[axle - 1] = True
                 self.expect_ns = 0
                 self._event(axle - 1, "failsafe", "controller not found before step 0")
