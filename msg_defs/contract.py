@@ -27,7 +27,8 @@ RECORDER = "mcap_recorder"
 END_REASONS = ("standstill", "max_time", "aborted")
 """Why a run ended (``reason`` in the end-of-run message)."""
 
-REJECT_REASONS = ("not_finite", "negative", "over_range", "wrong_axle", "stale", "future", "off_grid")
+REJECT_REASONS = ("not_finite", "negative", "over_range", "wrong_axle", "stale", "future", "off_grid",
+                  "unreadable")
 """Why the plant rejects a cylinder-pressure command; counted per axle and reason."""
 
 
@@ -242,7 +243,8 @@ SCENARIO = Topic(
 END_OF_RUN = Topic(
     "/run/end", "std_msgs/msg/String",
     ("data = JSON object: reason (" + ", ".join(END_REASONS) + "), steps, t_s, kpi, "
-     "rejected (per axle and reason), failsafe_events, timing",),
+     "rejected (per axle and reason), failsafe_events, timing, published and received "
+     "(messages per topic)",),
     LATCHED_QOS, PLANT, (DISTRIBUTOR, _ALL_CONTROLLERS, TRACK, RECORDER),
     "unstamped; once, at the end",
     "The run is over (standstill or max time); every node exits on it.")

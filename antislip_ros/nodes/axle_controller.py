@@ -18,7 +18,8 @@ from rcl_interfaces.msg import IntegerRange, ParameterType
 from msg_defs import contract, convert
 
 from ..core.simulate import make_controller, make_estimator
-from .common import GraphNode, descriptor, message_class, run_node
+from . import cdr
+from .common import GraphNode, StepOutput, descriptor, message_class, run_node
 from .scenario_params import declare_scenario
 
 
@@ -49,18 +50,25 @@ class AxleControllerNode(GraphNode):
         self.p_h: dict[int, float] = {}
         self.ignored = 0
         self.answered = 0
-        self.msg = message_class(contract.COMMAND)()
-        self.msg.header.frame_id = contract.AXLE_NAMES[self.index]
-        self.pub = self.publisher(contract.COMMAND, self.axle)
+        msg = message_class(contract.COMMAND)()
+        msg.header.frame_id = contract.AXLE_NAMES[self.index]
+        self.out = StepOutput(self, contract.COMMAND, msg, self.axle)
+        self.command = self.out.view("fluid_pressure")
         for topic in self.inputs:
-            self.subscribe(topic, lambda m, key=topic.name: self._on_input(key, m))
-        self.subscribe(contract.DISTRIBUTOR_PRESSURE, self._on_p_h)
+            self.subscribe(topic, lambda m, key=topic.name: self._on_input(key, m), raw=True)
+        self.subscribe(contract.DISTRIBUTOR_PRESSURE, self._on_p_h, raw=True)
         self.get_logger().info(
             f"axle {self.axle}: strategy {self.strategy}, inputs "
             f"{', '.join(t.name for t in self.inputs)}")
 
-    def _on_input(self, key: str, msg) -> None:
-        t_ns = convert.stamp_to_ns(msg.header.stamp)
+    def _on_input(self, key: str, data: bytes) -> None:
+        try:
+            msg = cdr.read_vector(data)
+        except ValueError as exc:
+            self.ignored += 1
+            self._bad_input(f"{key}: {exc}")
+            return
+        t_ns = msg.stamp_ns
         if t_ns <= self.answered_ns or (t_ns == self.current_ns and key in self.held):
             self.ignored += 1
             self.get_logger().warning(
@@ -73,10 +81,14 @@ class AxleControllerNode(GraphNode):
         self.held[key] = msg
         self._answer()
 
-    def _on_p_h(self, msg) -> None:
-        t_ns = convert.stamp_to_ns(msg.header.stamp)
+    def _on_p_h(self, data: bytes) -> None:
+        try:
+            t_ns, _, value = cdr.read_pressure(data)
+        except ValueError as exc:
+            self._bad_input(f"{contract.DISTRIBUTOR_PRESSURE.name}: {exc}")
+            return
         if t_ns >= self.current_ns:
-            self.p_h[t_ns] = float(msg.fluid_pressure)
+            self.p_h[t_ns] = value
             self._answer()
 
     def _answer(self) -> None:
@@ -90,10 +102,9 @@ class AxleControllerNode(GraphNode):
         if self.strategy == "adaptive":
             nu_peak, mu_peak = self._pair(contract.ADHESION_PEAK.name, "position", "velocity")
             peak = {"nu_peak": nu_peak, "mu_peak": mu_peak}
-        command = self.controller.step(nu, eps, np.array([p_h]), **peak)
-        convert.set_stamp(self.msg.header.stamp, self.current_ns)
-        self.msg.fluid_pressure = float(command[0])
-        self.pub.publish(self.msg)
+        self.command[0] = self.controller.step(nu, eps, np.array([p_h]), **peak)[0]
+        self.out.set_stamp(self.current_ns)
+        self.out.send()
         self.answered += 1
         self.answered_ns = self.current_ns
         self.held.clear()
@@ -114,7 +125,7 @@ class AxleControllerNode(GraphNode):
         msg = self.held[key]
         i = self.index
         try:
-            if list(msg.name) != list(contract.AXLE_NAMES):
+            if msg.name != contract.AXLE_NAMES:
                 return convert.vector(msg, first)[i:i + 1], convert.vector(msg, second)[i:i + 1]
             return np.array([getattr(msg, first)[i]]), np.array([getattr(msg, second)[i]])
         except (ValueError, IndexError) as exc:

@@ -7,12 +7,17 @@ import sys
 
 import rclpy
 from rcl_interfaces.msg import ParameterDescriptor, ParameterType
+from rclpy.duration import Duration
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 
 from msg_defs import contract
 
+from . import cdr
+
 EXECUTORS = ("events", "single")
+ACK_TIMEOUT_S = 0.5
+"""Wall time a finishing node waits for its subscribers to acknowledge its last messages."""
 
 
 def message_class(topic: contract.Topic):
@@ -51,9 +56,11 @@ class GraphNode(Node):
         name = topic.for_axle(axle) if topic.per_axle else topic.name
         return self.create_publisher(message_class(topic), name, topic.qos.profile())
 
-    def subscribe(self, topic: contract.Topic, callback, axle: int | None = None):
+    def subscribe(self, topic: contract.Topic, callback, axle: int | None = None, raw: bool = False):
+        """``raw``: ``callback`` gets the serialized bytes (read them with :mod:`.cdr`)."""
         name = topic.for_axle(axle) if topic.per_axle else topic.name
-        return self.create_subscription(message_class(topic), name, callback, topic.qos.profile())
+        return self.create_subscription(message_class(topic), name, callback, topic.qos.profile(),
+                                        raw=raw)
 
     def finish(self, code: int = 0) -> None:
         """Leave the run loop with exit code ``code``."""
@@ -67,6 +74,23 @@ class GraphNode(Node):
             reason = "?"
         self.get_logger().info(f"end of run ({reason})")
         self.finish(0)
+
+
+class StepOutput:
+    """A contract publisher and its message, serialized once (:class:`cdr.Template`): set the
+    stamp and the numbers in place, then :meth:`send`; ``sent`` counts the messages."""
+
+    def __init__(self, node: GraphNode, topic: contract.Topic, msg, axle: int | None = None):
+        self.name = topic.for_axle(axle) if topic.per_axle else topic.name
+        self.pub = node.publisher(topic, axle)
+        self.template = cdr.Template(msg)
+        self.set_stamp = self.template.set_stamp
+        self.view = self.template.view
+        self.sent = 0
+
+    def send(self) -> None:
+        self.pub.publish(self.template.data())
+        self.sent += 1
 
 
 def make_executor(kind: str):
@@ -99,6 +123,8 @@ def run_node(factory, args=None) -> int:
             while node.exit_code is None:
                 executor.spin_once(timeout_sec=0.2)
         code = node.exit_code or 0
+        for pub in node.publishers:  # what is not acknowledged yet would die with the node
+            pub.wait_for_all_acked(Duration(seconds=ACK_TIMEOUT_S))
     except (KeyboardInterrupt, ExternalShutdownException):
         code = 130 if node is None or node.exit_code is None else node.exit_code
     finally:

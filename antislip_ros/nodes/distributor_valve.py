@@ -15,7 +15,8 @@ import numpy as np
 from msg_defs import contract, convert
 
 from ..core.pneumatics import DistributorValve as Valve
-from .common import GraphNode, message_class, run_node
+from . import cdr
+from .common import GraphNode, StepOutput, message_class, run_node
 from .scenario_params import declare_scenario
 
 
@@ -28,20 +29,26 @@ class DistributorValve(GraphNode):
         self.valve = Valve(scenario.distributor, (1,))
         self.next_step = 0
         self.rejected = 0
-        self.msg = message_class(contract.DISTRIBUTOR_PRESSURE)()
-        self.pub = self.publisher(contract.DISTRIBUTOR_PRESSURE)
-        self.subscribe(contract.BRAKE_DEMAND, self._on_demand)
+        self.out = StepOutput(self, contract.DISTRIBUTOR_PRESSURE,
+                              message_class(contract.DISTRIBUTOR_PRESSURE)())
+        self.p_h = self.out.view("fluid_pressure")
+        self.subscribe(contract.BRAKE_DEMAND, self._on_demand, raw=True)
         self._publish(0, self.valve.p_h)
 
     def _publish(self, step: int, p_h: np.ndarray) -> None:
-        convert.set_stamp(self.msg.header.stamp, step * self.dt_ns)
-        self.msg.fluid_pressure = float(p_h[0])
-        self.pub.publish(self.msg)
+        self.out.set_stamp(step * self.dt_ns)
+        self.p_h[0] = p_h[0]
+        self.out.send()
 
-    def _on_demand(self, msg) -> None:
-        t_ns = convert.stamp_to_ns(msg.header.stamp)
+    def _on_demand(self, data: bytes) -> None:
+        try:
+            t_ns, _, demand = cdr.read_pressure(data)
+        except ValueError as exc:
+            self.rejected += 1
+            self.get_logger().warning(f"brake demand unreadable ({exc}); {self.rejected} rejected "
+                                      "so far", throttle_duration_sec=1.0)
+            return
         step = convert.step_of(t_ns, self.dt_ns)
-        demand = float(msg.fluid_pressure)
         if step is None or step < self.next_step or not math.isfinite(demand):
             self.rejected += 1
             self.get_logger().warning(

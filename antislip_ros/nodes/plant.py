@@ -19,7 +19,6 @@ run of the same scenario without patches.
 """
 from __future__ import annotations
 
-import array
 import json
 import math
 import sys
@@ -37,7 +36,8 @@ from ..core.kpi import KpiAccumulator
 from ..core.simulate import TRACE_FIELDS, demand, simulate
 from ..core.tribology import TribologyGrid
 from ..core.vehicle import Coach
-from .common import GraphNode, descriptor, message_class, run_node
+from . import cdr
+from .common import GraphNode, StepOutput, descriptor, message_class, run_node
 from .scenario_params import declare_scenario
 
 MODES = ("lockstep", "realtime")
@@ -50,17 +50,19 @@ def _float_param(node, name, default, lo, hi, text):
     return node.declare_parameter(name, default, d).value
 
 
-class _Vector:
-    """A prebuilt JointState used as named vector; ``fields`` are writable numpy views."""
+def _vector(names, fields):
+    """A JointState used as named vector: ``names``, zeros in ``fields``, the others empty."""
+    msg = message_class(contract.SLIP)()
+    msg.name = list(names)
+    for field in fields:
+        setattr(msg, field, [0.0] * len(names))
+    return msg
 
-    def __init__(self, names, fields):
-        self.msg = message_class(contract.SLIP)()
-        self.msg.name = list(names)
-        self.views = []
-        for field in fields:
-            setattr(self.msg, field, array.array("d", bytes(8 * len(names))))
-            # the message may hold a copy of what was set: view the array it holds
-            self.views.append(np.frombuffer(getattr(self.msg, field), dtype=float))
+
+def _pressure(frame_id: str = ""):
+    msg = message_class(contract.CYLINDER)()
+    msg.header.frame_id = frame_id
+    return msg
 
 
 class Plant(GraphNode):
@@ -128,77 +130,61 @@ class Plant(GraphNode):
         self.latency: list[list[float]] = [[] for _ in contract.AXLES]
         self.missed = np.zeros(N_AXLES, dtype=np.int64)
 
-        self.pub_slip = self.publisher(contract.SLIP)
-        self.pub_joint = self.publisher(contract.JOINT_STATES)
-        self.pub_peak = self.publisher(contract.ADHESION_PEAK)
-        self.pub_clock = self.publisher(contract.CLOCK)
-        self.pub_demand = self.publisher(contract.BRAKE_DEMAND)
-        self.pub_cyl = [self.publisher(contract.CYLINDER, a) for a in contract.AXLES]
-        self.pub_diag = self.publisher(contract.DIAGNOSTICS)
+        names = contract.AXLE_NAMES
+        self.out_slip = StepOutput(self, contract.SLIP, _vector(names, ("position", "velocity")))
+        self.out_joint = StepOutput(self, contract.JOINT_STATES, _vector(names, ("velocity",)))
+        self.out_peak = StepOutput(self, contract.ADHESION_PEAK, _vector(names, ("position", "velocity")))
+        self.out_clock = StepOutput(self, contract.CLOCK, message_class(contract.CLOCK)())
+        self.out_demand = StepOutput(self, contract.BRAKE_DEMAND, _pressure())
+        self.out_cyl = [StepOutput(self, contract.CYLINDER, _pressure(n), a) for a, n in zip(contract.AXLES, names)]
+        self.out_diag = StepOutput(self, contract.DIAGNOSTICS,
+                                   _vector(contract.diagnostic_channels(), ("position",)))
+        self.outputs = [self.out_slip, self.out_joint, self.out_peak, self.out_clock, self.out_demand,
+                        *self.out_cyl, self.out_diag]
         self.pub_scenario = self.publisher(contract.SCENARIO)
         self.pub_end = self.publisher(contract.END_OF_RUN)
-        self.step_pubs = [(self.pub_slip, contract.SLIP.name), (self.pub_joint, contract.JOINT_STATES.name),
-                          (self.pub_peak, contract.ADHESION_PEAK.name), (self.pub_clock, contract.CLOCK.name),
-                          (self.pub_demand, contract.BRAKE_DEMAND.name), (self.pub_diag, contract.DIAGNOSTICS.name),
-                          *zip(self.pub_cyl, contract.CYLINDER.names())]
         self.recorder_ready = None
         if self.wait_recorder:
             self.subscribe(contract.RECORDER_READY, self._on_recorder_ready)
         self.subscribe(contract.TRIBOLOGY, self._on_grid)
         self.subscribe(contract.PATCHES, self._on_patches)
-        self.subscribe(contract.DISTRIBUTOR_PRESSURE, self._on_p_h)
-        self.command_subs = {a: self.subscribe(contract.COMMAND, lambda m, a=a: self._on_command(a, m), a)
+        self.subscribe(contract.DISTRIBUTOR_PRESSURE, self._on_p_h, raw=True)
+        self.received = {name: 0 for name in (contract.DISTRIBUTOR_PRESSURE.name, *contract.COMMAND.names())}
+        self.command_subs = {a: self.subscribe(contract.COMMAND, lambda m, a=a: self._on_command(a, m), a, raw=True)
                              for a in contract.AXLES if self.expected[a - 1]}
-        self._build_messages()
 
-    # --- messages -------------------------------------------------------------------------
-    def _build_messages(self):
-        self.slip = _Vector(contract.AXLE_NAMES, ("position", "velocity"))
-        self.joint = _Vector(contract.AXLE_NAMES, ("velocity",))
-        self.peak = _Vector(contract.AXLE_NAMES, ("position", "velocity"))
-        self.diag = _Vector(contract.diagnostic_channels(), ("position",))
-        self.clock = message_class(contract.CLOCK)()
-        self.demand = message_class(contract.BRAKE_DEMAND)()
-        self.cyl = []
-        for name in contract.AXLE_NAMES:
-            m = message_class(contract.CYLINDER)()
-            m.header.frame_id = name
-            self.cyl.append(m)
+    def _state_messages(self, t_ns: int, obs) -> None:
+        """The three state messages of step k, ready to send."""
+        for out, fields, values in ((self.out_slip, ("position", "velocity"), (obs.creepage, obs.ang_acc)),
+                                    (self.out_joint, ("velocity",), (obs.omega,)),
+                                    (self.out_peak, ("position", "velocity"), (obs.nu_peak, obs.mu_peak))):
+            out.set_stamp(t_ns)
+            for field, value in zip(fields, values):
+                out.view(field)[:] = value[0]
 
-    def _publish_state(self, t_ns: int, obs) -> None:
-        """What the controllers wait for: the state at t_k (the critical path)."""
-        sec, nsec = divmod(t_ns, convert.NS_PER_S)
-        for vec, pub, values in ((self.slip, self.pub_slip, (obs.creepage, obs.ang_acc)),
-                                 (self.joint, self.pub_joint, (obs.omega,)),
-                                 (self.peak, self.pub_peak, (obs.nu_peak, obs.mu_peak))):
-            stamp = vec.msg.header.stamp
-            stamp.sec, stamp.nanosec = sec, nsec
-            for view, value in zip(vec.views, values):
-                view[:] = value[0]
-            pub.publish(vec.msg)
+    def _send_demand(self, t_ns: int, demand_pa: float) -> None:
+        """The brake demand of step k, as soon as its commands are in: the distributor computes
+        p_h(t_{k+1}) while the coach advances."""
+        self.out_demand.set_stamp(t_ns)
+        self.out_demand.view("fluid_pressure")[0] = demand_pa
+        self.out_demand.send()
 
-    def _publish_outputs(self, k: int, t_ns: int, obs, demand_pa, command, p_h, failsafe) -> None:
-        """The rest of step k, once its commands are in: the brake demand (so the distributor
-        computes p_h(t_{k+1}) while the coach advances), /clock, cylinder pressures, diagnostics."""
-        sec, nsec = divmod(t_ns, convert.NS_PER_S)
-        self.demand.header.stamp.sec, self.demand.header.stamp.nanosec = sec, nsec
-        self.demand.fluid_pressure = demand_pa
-        self.pub_demand.publish(self.demand)
+    def _send_outputs(self, k: int, t_ns: int, obs, command, p_h, failsafe) -> None:
+        """The rest of step k, which nobody waits for: /clock, cylinder pressures, diagnostics."""
         if k % self.clock_every == 0:
-            self.clock.clock.sec, self.clock.clock.nanosec = sec, nsec
-            self.pub_clock.publish(self.clock)
-        for i, (msg, pub) in enumerate(zip(self.cyl, self.pub_cyl)):
-            msg.header.stamp.sec, msg.header.stamp.nanosec = sec, nsec
-            msg.fluid_pressure = float(obs.p_cyl[0, i])
-            pub.publish(msg)
-        stamp = self.diag.msg.header.stamp
-        stamp.sec, stamp.nanosec = sec, nsec
-        self.diag.views[0][:] = convert.diagnostics_values(
+            self.out_clock.set_stamp(t_ns)
+            self.out_clock.send()
+        for i, out in enumerate(self.out_cyl):
+            out.set_stamp(t_ns)
+            out.view("fluid_pressure")[0] = obs.p_cyl[0, i]
+            out.send()
+        self.out_diag.set_stamp(t_ns)
+        self.out_diag.view("position")[:] = convert.diagnostics_values(
             {"x": obs.x[0], "v": obs.v[0], "p_h": p_h, "stopped": float(obs.stopped[0]),
              "stop_time": obs.stop_time[0], "stop_x": obs.stop_x[0]},
             {"axle_x": obs.axle_x[0], "mu_used": obs.mu_used[0], "wheel_load": obs.wheel_load[0],
              "locked": obs.locked[0], "p_cmd": command, "failsafe": failsafe})
-        self.pub_diag.publish(self.diag.msg)
+        self.out_diag.send()
 
     # --- inputs ---------------------------------------------------------------------------
     def _on_grid(self, msg) -> None:
@@ -216,21 +202,28 @@ class Plant(GraphNode):
     def _on_recorder_ready(self, msg) -> None:
         self.recorder_ready = msg.data
 
-    def _on_p_h(self, msg) -> None:
-        value = float(msg.fluid_pressure)
-        t_ns = convert.stamp_to_ns(msg.header.stamp)
+    def _on_p_h(self, data: bytes) -> None:
+        self.received[contract.DISTRIBUTOR_PRESSURE.name] += 1
+        try:
+            t_ns, _, value = cdr.read_pressure(data)
+        except ValueError as exc:
+            self.get_logger().warning(f"distributor pressure unreadable: {exc}", throttle_duration_sec=1.0)
+            return
         if convert.pressure_fault(value, self.p_max) or convert.step_of(t_ns, self.dt_ns) is None:
             self.get_logger().warning(f"distributor pressure {value!r} stamped {t_ns} ns rejected",
                                       throttle_duration_sec=1.0)
             return
         self.p_h_by_ns[t_ns] = value
 
-    def _on_command(self, axle: int, msg) -> None:
+    def _on_command(self, axle: int, data: bytes) -> None:
         i = axle - 1
-        t_ns = convert.stamp_to_ns(msg.header.stamp)
-        value = float(msg.fluid_pressure)
-        fault = (("wrong_axle" if msg.header.frame_id != contract.AXLE_NAMES[i] else None)
-                 or convert.pressure_fault(value, self.p_max))
+        self.received[contract.COMMAND.for_axle(axle)] += 1
+        try:
+            t_ns, frame_id, value = cdr.read_pressure(data)
+            fault = (("wrong_axle" if frame_id != contract.AXLE_NAMES[i] else None)
+                     or convert.pressure_fault(value, self.p_max))
+        except ValueError:
+            t_ns, frame_id, value, fault = -1, "?", math.nan, "unreadable"
         if fault is None:
             if self.mode == "lockstep":
                 fault = convert.classify_stamp(t_ns, self.expect_ns, self.dt_ns)
@@ -243,7 +236,7 @@ class Plant(GraphNode):
         if fault is not None:
             counts = self.rejected[contract.AXLE_NAMES[i]]
             counts[fault] = counts.get(fault, 0) + 1
-            text = (f"axle {axle}: command {value!r} stamped {t_ns} ns ({msg.header.frame_id!r}) "
+            text = (f"axle {axle}: command {value!r} stamped {t_ns} ns ({frame_id!r}) "
                     f"rejected: {fault} ({counts[fault]} so far)")
             if counts[fault] == 1:  # the first of each reason always, then at most 2 per second
                 self.get_logger().warning(text)
@@ -290,7 +283,7 @@ class Plant(GraphNode):
             missing.append(("essential", contract.PATCHES.name))
         if 0 not in self.p_h_by_ns:
             missing.append(("essential", "p_h(t_0)"))
-        if self.pub_demand.get_subscription_count() < 1:
+        if self.out_demand.pub.get_subscription_count() < 1:
             missing.append(("essential", "a subscriber of " + contract.BRAKE_DEMAND.name))
         readers = set()
         for topic in (contract.SLIP, contract.JOINT_STATES):
@@ -301,13 +294,13 @@ class Plant(GraphNode):
                        for e in self.get_publishers_info_by_topic(contract.COMMAND.for_axle(axle))}
             if not writers & readers:
                 missing.append(("controller", f"the controller of axle {axle}"))
-        for pub, name in self.step_pubs:
+        for out in self.outputs:
             # a volatile sample reaches only the subscribers its publisher has matched
-            subscribers = self.get_subscriptions_info_by_topic(name)
-            if pub.get_subscription_count() < len(subscribers):
-                missing.append(("match", f"a match with every subscriber of {name}"))
+            subscribers = self.get_subscriptions_info_by_topic(out.name)
+            if out.pub.get_subscription_count() < len(subscribers):
+                missing.append(("match", f"a match with every subscriber of {out.name}"))
             if self.wait_recorder and not any(e.node_name == contract.RECORDER for e in subscribers):
-                missing.append(("recorder", f"{contract.RECORDER} on {name}"))
+                missing.append(("recorder", f"{contract.RECORDER} on {out.name}"))
         if self.wait_recorder and self.recorder_ready is None:
             missing.append(("recorder", contract.RECORDER_READY.name))
         return missing
@@ -367,8 +360,11 @@ class Plant(GraphNode):
             self.got[:] = False
             waiting = self.expected & ~self.failsafe
             self.missing = int(waiting.sum())
+            self._state_messages(t_ns, obs)
             self.starts[k] = self.publish_wall[k] = time.monotonic()
-            self._publish_state(t_ns, obs)
+            self.out_slip.send()
+            self.out_joint.send()
+            self.out_peak.send()
             if self.mode == "lockstep":
                 self._wait_lockstep(executor, t_ns)
             else:
@@ -376,9 +372,10 @@ class Plant(GraphNode):
                 self.wakes[k] = time.monotonic()
             p_h = self._p_h_at(t_ns, p_h)
             self._commands(waiting, p_h, t_ns, command, failsafe_now)
+            self._send_demand(t_ns, demand(scenario, k * self.dt))
             p_h_arr = np.array([p_h])
             acc.update(obs, command[None, :], p_h_arr)
-            self._publish_outputs(k, t_ns, obs, demand(scenario, k * self.dt), command, p_h, failsafe_now)
+            self._send_outputs(k, t_ns, obs, command, p_h, failsafe_now)
             if rows is not None:
                 rows.append((obs, command.copy(), p_h))
             if obs.stopped.all() or k == self.steps:
@@ -474,7 +471,11 @@ class Plant(GraphNode):
     def _end(self, executor, reason, kpi, steps, t_s) -> None:
         report = {"reason": reason, "steps": steps, "t_s": t_s, "kpi": kpi,
                   "rejected": self.rejected, "failsafe_events": self.events,
-                  "distributor_pressure_missing": self.p_h_missing, "timing": self._timing(steps)}
+                  "distributor_pressure_missing": self.p_h_missing, "timing": self._timing(steps),
+                  "published": {out.name: out.sent for out in self.outputs},
+                  "received": self.received}
+        for out in self.outputs:  # a message not yet acknowledged dies with its publisher
+            out.pub.wait_for_all_acked(Duration(seconds=2.0))
         text = json.dumps(_finite(report), allow_nan=False)
         if self.report_file:
             with open(self.report_file, "w", encoding="utf-8") as f:

@@ -1,0 +1,157 @@
+"""The step messages as serialized CDR bytes: read on raw subscriptions, patched for raw publishing.
+
+rclpy turns every received message into Python objects and every published one back; for the few
+stamped messages a node handles each control step that costs more than the node's own work.
+:func:`read_pressure` and :func:`read_vector` read a sensor_msgs/FluidPressure and a
+sensor_msgs/JointState from the bytes of a raw subscription; :class:`Template` holds a message
+serialized once by rclpy and overwrites its stamp and numbers in place, for ``publish(bytes)``.
+Classic CDR (XCDR1) of either byte order is read directly, any other encapsulation through rclpy's
+deserializer. Alignment is counted from the end of the 4-byte encapsulation header.
+"""
+from __future__ import annotations
+
+import struct
+from dataclasses import dataclass
+
+import numpy as np
+from rclpy.serialization import deserialize_message, serialize_message
+from sensor_msgs.msg import FluidPressure, JointState
+
+NS_PER_S = 1_000_000_000
+_ORDER = {0: ">", 1: "<"}
+"""Byte order of the representation identifiers CDR_BE (0x0000) and CDR_LE (0x0001)."""
+_VECTOR_FIELDS = ("position", "velocity", "effort")
+
+
+def _order(data) -> str | None:
+    return _ORDER.get(data[1]) if len(data) >= 4 and data[0] == 0 else None
+
+
+def _aligned(offset: int, size: int) -> int:
+    return offset + (4 - offset) % size
+
+
+def _string_end(data, order: str, offset: int) -> tuple[str, int]:
+    """The CDR string at ``offset`` (4-aligned length with its NUL, bytes) and the offset after it."""
+    (n,) = struct.unpack_from(order + "I", data, offset)
+    end = offset + 4 + n
+    if n < 1 or end > len(data):
+        raise ValueError("string runs past the end")
+    return bytes(data[offset + 4:end - 1]).decode(), end
+
+
+def _header(data, order: str) -> tuple[int, str, int]:
+    """(stamp [ns], frame_id, offset after the header)."""
+    sec, nanosec = struct.unpack_from(order + "iI", data, 4)
+    frame_id, end = _string_end(data, order, 12)
+    return sec * NS_PER_S + nanosec, frame_id, end
+
+
+def _pressure_offset(data, order: str) -> tuple[int, str, int]:
+    t_ns, frame_id, end = _header(data, order)
+    return t_ns, frame_id, _aligned(end, 8)
+
+
+def read_pressure(data) -> tuple[int, str, float]:
+    """(stamp [ns], frame_id, fluid_pressure) of a serialized sensor_msgs/FluidPressure.
+    Raises ValueError on bytes that are not one."""
+    order = _order(data)
+    try:
+        if order is None:
+            msg = deserialize_message(bytes(data), FluidPressure)
+            stamp = msg.header.stamp
+            return stamp.sec * NS_PER_S + stamp.nanosec, msg.header.frame_id, msg.fluid_pressure
+        t_ns, frame_id, offset = _pressure_offset(data, order)
+        return t_ns, frame_id, struct.unpack_from(order + "d", data, offset)[0]
+    except (struct.error, UnicodeDecodeError, RuntimeError) as exc:
+        raise ValueError(f"not a serialized FluidPressure: {exc}") from None
+
+
+@dataclass(frozen=True)
+class Vector:
+    """A decoded sensor_msgs/JointState: ``stamp_ns``, ``name`` and the three float64 arrays
+    (read-only views of the received bytes)."""
+
+    stamp_ns: int
+    name: tuple[str, ...]
+    position: np.ndarray
+    velocity: np.ndarray
+    effort: np.ndarray
+
+
+def _vector_layout(data, order: str):
+    """(stamp [ns], names, {field: (offset, count)}, end offset) of a serialized JointState."""
+    t_ns, _, offset = _header(data, order)
+    offset = _aligned(offset, 4)
+    (count,) = struct.unpack_from(order + "I", data, offset)
+    offset += 4
+    names = []
+    for _ in range(count):
+        name, offset = _string_end(data, order, _aligned(offset, 4))
+        names.append(name)
+    fields = {}
+    for field in _VECTOR_FIELDS:
+        offset = _aligned(offset, 4)
+        (n,) = struct.unpack_from(order + "I", data, offset)
+        offset = _aligned(offset + 4, 8) if n else offset + 4
+        if offset + 8 * n > len(data):
+            raise ValueError(f"{field} runs past the end")
+        fields[field] = (offset, n)
+        offset += 8 * n
+    return t_ns, tuple(names), fields, offset
+
+
+def read_vector(data) -> Vector:
+    """A serialized sensor_msgs/JointState as :class:`Vector`. Raises ValueError on bytes that
+    are not one."""
+    order = _order(data)
+    try:
+        if order is None:
+            msg = deserialize_message(bytes(data), JointState)
+            stamp = msg.header.stamp
+            return Vector(stamp.sec * NS_PER_S + stamp.nanosec, tuple(msg.name),
+                          *(np.asarray(getattr(msg, f), dtype=float) for f in _VECTOR_FIELDS))
+        t_ns, names, fields, _ = _vector_layout(data, order)
+        dtype = np.dtype(order + "f8")
+        return Vector(t_ns, names, *(np.frombuffer(data, dtype, n, offset)
+                                     for offset, n in fields.values()))
+    except (struct.error, UnicodeDecodeError, RuntimeError) as exc:
+        raise ValueError(f"not a serialized JointState: {exc}") from None
+
+
+class Template:
+    """A FluidPressure, JointState or rosgraph_msgs/Clock serialized once; :meth:`set_stamp` and
+    the writable float64 views of :meth:`view` change it in place, :meth:`data` is what to publish.
+    The message's strings and sizes stay as they were when it was built. rclpy's serializer may
+    leave bytes past the end of the message in its buffer; they are cut off (a strict reader such
+    as rosbags refuses them)."""
+
+    def __init__(self, msg):
+        self.buf = bytearray(serialize_message(msg))
+        order = _order(self.buf)
+        if order is None:
+            raise ValueError("rclpy serialized to an encapsulation other than classic CDR")
+        self._stamp = struct.Struct(order + "iI")
+        dtype = np.dtype(order + "f8")
+        if isinstance(msg, JointState):
+            _, _, fields, end = _vector_layout(self.buf, order)
+        elif isinstance(msg, FluidPressure):
+            offset = _pressure_offset(self.buf, order)[2]
+            fields, end = {"fluid_pressure": (offset, 1), "variance": (offset + 8, 1)}, offset + 16
+        elif hasattr(msg, "clock"):
+            fields, end = {}, 12
+        else:
+            raise TypeError(f"no template for {type(msg).__name__}")
+        del self.buf[end:]
+        self._views = {f: np.frombuffer(self.buf, dtype, n, offset) for f, (offset, n) in fields.items()}
+
+    def view(self, field: str) -> np.ndarray:
+        """Writable float64 view of ``field`` (``fluid_pressure`` has one element)."""
+        return self._views[field]
+
+    def set_stamp(self, t_ns: int) -> None:
+        """``header.stamp`` (or ``clock``) = ``t_ns`` integer nanoseconds."""
+        self._stamp.pack_into(self.buf, 4, *divmod(t_ns, NS_PER_S))
+
+    def data(self) -> bytes:
+        return bytes(self.buf)
