@@ -276,14 +276,16 @@ HANDSHAKE = (
     "grid, the patches and p_h(t_0). When it expects a recorder, it also waits for "
     "/recorder/ready and for the recorder's subscription on each of its step topics.",
     "Step k, lock-step: the plant publishes /wheelsets/slip, /wheelsets/joint_states and "
-    "/wheelsets/adhesion_peak stamped t_k.",
+    "/wheelsets/adhesion_peak stamped t_k (a topic only the recorder reads after the outputs of "
+    "step k-1).",
     "Each axle controller, once it holds p_h and its inputs stamped t_k (/wheelsets/slip, or "
     "/wheelsets/joint_states when it estimates the reference speed itself, and "
     "/wheelsets/adhesion_peak for the adaptive strategy), publishes its command stamped t_k on "
     "/axleN/cylinder_pressure_command.",
     "The plant, once it holds p_h(t_k) and a valid command stamped t_k from every axle not in "
-    "fail-safe, publishes /brake_demand, /clock, /axleN/cylinder_pressure and /plant/diagnostics "
-    "stamped t_k and advances to t_{k+1}. An axle whose command has not come within the "
+    "fail-safe, publishes /brake_demand stamped t_k and advances to t_{k+1}; /clock, "
+    "/axleN/cylinder_pressure and /plant/diagnostics stamped t_k follow while it waits for the "
+    "commands of step k+1 (at the end, before /run/end). An axle whose command has not come within the "
     "wall-time timeout brakes at p_h (fail-safe) until a valid command from its controller "
     "arrives again.",
     "The distributor valve, on /brake_demand stamped t_k, publishes p_h(t_{k+1}) stamped t_{k+1} "

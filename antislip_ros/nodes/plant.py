@@ -141,6 +141,8 @@ class Plant(GraphNode):
                                    _vector(contract.diagnostic_channels(), ("position",)))
         self.outputs = [self.out_slip, self.out_joint, self.out_peak, self.out_clock, self.out_demand,
                         *self.out_cyl, self.out_diag]
+        self.recorder_readers: dict[str, int] = {}
+        """Per output: how many of its subscriptions before step 0 were the recorder's."""
         self.pub_scenario = self.publisher(contract.SCENARIO)
         self.pub_end = self.publisher(contract.END_OF_RUN)
         self.recorder_ready = None
@@ -161,6 +163,10 @@ class Plant(GraphNode):
             out.set_stamp(t_ns)
             for field, value in zip(fields, values):
                 out.view(field)[:] = value[0]
+
+    def _read_by_others(self, out: StepOutput) -> bool:
+        """Whether ``out`` has a subscriber besides the recorder (a controller may wait for it)."""
+        return out.pub.get_subscription_count() > self.recorder_readers.get(out.name, 0)
 
     def _send_demand(self, t_ns: int, demand_pa: float) -> None:
         """The brake demand of step k, as soon as its commands are in: the distributor computes
@@ -299,7 +305,9 @@ class Plant(GraphNode):
             subscribers = self.get_subscriptions_info_by_topic(out.name)
             if out.pub.get_subscription_count() < len(subscribers):
                 missing.append(("match", f"a match with every subscriber of {out.name}"))
-            if self.wait_recorder and not any(e.node_name == contract.RECORDER for e in subscribers):
+            recorders = sum(e.node_name == contract.RECORDER for e in subscribers)
+            self.recorder_readers[out.name] = recorders
+            if self.wait_recorder and not recorders:
                 missing.append(("recorder", f"{contract.RECORDER} on {out.name}"))
         if self.wait_recorder and self.recorder_ready is None:
             missing.append(("recorder", contract.RECORDER_READY.name))
@@ -343,7 +351,8 @@ class Plant(GraphNode):
         x0, dx, names, values = self.grid
         coach = Coach(scenario, TribologyGrid(x0, dx, names, values[None], self.patches), [self.seed])
         acc = KpiAccumulator(1, self.dt, scenario.cylinder["volume"], scenario.run["demand_start"])
-        rows = [] if self.trace_file else None
+        self.rows = [] if self.trace_file else None
+        pending = None
         p_h = 0.0
         command = np.zeros(N_AXLES)
         failsafe_now = np.zeros(N_AXLES)
@@ -363,8 +372,18 @@ class Plant(GraphNode):
             self._state_messages(t_ns, obs)
             self.starts[k] = self.publish_wall[k] = time.monotonic()
             self.out_slip.send()
-            self.out_joint.send()
-            self.out_peak.send()
+            unread = []
+            for out in (self.out_joint, self.out_peak):
+                if self._read_by_others(out):
+                    out.send()
+                else:
+                    unread.append(out)
+            # while the controllers answer: the previous step's KPIs and outputs, then what
+            # only the recorder reads
+            if pending is not None:
+                self._account(acc, *pending)
+            for out in unread:
+                out.send()
             if self.mode == "lockstep":
                 self._wait_lockstep(executor, t_ns)
             else:
@@ -373,23 +392,27 @@ class Plant(GraphNode):
             p_h = self._p_h_at(t_ns, p_h)
             self._commands(waiting, p_h, t_ns, command, failsafe_now)
             self._send_demand(t_ns, demand(scenario, k * self.dt))
-            p_h_arr = np.array([p_h])
-            acc.update(obs, command[None, :], p_h_arr)
-            self._send_outputs(k, t_ns, obs, command, p_h, failsafe_now)
-            if rows is not None:
-                rows.append((obs, command.copy(), p_h))
+            pending = (k, t_ns, obs, command.copy(), p_h, failsafe_now.copy())
             if obs.stopped.all() or k == self.steps:
                 break
-            coach.advance(command[None, :], p_h_arr, self.dt)
+            coach.advance(command[None, :], np.array([p_h]), self.dt)
+        self._account(acc, *pending)
         self.wall_s = time.monotonic() - self.wall0
         reason = "standstill" if obs.stopped.all() else "max_time"
         kpi = acc.result({"strategy": scenario.strategy,
                           "measurement": scenario.control["measurement"]}, [self.clean_distance])[0]
         kpi["seed"] = self.seed
-        if rows is not None:
-            self._write_trace(rows)
+        if self.rows is not None:
+            self._write_trace(self.rows)
         self._end(executor, reason, kpi, k + 1, obs.t)
         self.finish(0)
+
+    def _account(self, acc, k, t_ns, obs, command, p_h, failsafe) -> None:
+        """Step k's KPIs, outputs and trace row, once its commands are in."""
+        acc.update(obs, command[None, :], np.array([p_h]))
+        self._send_outputs(k, t_ns, obs, command, p_h, failsafe)
+        if self.rows is not None:
+            self.rows.append((obs, command, p_h))
 
     def _sleep_until(self, executor, wall: float) -> None:
         while (rest := wall - time.monotonic()) > 0:
