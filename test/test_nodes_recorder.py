@@ -1,9 +1,12 @@
-"""The recorder's /recorder/ready: published once, only when every awaited topic's subscription
-has matched its publishers."""
+"""The recorder's guards against a silent loss: /recorder/ready only once every awaited
+subscription has matched its publishers, and an error exit when the plant's end-of-run report
+counts more messages than were recorded."""
 from __future__ import annotations
 
 import json
 import signal
+import subprocess
+import sys
 
 from rclpy.qos import DurabilityPolicy, QoSProfile
 from sensor_msgs.msg import FluidPressure
@@ -33,3 +36,24 @@ def test_recorder_is_ready_only_when_every_topic_has_matched_its_publisher(peer,
     finally:
         rec.send_signal(signal.SIGINT)
         rec.wait(timeout=20)
+
+
+def test_recorder_fails_when_it_holds_fewer_messages_than_the_plant_sent(peer, ros_env, tmp_path):
+    end = peer.publisher(contract.END_OF_RUN)
+    slip = peer.publisher(contract.SLIP)
+    rec = subprocess.Popen([sys.executable, "-m", "antislip_ros.nodes.mcap_recorder", "--ros-args",
+                            "-p", f"output_dir:={tmp_path}", "-p", "bag_name:=bag"], env=ros_env,
+                           stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        wait_for_line(rec, "recording")
+        assert peer.spin_until(lambda: end.get_subscription_count() > 0 and slip.get_subscription_count() > 0)
+        end.publish(String(data=json.dumps({"reason": "standstill", "published": {contract.SLIP.name: 5},
+                                            "received": {contract.COMMAND.for_axle(2): 1}})))
+        peer.spin_for(2.0)
+    finally:
+        rec.send_signal(signal.SIGINT)
+        out, _ = rec.communicate(timeout=20)
+    assert rec.returncode == 1
+    assert f"recording incomplete: {contract.SLIP.name}: 0 messages recorded, 5 sent" in out
+    assert f"{contract.COMMAND.for_axle(2)}: 0 messages recorded, 1 sent" in out
+    assert (tmp_path / "bag" / "metadata.yaml").is_file()  # the file is still finished

@@ -7,7 +7,9 @@ TRANSIENT_LOCAL data is received too, and a deeper history so a burst is not dro
 subscribes at start-up. Once each subscription has matched every publisher of its topic that
 this node has discovered, and at least one (a volatile sample is only received from a publisher
 already matched), it logs "matched the publishers of all N topics" and publishes /recorder/ready
-(latched); the plant, when it expects a recorder, starts step 0 only after it.
+(latched); the plant, when it expects a recorder, starts step 0 only after it. At the end it
+compares what it recorded with the counts of the plant's /run/end report: fewer messages of a
+topic than the plant published or received is an error (exit code 1), never a silent loss.
 
 Times, as rosbag2 records them: a message's log time is its receive time on this node's clock,
 the system clock unless ``use_sim_time`` is set; the publish time is the same (rclpy's events
@@ -15,8 +17,8 @@ executor, which triples the sustained message rate, does not deliver the DDS sou
 Simulation time is in every message's stamp and in the recorded ``/clock``.
 
 SIGINT or SIGTERM: the queued messages are drained, the file is finished (summary, footer) and
-``metadata.yaml`` is written; exit code 0. A recording that cannot be started or continued
-(unwritable path, full disk) logs an error and exits with code 1 at once.
+``metadata.yaml`` is written; exit code 0 (1 after a loss, see above). A recording that cannot be
+started or continued (unwritable path, full disk) logs an error and exits with code 1 at once.
 """
 from __future__ import annotations
 
@@ -36,7 +38,9 @@ from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.qos import (HistoryPolicy, QoSProfile, qos_profile_parameter_events,
                        qos_profile_rosout_default)
+from rclpy.serialization import deserialize_message
 from rclpy.signals import SignalHandlerOptions
+from std_msgs.msg import String
 
 from antislip_ros.recording import BagWriter, RecordingError, load_run_info_file
 from msg_defs import contract
@@ -125,8 +129,12 @@ class McapRecorder(Node):
         self.failure: RecordingError | None = None
         self._recorded = []
         self._awaited = []
+        self._end_report = None
+        self._end_channel = None
         for topic in topics if topics is not None else contract_topics():
             channel = self.writer.add_topic(topic.name, topic.type, [topic.qos])
+            if topic.name == contract.END_OF_RUN.name:
+                self._end_channel = channel
             sub = self.create_subscription(
                 message_class(topic.type), topic.name,
                 functools.partial(self._on_message, channel),
@@ -167,6 +175,8 @@ class McapRecorder(Node):
     def _on_message(self, channel: int, data: bytes) -> None:
         if self.failure is not None:
             return
+        if channel == self._end_channel:
+            self._end_report = data
         try:
             self.writer.write(channel, self._now_ns(), data)
         except RecordingError as exc:
@@ -178,6 +188,20 @@ class McapRecorder(Node):
                 self.writer.flush_if_due()
             except RecordingError as exc:
                 self.failure = exc
+
+    def lost(self) -> list[str]:
+        """Topics with fewer messages recorded than the plant's end-of-run report counts as
+        published or received, one text each; [] without a report."""
+        if self._end_report is None:
+            return []
+        try:
+            report = json.loads(deserialize_message(self._end_report, String).data)
+            expected = {**report.get("received", {}), **report.get("published", {})}
+        except (ValueError, AttributeError, TypeError) as exc:
+            return [f"the end-of-run report cannot be read: {exc}"]
+        recorded = self.writer.counts
+        return [f"{name}: {recorded[name]} messages recorded, {n} sent"
+                for name, n in expected.items() if name in recorded and recorded[name] < n]
 
     def finish(self) -> dict:
         """Close the bag; returns its ``rosbag2_bagfile_information``."""
@@ -207,6 +231,9 @@ def run(args: list[str] | None = None, topics: list[RecordedTopic] | None = None
         if node.failure is not None:
             node.get_logger().error(str(node.failure))
             return 1
+        lost = node.lost()
+        for text in lost:
+            node.get_logger().error(f"recording incomplete: {text}")
         try:
             info = node.finish()
         except RecordingError as exc:
@@ -216,7 +243,7 @@ def run(args: list[str] | None = None, topics: list[RecordedTopic] | None = None
                            for t in info["topics_with_message_count"])
         node.get_logger().info(f"recorded {info['message_count']} messages into "
                                f"{node.writer.path}: {counts}")
-        return 0
+        return 1 if lost else 0
     finally:
         if node is not None:
             node.destroy_node()
