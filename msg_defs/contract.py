@@ -118,16 +118,17 @@ SLIP = Topic(
     "/wheelsets/slip", "sensor_msgs/msg/JointState",
     ("name[i] = 'axle1'..'axle4'", "position[i] = creepage nu = (R omega - v)/v [1]",
      "velocity[i] = angular acceleration epsilon [rad/s^2], negative while decelerating",
-     "effort = [] (unused)"),
+     "effort[i] = distributor pressure p_h(t_k) [Pa, gauge] feeding the axle's cylinder"),
     STEP_QOS, PLANT, (_ALL_CONTROLLERS, RECORDER),
     "t_k of the state",
     "The state a controller acts on: true creepage and angular acceleration of each wheelset "
-    "at t_k (the paper's measured signals). Used as a stamped named vector.")
+    "at t_k (the paper's measured signals) and the distributor pressure the plant applies in "
+    "step k. Used as a stamped named vector.")
 
 JOINT_STATES = Topic(
     "/wheelsets/joint_states", "sensor_msgs/msg/JointState",
     ("name[i] = 'axle1'..'axle4'", "velocity[i] = wheel angular speed omega [rad/s]",
-     "position = [], effort = [] (unused)"),
+     "effort[i] = distributor pressure p_h(t_k) [Pa, gauge]", "position = [] (unused)"),
     STEP_QOS, PLANT, (_ALL_CONTROLLERS + " (reference-speed estimation)", RECORDER),
     "t_k of the state",
     "Wheel speeds as a speed sensor reports them, for a controller that estimates the "
@@ -153,16 +154,17 @@ CYLINDER = Topic(
 DISTRIBUTOR_PRESSURE = Topic(
     "/distributor/pressure", "sensor_msgs/msg/FluidPressure",
     ("fluid_pressure = distributor-valve pressure p_h [Pa, gauge]",),
-    PH_QOS, DISTRIBUTOR, (PLANT, _ALL_CONTROLLERS, RECORDER),
+    PH_QOS, DISTRIBUTOR, (PLANT, RECORDER),
     "t_{k+1}, published on receipt of the brake demand of step k; t_0 at start",
     "The common pressure p_h(t) that feeds the four axle cylinders. p_h(t_{k+1}) depends on the "
-    "demand up to t_k only, so it is ready before the state of step k+1.")
+    "demand up to t_k only, so it is ready before the state of step k+1; the plant passes it "
+    "on to the controllers in the state (effort).")
 
 BRAKE_DEMAND = Topic(
     "/brake_demand", "sensor_msgs/msg/FluidPressure",
     ("fluid_pressure = demanded cylinder pressure [Pa, gauge]",),
     STEP_QOS, PLANT, (DISTRIBUTOR, RECORDER),
-    "t_k, once the step's commands are in",
+    "t_k; lock-step: once the step's commands are in; real-time: right after the state",
     "The driver's (scenario's) brake demand at t_k, which the distributor valve follows.")
 
 TRIBOLOGY = Topic(
@@ -275,24 +277,24 @@ HANDSHAKE = (
     "publishers matched with every subscriber it has discovered) and it holds the tribology "
     "grid, the patches and p_h(t_0). When it expects a recorder, it also waits for "
     "/recorder/ready and for the recorder's subscription on each of its step topics.",
-    "Step k, lock-step: the plant publishes /wheelsets/slip, /wheelsets/joint_states and "
-    "/wheelsets/adhesion_peak stamped t_k (a topic only the recorder reads after the outputs of "
-    "step k-1).",
-    "Each axle controller, once it holds p_h and its inputs stamped t_k (/wheelsets/slip, or "
+    "Step k, lock-step: the plant, once it holds p_h(t_k), publishes /wheelsets/slip, "
+    "/wheelsets/joint_states (both with p_h(t_k) as effort) and /wheelsets/adhesion_peak stamped "
+    "t_k (a topic only the recorder reads after the outputs of step k-1).",
+    "Each axle controller, once it holds its inputs stamped t_k (/wheelsets/slip, or "
     "/wheelsets/joint_states when it estimates the reference speed itself, and "
     "/wheelsets/adhesion_peak for the adaptive strategy), publishes its command stamped t_k on "
     "/axleN/cylinder_pressure_command.",
-    "The plant, once it holds p_h(t_k) and a valid command stamped t_k from every axle not in "
-    "fail-safe, publishes /brake_demand stamped t_k and advances to t_{k+1}; /clock, "
+    "The plant, once it holds a valid command stamped t_k from every axle not in fail-safe, "
+    "publishes /brake_demand stamped t_k and advances to t_{k+1}; /clock, "
     "/axleN/cylinder_pressure and /plant/diagnostics stamped t_k follow while it waits for the "
     "commands of step k+1 (at the end, before /run/end). An axle whose command has not come within the "
     "wall-time timeout brakes at p_h (fail-safe) until a valid command from its controller "
     "arrives again.",
     "The distributor valve, on /brake_demand stamped t_k, publishes p_h(t_{k+1}) stamped t_{k+1} "
     "(while the plant advances).",
-    "Real-time: the plant steps on a wall-clock timer at the control period, applies the latest "
-    "valid command of each axle (zero-order hold) and measures each command's age; an axle "
-    "silent for longer than the timeout goes fail-safe the same way.",
+    "Real-time: the plant steps on a wall-clock timer at the control period, takes the latest "
+    "p_h it holds, publishes /brake_demand right after the state, applies the latest valid command of each axle (zero-order hold) and measures "
+    "each command's age; an axle silent for longer than the timeout goes fail-safe the same way.",
     "At standstill or max time the plant publishes /run/end and exits; the other nodes exit on it.",
 )
 

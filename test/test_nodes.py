@@ -4,6 +4,7 @@ the parameter descriptors."""
 from __future__ import annotations
 
 import array
+import math
 import subprocess
 import sys
 import time
@@ -11,6 +12,7 @@ import time
 import numpy as np
 import pytest
 
+from antislip_ros.core.control import P_FULL
 from antislip_ros.core.pneumatics import DistributorValve
 from antislip_ros.core.scenario import load_scenario
 from antislip_ros.core.simulate import make_controller
@@ -81,10 +83,12 @@ def _stop(proc):
         proc.wait()
 
 
-def _slip(t_ns, creepage, ang_acc):
+def _slip(t_ns, creepage, ang_acc, p_h=None):
+    """A /wheelsets/slip message; ``p_h`` None leaves ``effort`` (p_h) out."""
     from sensor_msgs.msg import JointState
     msg = JointState(name=list(contract.AXLE_NAMES), position=array.array("d", creepage),
-                     velocity=array.array("d", ang_acc))
+                     velocity=array.array("d", ang_acc),
+                     effort=array.array("d", [] if p_h is None else [p_h] * len(contract.AXLES)))
     convert.set_stamp(msg.header.stamp, t_ns)
     return msg
 
@@ -97,30 +101,24 @@ def _pressure(t_ns, value, frame=""):
     return msg
 
 
-def test_controller_answers_each_step_once_when_state_and_p_h_are_in(peer, ros_env):
+def test_controller_answers_each_state_once_with_the_p_h_it_carries(peer, ros_env):
     proc = _start("axle_controller", ros_env, "-p", "axle:=3")
     try:
-        slip_pub, ph_pub = peer.publisher(contract.SLIP), peer.publisher(contract.DISTRIBUTOR_PRESSURE)
+        slip_pub = peer.publisher(contract.SLIP)
         commands = peer.listen(contract.COMMAND, 3)
-        assert peer.spin_until(lambda: slip_pub.get_subscription_count() > 0
-                               and ph_pub.get_subscription_count() > 0), proc.stderr
+        assert peer.spin_until(lambda: slip_pub.get_subscription_count() > 0), proc.stderr
         peer.spin_for(0.3)
         reference = make_controller(load_scenario(None), (1,))
         creepage = [[-0.001, -0.002, -0.06, 0.0], [-0.001, -0.002, -0.08, 0.0], [0.0, 0.0, -0.01, 0.0]]
         ang_acc = [[-2.0, -2.0, -25.0, -2.0], [-2.0, -2.0, -1.0, -2.0], [0.0, 0.0, 0.0, 0.0]]
-        p_h = [3.0e5, 3.1e5, 3.2e5]
+        p_h = [3.0e5, math.nan, 3.2e5]  # the state of step 1 comes without p_h: full pressure
 
-        ph_pub.publish(_pressure(0, p_h[0]))
-        slip_pub.publish(_slip(0, creepage[0], ang_acc[0]))
+        slip_pub.publish(_slip(0, creepage[0], ang_acc[0], p_h[0]))
         assert peer.spin_until(lambda: len(commands) == 1)
-        slip_pub.publish(_slip(0, creepage[0], ang_acc[0]))  # a repeated state: no second answer
-        slip_pub.publish(_slip(DT_NS, creepage[1], ang_acc[1]))  # p_h(t_1) not in yet: wait
-        peer.spin_for(0.5)
-        assert len(commands) == 1
-        ph_pub.publish(_pressure(DT_NS, p_h[1]))
+        slip_pub.publish(_slip(0, creepage[0], ang_acc[0], p_h[0]))  # a repeated state: no second answer
+        slip_pub.publish(_slip(DT_NS, creepage[1], ang_acc[1]))
         assert peer.spin_until(lambda: len(commands) == 2)
-        ph_pub.publish(_pressure(2 * DT_NS, p_h[2]))  # p_h first, then the state
-        slip_pub.publish(_slip(2 * DT_NS, creepage[2], ang_acc[2]))
+        slip_pub.publish(_slip(2 * DT_NS, creepage[2], ang_acc[2], p_h[2]))
         assert peer.spin_until(lambda: len(commands) == 3)
         peer.spin_for(0.2)
         assert len(commands) == 3
@@ -130,6 +128,7 @@ def test_controller_answers_each_step_once_when_state_and_p_h_are_in(peer, ros_e
             assert msg.header.frame_id == "axle3"
             assert msg.fluid_pressure == expected[0]
         assert commands[0].fluid_pressure < p_h[0]  # the device acts on this state
+        assert commands[1].fluid_pressure == P_FULL
     finally:
         _stop(proc)
 

@@ -1,12 +1,13 @@
 """``axle_controller``: the anti-slip device of one wheelset (parameter ``axle``, 1..4).
 
-For each step k it waits for p_h(t_k) and its inputs stamped t_k: /wheelsets/slip (true creepage
-and angular acceleration), or /wheelsets/joint_states when ``control.measurement`` is
-``estimated`` (the device estimates the reference speed from the four wheel speeds itself), and
-/wheelsets/adhesion_peak for the adaptive strategy. It then steps the core's controller once and
-publishes the commanded cylinder pressure stamped t_k. A state older than the last one answered
-is ignored and counted; an input that cannot be read counts as an invalid measurement, on which
-the core's controller commands p_h.
+For each step k it waits for its inputs stamped t_k: /wheelsets/slip (true creepage and angular
+acceleration), or /wheelsets/joint_states when ``control.measurement`` is ``estimated`` (the
+device estimates the reference speed from the four wheel speeds itself), and
+/wheelsets/adhesion_peak for the adaptive strategy; the first of them carries p_h(t_k) (its
+``effort``). It then steps the core's controller once and publishes the commanded cylinder
+pressure stamped t_k. A state older than the last one answered is ignored and counted; an input
+that cannot be read counts as an invalid measurement, on which the core's controller commands
+p_h (full pressure when p_h itself is unreadable).
 """
 from __future__ import annotations
 
@@ -47,7 +48,6 @@ class AxleControllerNode(GraphNode):
         self.current_ns = -1
         self.answered_ns = -1
         self.held: dict[str, object] = {}
-        self.p_h: dict[int, float] = {}
         self.ignored = 0
         self.answered = 0
         msg = message_class(contract.COMMAND)()
@@ -56,7 +56,6 @@ class AxleControllerNode(GraphNode):
         self.command = self.out.view("fluid_pressure")
         for topic in self.inputs:
             self.subscribe(topic, lambda m, key=topic.name: self._on_input(key, m), raw=True)
-        self.subscribe(contract.DISTRIBUTOR_PRESSURE, self._on_p_h, raw=True)
         self.get_logger().info(
             f"axle {self.axle}: strategy {self.strategy}, inputs "
             f"{', '.join(t.name for t in self.inputs)}")
@@ -81,33 +80,31 @@ class AxleControllerNode(GraphNode):
         self.held[key] = msg
         self._answer()
 
-    def _on_p_h(self, data: bytes) -> None:
-        try:
-            t_ns, _, value = cdr.read_pressure(data)
-        except ValueError as exc:
-            self._bad_input(f"{contract.DISTRIBUTOR_PRESSURE.name}: {exc}")
-            return
-        if t_ns >= self.current_ns:
-            self.p_h[t_ns] = value
-            self._answer()
-
     def _answer(self) -> None:
-        p_h = self.p_h.get(self.current_ns)
-        if p_h is None or len(self.held) < len(self.inputs) or self.answered_ns == self.current_ns:
+        if len(self.held) < len(self.inputs) or self.answered_ns == self.current_ns:
             return
-        for t in [t for t in self.p_h if t <= self.current_ns]:
-            del self.p_h[t]
         nu, eps = self._measure()
         peak = {}
         if self.strategy == "adaptive":
             nu_peak, mu_peak = self._pair(contract.ADHESION_PEAK.name, "position", "velocity")
             peak = {"nu_peak": nu_peak, "mu_peak": mu_peak}
-        self.command[0] = self.controller.step(nu, eps, np.array([p_h]), **peak)[0]
+        self.command[0] = self.controller.step(nu, eps, self._p_h(), **peak)[0]
         self.out.set_stamp(self.current_ns)
         self.out.send()
         self.answered += 1
         self.answered_ns = self.current_ns
         self.held.clear()
+
+    def _p_h(self) -> np.ndarray:
+        """p_h(t_k) from the first input's effort, as a (1,) array (NaN if unreadable)."""
+        msg = self.held[self.inputs[0].name]
+        try:
+            if msg.name != contract.AXLE_NAMES:
+                return convert.vector(msg, "effort")[self.index:self.index + 1]
+            return np.array([msg.effort[self.index]])
+        except (ValueError, IndexError) as exc:
+            self._bad_input(f"p_h: {exc}")
+            return np.array([np.nan])
 
     def _measure(self):
         if self.estimator is None:

@@ -131,8 +131,8 @@ class Plant(GraphNode):
         self.missed = np.zeros(N_AXLES, dtype=np.int64)
 
         names = contract.AXLE_NAMES
-        self.out_slip = StepOutput(self, contract.SLIP, _vector(names, ("position", "velocity")))
-        self.out_joint = StepOutput(self, contract.JOINT_STATES, _vector(names, ("velocity",)))
+        self.out_slip = StepOutput(self, contract.SLIP, _vector(names, ("position", "velocity", "effort")))
+        self.out_joint = StepOutput(self, contract.JOINT_STATES, _vector(names, ("velocity", "effort")))
         self.out_peak = StepOutput(self, contract.ADHESION_PEAK, _vector(names, ("position", "velocity")))
         self.out_clock = StepOutput(self, contract.CLOCK, message_class(contract.CLOCK)())
         self.out_demand = StepOutput(self, contract.BRAKE_DEMAND, _pressure())
@@ -155,7 +155,7 @@ class Plant(GraphNode):
         self.command_subs = {a: self.subscribe(contract.COMMAND, lambda m, a=a: self._on_command(a, m), a, raw=True)
                              for a in contract.AXLES if self.expected[a - 1]}
 
-    def _state_messages(self, t_ns: int, obs) -> None:
+    def _state_messages(self, t_ns: int, obs, p_h: float) -> None:
         """The three state messages of step k, ready to send."""
         for out, fields, values in ((self.out_slip, ("position", "velocity"), (obs.creepage, obs.ang_acc)),
                                     (self.out_joint, ("velocity",), (obs.omega,)),
@@ -163,14 +163,15 @@ class Plant(GraphNode):
             out.set_stamp(t_ns)
             for field, value in zip(fields, values):
                 out.view(field)[:] = value[0]
+        self.out_slip.view("effort")[:] = p_h
+        self.out_joint.view("effort")[:] = p_h
 
     def _read_by_others(self, out: StepOutput) -> bool:
         """Whether ``out`` has a subscriber besides the recorder (a controller may wait for it)."""
         return out.pub.get_subscription_count() > self.recorder_readers.get(out.name, 0)
 
     def _send_demand(self, t_ns: int, demand_pa: float) -> None:
-        """The brake demand of step k, as soon as its commands are in: the distributor computes
-        p_h(t_{k+1}) while the coach advances."""
+        """The brake demand of step k, from which the distributor computes p_h(t_{k+1})."""
         self.out_demand.set_stamp(t_ns)
         self.out_demand.view("fluid_pressure")[0] = demand_pa
         self.out_demand.send()
@@ -369,7 +370,10 @@ class Plant(GraphNode):
             self.got[:] = False
             waiting = self.expected & ~self.failsafe
             self.missing = int(waiting.sum())
-            self._state_messages(t_ns, obs)
+            if self.mode == "lockstep":
+                self._wait(executor, lambda: t_ns in self.p_h_by_ns)
+            p_h = self._p_h_at(t_ns, p_h)
+            self._state_messages(t_ns, obs, p_h)
             self.starts[k] = self.publish_wall[k] = time.monotonic()
             self.out_slip.send()
             unread = []
@@ -378,6 +382,9 @@ class Plant(GraphNode):
                     out.send()
                 else:
                     unread.append(out)
+            demand_pa = demand(scenario, k * self.dt)
+            if self.mode == "realtime":  # the distributor has the period for p_h(t_{k+1})
+                self._send_demand(t_ns, demand_pa)
             # while the controllers answer: the previous step's KPIs and outputs, then what
             # only the recorder reads
             if pending is not None:
@@ -385,13 +392,13 @@ class Plant(GraphNode):
             for out in unread:
                 out.send()
             if self.mode == "lockstep":
-                self._wait_lockstep(executor, t_ns)
+                self._wait(executor, lambda: self.missing == 0)
             else:
                 self._sleep_until(executor, self.wall0 + (k + 1) * self.dt)
                 self.wakes[k] = time.monotonic()
-            p_h = self._p_h_at(t_ns, p_h)
             self._commands(waiting, p_h, t_ns, command, failsafe_now)
-            self._send_demand(t_ns, demand(scenario, k * self.dt))
+            if self.mode == "lockstep":  # p_h(t_{k+1}) comes while the coach advances
+                self._send_demand(t_ns, demand_pa)
             pending = (k, t_ns, obs, command.copy(), p_h, failsafe_now.copy())
             if obs.stopped.all() or k == self.steps:
                 break
@@ -418,12 +425,10 @@ class Plant(GraphNode):
         while (rest := wall - time.monotonic()) > 0:
             executor.spin_once(timeout_sec=rest)
 
-    def _wait_lockstep(self, executor, t_ns: int) -> None:
+    def _wait(self, executor, done) -> None:
+        """Spin until ``done()`` or ``command_timeout`` (wall time) has passed."""
         deadline = time.monotonic() + self.command_timeout
-        while self.missing > 0 or t_ns not in self.p_h_by_ns:
-            rest = deadline - time.monotonic()
-            if rest <= 0:
-                break
+        while not done() and (rest := deadline - time.monotonic()) > 0:
             executor.spin_once(timeout_sec=rest)
 
     def _p_h_at(self, t_ns: int, held: float) -> float:
