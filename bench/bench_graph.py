@@ -1,8 +1,12 @@
 """Speed of the node graph: lock-step real-time factor and cost per control step on the default
-stop, beside a bare rclpy ping-pong round trip measured in the same run; real-time mode's p99
-period jitter at 100 Hz.
+stop, beside a bare rclpy ping-pong round trip measured in the same run; the CPU time each process
+spends per lock-step step; real-time mode's p99 period jitter at 100 Hz.
 
     python bench/bench_graph.py [--executor events|single] [--record] [--realtime-s 10]
+
+CPU time is the scheduler's account of every thread of a process (/proc/PID/task/*/schedstat),
+sampled every 0.1 s; the lock-step stretch is the longest run of samples in which the controller
+of axle 1 is busy, so start-up and shutdown are left out.
 
 Every process runs in a ROS domain of its own (ROS_DOMAIN_ID, default 97) on loopback.
 """
@@ -14,6 +18,7 @@ import statistics
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 from pathlib import Path
 
@@ -86,15 +91,61 @@ def ping_pong(n: int = 2000) -> tuple[float, float]:
     return 1e3 * statistics.median(times), 1e3 * total / n
 
 
-def graph_run(scenario, **options) -> dict:
+def cpu_seconds(pid: int) -> float | None:
+    """CPU time [s] of every thread of ``pid``, None once it has gone."""
+    try:
+        return 1e-9 * sum(int(Path(f"/proc/{pid}/task/{t}/schedstat").read_text().split()[0])
+                          for t in os.listdir(f"/proc/{pid}/task"))
+    except (OSError, ValueError):
+        return None
+
+
+class CpuSampler(threading.Thread):
+    """Samples :func:`cpu_seconds` of the graph's children every ``period`` s."""
+
+    def __init__(self, children, period: float = 0.1):
+        super().__init__(daemon=True)
+        self.children, self.period = children, period
+        self.samples: list[tuple[float, dict]] = []
+        self.done = threading.Event()
+
+    def run(self) -> None:
+        while not self.done.wait(self.period):
+            self.samples.append((time.monotonic(), {c.name: cpu_seconds(c.proc.pid) for c in self.children}))
+
+    def per_step(self, ms_per_step: float, busy: str = "axle_controller_1") -> dict[str, float]:
+        """CPU time [us] per step of each process over the longest busy stretch of ``busy``."""
+        t = [s[0] for s in self.samples]
+        x = [s[1].get(busy) for s in self.samples]
+        stretch, best = [], []
+        for i in range(1, len(t)):
+            if x[i] is not None and x[i - 1] is not None and x[i] - x[i - 1] > 0.02 * (t[i] - t[i - 1]):
+                stretch.append(i)
+                best = max(best, stretch, key=len)
+            else:
+                stretch = []
+        if len(best) < 4:
+            return {}
+        a, b = best[1], best[-2]  # whole sampling periods inside the stretch
+        steps = (t[b] - t[a]) / (1e-3 * ms_per_step)
+        return {name: 1e6 * (end - self.samples[a][1][name]) / steps
+                for name, end in self.samples[b][1].items()
+                if end is not None and self.samples[a][1][name] is not None}
+
+
+def graph_run(scenario, **options) -> tuple[dict, dict]:
+    """(the plant's report, CPU time [us] per step of each process)."""
     from antislip_ros import graph
     with tempfile.TemporaryDirectory() as tmp:
         with open(Path(tmp) / "graph.log", "w") as log:
             run = graph.start_graph(scenario, Path(tmp), output=log, **options)
+            sampler = CpuSampler(run.children)
+            sampler.start()
             report = graph.wait_graph(run)
+            sampler.done.set()
         if report is None:
             sys.exit("the graph run failed:\n" + (Path(tmp) / "graph.log").read_text()[-3000:])
-    return report
+    return report, sampler.per_step(report["timing"]["ms_per_step"])
 
 
 def main() -> None:
@@ -111,7 +162,7 @@ def main() -> None:
 
     scenario = load_scenario(None)
     with tempfile.TemporaryDirectory() as rec:
-        report = graph_run(scenario, executor=args.executor, record_dir=rec if args.record else None)
+        report, cpu = graph_run(scenario, executor=args.executor, record_dir=rec if args.record else None)
     t = report["timing"]
     kpi = report["kpi"]
     dt_ms = 1e3 * scenario.run["dt"]
@@ -119,9 +170,13 @@ def main() -> None:
           f"{dt_ms:g} ms, executor {t['executor']}{', recording' if args.record else ''}): "
           f"{t['ms_per_step']:.3f} ms per step = {t['ms_per_step'] / mean:.1f} ping-pong round trips, "
           f"real-time factor {t['real_time_factor']:.2f} (goal >= 10)")
+    if cpu:
+        total = sum(cpu.values())
+        print(f"CPU time per lock-step step [us]: total {total:.0f} (= {1e-3 * total / (os.cpu_count() or 1):.3f} "
+              f"ms on {os.cpu_count()} cores); " + ", ".join(f"{n} {v:.0f}" for n, v in cpu.items()))
 
     rt = graph_run(scenario.replace(run={"max_time": args.realtime_s}), mode="realtime",
-                   executor=args.executor)["timing"]
+                   executor=args.executor)[0]["timing"]
     lat = ", ".join(f"{a} {v['median']:.2f}/{v['p99']:.2f}" for a, v in rt["latency_ms"].items() if v["n"])
     print(f"real-time graph at {1e3 / dt_ms:g} Hz for {args.realtime_s:g} s: period jitter p99 "
           f"{rt['period_jitter_p99_ms']:.3f} ms (the state's publication; the tick itself: lateness p99 "

@@ -6,6 +6,7 @@ import json
 import signal
 import subprocess
 import sys
+import threading
 import time
 
 import numpy as np
@@ -140,6 +141,50 @@ def test_killed_controller_goes_failsafe_and_the_run_completes(ros_env, tmp_path
     after = trace["t"] >= t_fail - 1e-9
     np.testing.assert_array_equal(trace["p_cmd"][0, after, 2], trace["p_h"][0, after])
     assert "failsafe" in (tmp_path / "graph.log").read_text()
+
+
+def test_silent_controller_goes_failsafe_and_is_controlled_again(ros_env, tmp_path):
+    """Axle 2's controller skips step 30: that step brakes at p_h, the next answer restores it."""
+    import rclpy
+    from rclpy.experimental import EventsExecutor
+    from sensor_msgs.msg import FluidPressure, JointState
+
+    from msg_defs import contract, convert
+
+    skipped = 30
+    scenario = load_scenario(short_scenario(tmp_path, max_time=1.0))
+    rclpy.init()
+    node = rclpy.create_node("silent_controller")
+    pub = node.create_publisher(FluidPressure, contract.COMMAND.for_axle(2), contract.COMMAND.qos.profile())
+
+    def answer(state):
+        t_ns = convert.stamp_to_ns(state.header.stamp)
+        if t_ns != skipped * 10_000_000:
+            command = FluidPressure(header=state.header, fluid_pressure=0.5 * state.effort[1])
+            command.header.frame_id = "axle2"
+            pub.publish(command)
+    node.create_subscription(JointState, contract.SLIP.name, answer, contract.SLIP.qos.profile())
+    executor = EventsExecutor()
+    executor.add_node(node)
+    stop = threading.Event()
+    spinner = threading.Thread(target=lambda: [executor.spin_once(timeout_sec=0.05) for _ in iter(stop.is_set, True)])
+    spinner.start()
+    try:
+        report, trace, log = _run(tmp_path, scenario, external=(2,), command_timeout=0.3)
+    finally:
+        stop.set()
+        spinner.join()
+        node.destroy_node()
+        rclpy.shutdown()
+    assert report["reason"] == "max_time"
+    assert all(not c for c in report["rejected"].values()), report["rejected"]
+    assert [(e["axle"], e["event"], e["t_s"]) for e in report["failsafe_events"]] == [
+        (2, "failsafe", pytest.approx(0.30)), (2, "controlled", pytest.approx(0.31))]
+    p_cmd, p_h = trace["p_cmd"][0, :, 1], trace["p_h"][0]
+    np.testing.assert_array_equal(p_cmd[skipped], p_h[skipped])
+    others = np.arange(p_cmd.size) != skipped
+    np.testing.assert_array_equal(p_cmd[others], 0.5 * p_h[others])
+    assert "axle 2: controlled at t = 0.310 s" in log
 
 
 def test_invalid_commands_are_rejected_counted_and_never_applied(ros_env, tmp_path):

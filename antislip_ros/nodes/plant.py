@@ -122,6 +122,7 @@ class Plant(GraphNode):
         self.last_value = np.zeros(N_AXLES)
         self.last_wall = np.zeros(N_AXLES)
         self.missing = 0
+        self.waiting = np.zeros(N_AXLES, bool)
         self.expect_ns = -1
         self.rejected = {name: {} for name in contract.AXLE_NAMES}
         self.events: list[dict] = []
@@ -260,7 +261,8 @@ class Plant(GraphNode):
         if t_ns == self.expect_ns and not self.got[i]:
             self.got[i] = True
             self.got_value[i] = value
-            self.missing -= 1
+            if self.waiting[i]:  # an axle fail-safe at the step's start is not waited for
+                self.missing -= 1
         if self.failsafe[i]:
             self._restore(i, "valid command")
 
@@ -368,7 +370,7 @@ class Plant(GraphNode):
                 self._sleep_until(executor, self.wall0 + k * self.dt)
             self.expect_ns = t_ns
             self.got[:] = False
-            waiting = self.expected & ~self.failsafe
+            self.waiting = waiting = self.expected & ~self.failsafe
             self.missing = int(waiting.sum())
             if self.mode == "lockstep":
                 self._wait(executor, lambda: t_ns in self.p_h_by_ns)
