@@ -157,15 +157,36 @@ class Plant(GraphNode):
                              for a in contract.AXLES if self.expected[a - 1]}
 
     def _state_messages(self, t_ns: int, obs, p_h: float) -> None:
-        """The three state messages of step k, ready to send."""
-        for out, fields, values in ((self.out_slip, ("position", "velocity"), (obs.creepage, obs.ang_acc)),
-                                    (self.out_joint, ("velocity",), (obs.omega,)),
-                                    (self.out_peak, ("position", "velocity"), (obs.nu_peak, obs.mu_peak))):
+        """/wheelsets/slip and /wheelsets/joint_states of step k, ready to send."""
+        for out, fields, values in ((self.out_slip, ("position", "velocity", "effort"),
+                                     (obs.creepage[0], obs.ang_acc[0], p_h)),
+                                    (self.out_joint, ("velocity", "effort"), (obs.omega[0], p_h))):
             out.set_stamp(t_ns)
             for field, value in zip(fields, values):
-                out.view(field)[:] = value[0]
-        self.out_slip.view("effort")[:] = p_h
-        self.out_joint.view("effort")[:] = p_h
+                out.view(field)[:] = value
+
+    def _peak_message(self, t_ns: int, obs) -> None:
+        """/wheelsets/adhesion_peak of step k, ready to send."""
+        self.out_peak.set_stamp(t_ns)
+        self.out_peak.view("position")[:] = obs.nu_peak[0]
+        self.out_peak.view("velocity")[:] = obs.mu_peak[0]
+
+    def _send_state(self, t_ns: int, obs, with_peak: bool) -> list[StepOutput]:
+        """Send what a controller may wait for: /wheelsets/slip, and /wheelsets/joint_states and
+        /wheelsets/adhesion_peak (``with_peak``) when more than the recorder reads them; the
+        others are returned, to be sent once the work nobody waits for is done."""
+        self.out_slip.send()
+        later = []
+        if self._read_by_others(self.out_joint):
+            self.out_joint.send()
+        else:
+            later.append(self.out_joint)
+        if with_peak:
+            self._peak_message(t_ns, obs)
+            self.out_peak.send()
+        else:
+            later.append(self.out_peak)
+        return later
 
     def _read_by_others(self, out: StepOutput) -> bool:
         """Whether ``out`` has a subscriber besides the recorder (a controller may wait for it)."""
@@ -365,7 +386,10 @@ class Plant(GraphNode):
         k = 0
         for k in range(self.steps + 1):
             t_ns = k * self.dt_ns
-            obs = coach.observe()
+            # the adhesion peak costs most of an observation: it comes first only for a
+            # controller that needs it (adaptive)
+            peak_first = self._read_by_others(self.out_peak)
+            obs = coach.observe(with_peak=peak_first)
             if self.mode == "realtime":
                 self._sleep_until(executor, self.wall0 + k * self.dt)
             self.expect_ns = t_ns
@@ -377,13 +401,7 @@ class Plant(GraphNode):
             p_h = self._p_h_at(t_ns, p_h)
             self._state_messages(t_ns, obs, p_h)
             self.starts[k] = self.publish_wall[k] = time.monotonic()
-            self.out_slip.send()
-            unread = []
-            for out in (self.out_joint, self.out_peak):
-                if self._read_by_others(out):
-                    out.send()
-                else:
-                    unread.append(out)
+            later = self._send_state(t_ns, obs, peak_first)
             demand_pa = demand(scenario, k * self.dt)
             if self.mode == "realtime":  # the distributor has the period for p_h(t_{k+1})
                 self._send_demand(t_ns, demand_pa)
@@ -391,7 +409,10 @@ class Plant(GraphNode):
             # only the recorder reads
             if pending is not None:
                 self._account(acc, *pending)
-            for out in unread:
+            if not peak_first:
+                obs = coach.observe()  # the same instant, now with the adhesion peak
+                self._peak_message(t_ns, obs)
+            for out in later:
                 out.send()
             if self.mode == "lockstep":
                 self._wait(executor, lambda: self.missing == 0)
