@@ -144,7 +144,8 @@ def test_killed_controller_goes_failsafe_and_the_run_completes(ros_env, tmp_path
 
 
 def test_silent_controller_goes_failsafe_and_is_controlled_again(ros_env, tmp_path):
-    """Axle 2's controller skips step 30: that step brakes at p_h, the next answer restores it."""
+    """Axle 2's controller skips step 30: after the timeout that step brakes at p_h, the next
+    answer restores the axle."""
     import rclpy
     from rclpy.experimental import EventsExecutor
     from sensor_msgs.msg import FluidPressure, JointState
@@ -170,21 +171,28 @@ def test_silent_controller_goes_failsafe_and_is_controlled_again(ros_env, tmp_pa
     spinner = threading.Thread(target=lambda: [executor.spin_once(timeout_sec=0.05) for _ in iter(stop.is_set, True)])
     spinner.start()
     try:
-        report, trace, log = _run(tmp_path, scenario, external=(2,), command_timeout=0.3)
+        report, trace, log = _run(tmp_path, scenario, external=(2,), command_timeout=1.0)
     finally:
         stop.set()
         spinner.join()
         node.destroy_node()
         rclpy.shutdown()
     assert report["reason"] == "max_time"
-    assert all(not c for c in report["rejected"].values()), report["rejected"]
-    assert [(e["axle"], e["event"], e["t_s"]) for e in report["failsafe_events"]] == [
-        (2, "failsafe", pytest.approx(0.30)), (2, "controlled", pytest.approx(0.31))]
+    events = report["failsafe_events"]
+    assert [(e["axle"], e["event"]) for e in events] == [(2, "failsafe"), (2, "controlled")], events
+    assert events[0]["t_s"] == pytest.approx(0.30)
+    # a fail-safe axle is not waited for: its answer to step 31 is applied if it comes before the
+    # others' and restores the axle at once; else it is stale and restores the axle for step 32
+    back = round(events[1]["t_s"] / 0.01)
+    assert back in (skipped + 1, skipped + 2)
+    assert report["rejected"] == {"axle1": {}, "axle2": {"stale": 1} if back == skipped + 2 else {},
+                                  "axle3": {}, "axle4": {}}
     p_cmd, p_h = trace["p_cmd"][0, :, 1], trace["p_h"][0]
-    np.testing.assert_array_equal(p_cmd[skipped], p_h[skipped])
-    others = np.arange(p_cmd.size) != skipped
-    np.testing.assert_array_equal(p_cmd[others], 0.5 * p_h[others])
-    assert "axle 2: controlled at t = 0.310 s" in log
+    braking = np.arange(skipped, back)
+    np.testing.assert_array_equal(p_cmd[braking], p_h[braking])
+    controlled = np.setdiff1d(np.arange(p_cmd.size), braking)
+    np.testing.assert_array_equal(p_cmd[controlled], 0.5 * p_h[controlled])
+    assert f"axle 2: controlled at t = {events[1]['t_s']:.3f} s" in log
 
 
 def test_invalid_commands_are_rejected_counted_and_never_applied(ros_env, tmp_path):
