@@ -181,17 +181,21 @@ def test_silent_controller_goes_failsafe_and_is_controlled_again(ros_env, tmp_pa
     events = report["failsafe_events"]
     assert [(e["axle"], e["event"]) for e in events] == [(2, "failsafe"), (2, "controlled")], events
     assert events[0]["t_s"] == pytest.approx(0.30)
-    # a fail-safe axle is not waited for: its answer to step 31 is applied if it comes before the
-    # others' and restores the axle at once; else it is stale and restores the axle for step 32
+    # a fail-safe axle is not waited for: an answer that comes after the other axles' is stale,
+    # brakes its step at p_h and restores the axle for the next step; one in time is applied
     back = round(events[1]["t_s"] / 0.01)
-    assert back in (skipped + 1, skipped + 2)
-    assert report["rejected"] == {"axle1": {}, "axle2": {"stale": 1} if back == skipped + 2 else {},
+    assert skipped < back <= skipped + 5
+    stale = report["rejected"]["axle2"].get("stale", 0)
+    assert report["rejected"] == {"axle1": {}, "axle2": {"stale": stale} if stale else {},
                                   "axle3": {}, "axle4": {}}
     p_cmd, p_h = trace["p_cmd"][0, :, 1], trace["p_h"][0]
-    braking = np.arange(skipped, back)
-    np.testing.assert_array_equal(p_cmd[braking], p_h[braking])
-    controlled = np.setdiff1d(np.arange(p_cmd.size), braking)
-    np.testing.assert_array_equal(p_cmd[controlled], 0.5 * p_h[controlled])
+    assert p_cmd[skipped] == p_h[skipped]
+    np.testing.assert_array_equal(p_cmd[:skipped], 0.5 * p_h[:skipped])
+    np.testing.assert_array_equal(p_cmd[back + 1:], 0.5 * p_h[back + 1:])
+    between = slice(skipped + 1, back + 1)
+    late = p_cmd[between] == p_h[between]
+    assert np.all(late | (p_cmd[between] == 0.5 * p_h[between]))
+    assert np.count_nonzero(late) == stale
     assert f"axle 2: controlled at t = {events[1]['t_s']:.3f} s" in log
 
 

@@ -228,3 +228,13 @@ def test_installed_parameter_file_is_the_default_scenario(ros_env):
         plant.destroy_node()
     finally:
         rclpy.shutdown()
+
+
+def test_a_node_whose_teardown_hangs_still_exits_with_its_code(ros_env):
+    code = ("import time\nfrom antislip_ros.nodes import common\ncommon.TEARDOWN_TIMEOUT_S = 0.2\n"
+            "common.exit_after_teardown_timeout(7)\ntime.sleep(30)\n")
+    start = time.monotonic()
+    done = subprocess.run([sys.executable, "-c", code], env=ros_env, capture_output=True, text=True,
+                          timeout=20)
+    assert done.returncode == 7 and time.monotonic() - start < 15
+    assert "ROS teardown took longer than 0.2 s" in done.stderr

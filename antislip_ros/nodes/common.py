@@ -3,7 +3,9 @@ from __future__ import annotations
 
 import importlib
 import json
+import os
 import sys
+import threading
 
 import rclpy
 from rcl_interfaces.msg import ParameterDescriptor, ParameterType
@@ -18,6 +20,9 @@ from . import cdr
 EXECUTORS = ("events", "single")
 ACK_TIMEOUT_S = 0.5
 """Wall time a finishing node waits for its subscribers to acknowledge its last messages."""
+TEARDOWN_TIMEOUT_S = 5.0
+"""Wall time the ROS teardown of a finished node may take before the process exits anyway: Fast
+DDS 3.2 can deadlock destroying a publisher while peers leave (event thread against discovery)."""
 
 
 def message_class(topic: contract.Topic):
@@ -100,6 +105,19 @@ def make_executor(kind: str):
     return SingleThreadedExecutor()
 
 
+def exit_after_teardown_timeout(code: int) -> None:
+    """From now on, exit with ``code`` if the process has not ended within
+    :data:`TEARDOWN_TIMEOUT_S`."""
+    def force():
+        print(f"ROS teardown took longer than {TEARDOWN_TIMEOUT_S:g} s; exiting", file=sys.stderr)
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(code)
+    timer = threading.Timer(TEARDOWN_TIMEOUT_S, force)
+    timer.daemon = True
+    timer.start()
+
+
 def run_node(factory, args=None) -> int:
     """Create the node with ``factory()``, spin until it finishes or SIGINT/SIGTERM; exit code.
 
@@ -108,13 +126,14 @@ def run_node(factory, args=None) -> int:
     """
     rclpy.init(args=args)
     node = None
-    code = 0
+    code = 1  # unless the run ends as planned
     try:
         try:
             node = factory()
         except (ValueError, LookupError) as exc:
             print(f"{factory.__name__}: error: {exc}", file=sys.stderr)
-            return 2
+            code = 2
+            return code
         executor = make_executor(node.executor_kind)
         executor.add_node(node)
         if hasattr(node, "run"):
@@ -128,6 +147,7 @@ def run_node(factory, args=None) -> int:
     except (KeyboardInterrupt, ExternalShutdownException):
         code = 130 if node is None or node.exit_code is None else node.exit_code
     finally:
+        exit_after_teardown_timeout(code)
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()

@@ -42,6 +42,7 @@ from rclpy.serialization import deserialize_message
 from rclpy.signals import SignalHandlerOptions
 from std_msgs.msg import String
 
+from antislip_ros.nodes.common import exit_after_teardown_timeout
 from antislip_ros.recording import BagWriter, RecordingError, load_run_info_file
 from msg_defs import contract
 
@@ -215,40 +216,48 @@ def run(args: list[str] | None = None, topics: list[RecordedTopic] | None = None
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.append(True))
     node = None
+    code = 1
     try:
         try:
             node = McapRecorder(topics)
         except (RecordingError, ValueError, LookupError) as exc:
             print(f"mcap_recorder: {exc}", file=sys.stderr)
-            return 1
-        executor = EventsExecutor()
-        executor.add_node(node)
-        while not stop and node.failure is None:
-            executor.spin_once(timeout_sec=0.1)
-        drain_until = time.monotonic() + 0.2
-        while node.failure is None and time.monotonic() < drain_until:
-            executor.spin_once(timeout_sec=0.02)
-        if node.failure is not None:
-            node.get_logger().error(str(node.failure))
-            return 1
-        lost = node.lost()
-        for text in lost:
-            node.get_logger().error(f"recording incomplete: {text}")
-        try:
-            info = node.finish()
-        except RecordingError as exc:
-            node.get_logger().error(str(exc))
-            return 1
-        counts = ", ".join(f"{t['topic_metadata']['name']}={t['message_count']}"
-                           for t in info["topics_with_message_count"])
-        node.get_logger().info(f"recorded {info['message_count']} messages into "
-                               f"{node.writer.path}: {counts}")
-        return 1 if lost else 0
+            return code
+        code = _record(node, stop)
+        return code
     finally:
+        exit_after_teardown_timeout(code)
         if node is not None:
             node.destroy_node()
         if rclpy.ok():
             rclpy.shutdown()
+
+
+def _record(node: McapRecorder, stop: list) -> int:
+    """Spin until a signal (``stop``) or a failure, drain the queue, finish the bag; exit code."""
+    executor = EventsExecutor()
+    executor.add_node(node)
+    while not stop and node.failure is None:
+        executor.spin_once(timeout_sec=0.1)
+    drain_until = time.monotonic() + 0.2
+    while node.failure is None and time.monotonic() < drain_until:
+        executor.spin_once(timeout_sec=0.02)
+    if node.failure is not None:
+        node.get_logger().error(str(node.failure))
+        return 1
+    lost = node.lost()
+    for text in lost:
+        node.get_logger().error(f"recording incomplete: {text}")
+    try:
+        info = node.finish()
+    except RecordingError as exc:
+        node.get_logger().error(str(exc))
+        return 1
+    counts = ", ".join(f"{t['topic_metadata']['name']}={t['message_count']}"
+                       for t in info["topics_with_message_count"])
+    node.get_logger().info(f"recorded {info['message_count']} messages into "
+                           f"{node.writer.path}: {counts}")
+    return 1 if lost else 0
 
 
 def main(args: list[str] | None = None) -> None:
