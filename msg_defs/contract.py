@@ -66,6 +66,12 @@ STEP_QOS = QoS("reliable", "volatile", "keep_last", 200)
 """Per-step topics: reliable; 200 samples cover a subscriber lagging 200 steps (recorder)."""
 PH_QOS = QoS("reliable", "transient_local", "keep_last", 200)
 """Distributor pressure: as STEP_QOS, and a late joiner gets p_h(t_0) (subscribe transient_local)."""
+STATE_QOS = QoS("reliable", "transient_local", "keep_last", 200)
+"""The state of a step: as STEP_QOS, and kept for a subscriber that matches late (subscribe
+transient_local), so that a controller whose subscription matches only after the plant has sent
+the state of step 0 still gets it."""
+STATE_READER_QOS = QoS("reliable", "transient_local", "keep_last", 1)
+"""What a controller requests for its inputs: the latest state, also when it matches late."""
 LATCHED_QOS = QoS("reliable", "transient_local", "keep_last", 1)
 """Published once per run; late joiners get it (subscribe transient_local)."""
 
@@ -119,7 +125,7 @@ SLIP = Topic(
     ("name[i] = 'axle1'..'axle4'", "position[i] = creepage nu = (R omega - v)/v [1]",
      "velocity[i] = angular acceleration epsilon [rad/s^2], negative while decelerating",
      "effort[i] = distributor pressure p_h(t_k) [Pa, gauge] feeding the axle's cylinder"),
-    STEP_QOS, PLANT, (_ALL_CONTROLLERS, RECORDER),
+    STATE_QOS, PLANT, (_ALL_CONTROLLERS, RECORDER),
     "t_k of the state",
     "The state a controller acts on: true creepage and angular acceleration of each wheelset "
     "at t_k (the paper's measured signals) and the distributor pressure the plant applies in "
@@ -129,7 +135,7 @@ JOINT_STATES = Topic(
     "/wheelsets/joint_states", "sensor_msgs/msg/JointState",
     ("name[i] = 'axle1'..'axle4'", "velocity[i] = wheel angular speed omega [rad/s]",
      "effort[i] = distributor pressure p_h(t_k) [Pa, gauge]", "position = [] (unused)"),
-    STEP_QOS, PLANT, (_ALL_CONTROLLERS + " (reference-speed estimation)", RECORDER),
+    STATE_QOS, PLANT, (_ALL_CONTROLLERS + " (reference-speed estimation)", RECORDER),
     "t_k of the state",
     "Wheel speeds as a speed sensor reports them, for a controller that estimates the "
     "vehicle's reference speed from the four wheels itself.")
@@ -193,7 +199,7 @@ ADHESION_PEAK = Topic(
     "/wheelsets/adhesion_peak", "sensor_msgs/msg/JointState",
     ("name[i] = 'axle1'..'axle4'", "position[i] = creepage at the adhesion peak nu_peak [1]",
      "velocity[i] = peak adhesion mu_peak [1]", "effort = [] (unused)"),
-    STEP_QOS, PLANT, (_ALL_CONTROLLERS + " (strategy adaptive)", RECORDER),
+    STATE_QOS, PLANT, (_ALL_CONTROLLERS + " (strategy adaptive)", RECORDER),
     "t_k of the state",
     "The adhesion peak of the local tribology at each wheelset, from which the adaptive strategy "
     "takes its thresholds (paper, section 3).")
@@ -274,7 +280,7 @@ STEP_RULE = (
 HANDSHAKE = (
     "Before step 0 the plant waits until every expected participant is matched (the controllers' "
     "command publishers, the subscribers of its state and demand topics, each of its step "
-    "publishers matched with every subscriber it has discovered) and it holds the tribology "
+    "publishers and command subscriptions matched with every peer it has discovered) and it holds the tribology "
     "grid, the patches and p_h(t_0). When it expects a recorder, it also waits for "
     "/recorder/ready and for the recorder's subscription on each of its step topics.",
     "Step k, lock-step: the plant, once it holds p_h(t_k), publishes /wheelsets/slip, "
@@ -283,7 +289,8 @@ HANDSHAKE = (
     "Each axle controller, once it holds its inputs stamped t_k (/wheelsets/slip, or "
     "/wheelsets/joint_states when it estimates the reference speed itself, and "
     "/wheelsets/adhesion_peak for the adaptive strategy), publishes its command stamped t_k on "
-    "/axleN/cylinder_pressure_command.",
+    "/axleN/cylinder_pressure_command. It subscribes to its inputs transient_local with depth 1, "
+    "so that it gets the current state even when it matches the plant after it was sent.",
     "The plant, once it holds a valid command stamped t_k from every axle not in fail-safe, "
     "publishes /brake_demand stamped t_k and advances to t_{k+1}; /clock, "
     "/axleN/cylinder_pressure and /plant/diagnostics stamped t_k follow while it waits for the "

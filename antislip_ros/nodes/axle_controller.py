@@ -55,7 +55,8 @@ class AxleControllerNode(GraphNode):
         self.out = StepOutput(self, contract.COMMAND, msg, self.axle)
         self.command = self.out.view("fluid_pressure")
         for topic in self.inputs:
-            self.subscribe(topic, lambda m, key=topic.name: self._on_input(key, m), raw=True)
+            self.subscribe(topic, lambda m, key=topic.name: self._on_input(key, m), raw=True,
+                           qos=contract.STATE_READER_QOS)
         self.get_logger().info(
             f"axle {self.axle}: strategy {self.strategy}, inputs "
             f"{', '.join(t.name for t in self.inputs)}")

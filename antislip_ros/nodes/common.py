@@ -61,11 +61,13 @@ class GraphNode(Node):
         name = topic.for_axle(axle) if topic.per_axle else topic.name
         return self.create_publisher(message_class(topic), name, topic.qos.profile())
 
-    def subscribe(self, topic: contract.Topic, callback, axle: int | None = None, raw: bool = False):
-        """``raw``: ``callback`` gets the serialized bytes (read them with :mod:`.cdr`)."""
+    def subscribe(self, topic: contract.Topic, callback, axle: int | None = None, raw: bool = False,
+                  qos: contract.QoS | None = None):
+        """``raw``: ``callback`` gets the serialized bytes (read them with :mod:`.cdr`); ``qos``
+        instead of the topic's."""
         name = topic.for_axle(axle) if topic.per_axle else topic.name
-        return self.create_subscription(message_class(topic), name, callback, topic.qos.profile(),
-                                        raw=raw)
+        return self.create_subscription(message_class(topic), name, callback,
+                                        (qos or topic.qos).profile(), raw=raw)
 
     def finish(self, code: int = 0) -> None:
         """Leave the run loop with exit code ``code``."""

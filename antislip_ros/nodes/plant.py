@@ -319,11 +319,13 @@ class Plant(GraphNode):
         for topic in (contract.SLIP, contract.JOINT_STATES):
             readers |= {(e.node_namespace, e.node_name)
                         for e in self.get_subscriptions_info_by_topic(topic.name)}
-        for axle in self.command_subs:
-            writers = {(e.node_namespace, e.node_name)
-                       for e in self.get_publishers_info_by_topic(contract.COMMAND.for_axle(axle))}
-            if not writers & readers:
+        for axle, sub in self.command_subs.items():
+            name = contract.COMMAND.for_axle(axle)
+            publishers = self.get_publishers_info_by_topic(name)
+            if not {(e.node_namespace, e.node_name) for e in publishers} & readers:
                 missing.append(("controller", f"the controller of axle {axle}"))
+            elif sub.get_publisher_count() < len(publishers):  # else its first commands are lost
+                missing.append(("match", f"a match with every publisher of {name}"))
         for out in self.outputs:
             # a volatile sample reaches only the subscribers its publisher has matched
             subscribers = self.get_subscriptions_info_by_topic(out.name)
