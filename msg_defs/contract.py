@@ -32,6 +32,37 @@ REJECT_REASONS = ("not_finite", "negative", "over_range", "wrong_axle", "stale",
 """Why the plant rejects a cylinder-pressure command; counted per axle and reason."""
 
 
+TIMING_MODES = ("lockstep", "realtime")
+"""The plant's ``timing_mode``: step when every expected command is in (deterministic), or on the
+wall clock at the control period with zero-order hold of the commands."""
+
+
+@dataclass(frozen=True)
+class Setting:
+    """One run setting of the plant (a ROS parameter and an ``antislip run`` option): ``default``
+    in ``unit``, allowed closed range ``[lo, hi]``."""
+
+    default: float
+    lo: float
+    hi: float
+    unit: str
+    description: str
+
+
+PLANT_SETTINGS = {
+    "command_timeout": Setting(1.0, 1e-3, 600.0, "s", "wall time a controller may stay silent "
+                               "before its axle goes fail-safe"),
+    "discovery_timeout": Setting(60.0, 0.1, 3600.0, "s", "wall time to wait for every "
+                                 "participant before step 0"),
+    "settle_time": Setting(0.5, 0.0, 10.0, "s", "wall time between discovery and step 0, for "
+                           "every peer to match back"),
+    "clock_period": Setting(0.1, 0.0, 10.0, "s", "simulated time between /clock messages (0 = "
+                            "every control step); every clock message costs each node on "
+                            "simulation time a callback"),
+}
+"""The plant's numeric run settings; ``timing_mode`` takes :data:`TIMING_MODES`."""
+
+
 @dataclass(frozen=True)
 class QoS:
     """A QoS profile as plain data: ``reliability`` 'reliable' | 'best_effort', ``durability``

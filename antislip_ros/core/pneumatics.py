@@ -14,6 +14,16 @@ from .params import BAR, Spec
 P_ATM = 1.01325e5
 """Standard atmosphere [Pa]; free-air litres are referred to it."""
 
+DEMAND_TIME_TOLERANCE_S = 1e-12
+"""A control instant this close before ``demand_start`` [s] already counts as braking (the
+instants ``k * dt`` are sums of floats)."""
+
+
+def demand_started(t, demand_start: float):
+    """Whether the brake demand is on at time(s) ``t`` [s] (elementwise for arrays)."""
+    return np.asarray(t) >= demand_start - DEMAND_TIME_TOLERANCE_S
+
+
 DISTRIBUTOR_SPECS = {
     "p_max": Spec("Pa", 3.8 * BAR, 1.0 * BAR, 6.0 * BAR,
                   "UIC passenger brake: 3.8 bar (+0.2/-0.1) cylinder pressure at full service",

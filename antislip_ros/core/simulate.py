@@ -17,7 +17,7 @@ import numpy as np
 from .control import AxleController
 from .estimator import ReferenceSpeedEstimator
 from .kpi import KpiAccumulator
-from .pneumatics import DistributorValve
+from .pneumatics import DistributorValve, demand_started
 from .scenario import Scenario
 from .tribology import realise
 from .vehicle import Coach
@@ -39,7 +39,7 @@ class Result:
 def demand(scenario: Scenario, t: float) -> float:
     """The brake demand [Pa] at time ``t``: a step to ``demand_pressure`` at ``demand_start``."""
     run = scenario.run
-    return run["demand_pressure"] if t >= run["demand_start"] - 1e-12 else 0.0
+    return run["demand_pressure"] if demand_started(t, run["demand_start"]) else 0.0
 
 
 def make_controller(scenario: Scenario, shape) -> AxleController:
