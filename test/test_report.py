@@ -13,6 +13,7 @@ from rosbags.typesys import Stores, get_typestore
 from antislip_ros.analysis import report
 from antislip_ros.analysis.bag_reader import BagError
 from antislip_ros.analysis.bag_trace import TraceError
+from antislip_ros.core import lockstep
 from antislip_ros.core import simulate as simulate_module
 from antislip_ros.core.scenario import load_scenario
 from antislip_ros.recording import BagWriter, run_info
@@ -48,8 +49,8 @@ def _string(text):
 def record_in_process_run(bag, scenario, monkeypatch, *, with_run_info=True, drop=None):
     """Simulate ``scenario`` in process and write what the graph's plant would publish, as the
     contract encodes it (``drop``: a (topic, step) left out); returns the in-process KPIs."""
-    fields = simulate_module.TRACE_FIELDS + ("wheel_load", "stopped", "stop_time", "stop_x")
-    monkeypatch.setattr(simulate_module, "TRACE_FIELDS", fields)
+    fields = lockstep.TRACE_FIELDS + ("wheel_load", "stopped", "stop_time", "stop_x")
+    monkeypatch.setattr(lockstep, "TRACE_FIELDS", fields)
     result = simulate_module.simulate(scenario, record=True)
     tr = {k: v[0] for k, v in result.trace.items()}
     dt_ns = convert.dt_to_ns(scenario.run["dt"])

@@ -1,10 +1,7 @@
-"""The in-process simulation: the node graph's lock-step protocol as plain function calls.
+"""The in-process simulation: the lock-step order of :mod:`.lockstep` over function calls.
 
-One control period k (``/work/shared/DESIGN.md``): the plant's observation at ``t_k``; the
-distributor pressure ``p_h(t_k)``; every axle controller's command from its inputs; the plant
-advances to ``t_{k+1}`` with the valves driving each cylinder toward its command, never above
-``p_h``; the distributor advances toward the brake demand. The plant node, the distributor node and
-the controller nodes call exactly these core functions in the same order.
+The transport of this module steps the distributor valve, the estimator and the axle controllers
+of a whole batch in process, the same core objects the graph's nodes step one by one.
 """
 from __future__ import annotations
 
@@ -17,13 +14,11 @@ import numpy as np
 from .control import AxleController
 from .estimator import ReferenceSpeedEstimator
 from .kpi import KpiAccumulator
-from .pneumatics import DistributorValve, demand_started
+from .lockstep import Trace, run_lockstep, step_count
+from .pneumatics import DistributorValve
 from .scenario import Scenario
 from .tribology import realise
 from .vehicle import Coach
-
-TRACE_FIELDS = ("x", "v", "omega", "creepage", "ang_acc", "p_cyl", "axle_x", "mu_used", "mu_peak",
-                "nu_peak", "locked")
 
 
 @dataclass
@@ -36,19 +31,14 @@ class Result:
     trace: dict = field(default_factory=dict)
 
 
-def demand(scenario: Scenario, t: float) -> float:
-    """The brake demand [Pa] at time ``t``: a step to ``demand_pressure`` at ``demand_start``."""
-    run = scenario.run
-    return run["demand_pressure"] if demand_started(t, run["demand_start"]) else 0.0
-
-
 def make_controller(scenario: Scenario, shape) -> AxleController:
     c = scenario.control
     return AxleController(c["strategy"], c["q"], scenario.run["dt"], shape, c["safety_timer_s"])
 
 
 def make_estimator(scenario: Scenario, n_runs: int) -> ReferenceSpeedEstimator:
-    return ReferenceSpeedEstimator(dt=scenario.run["dt"], shape=(n_runs, 4), **scenario.control["estimator"])
+    return ReferenceSpeedEstimator(dt=scenario.run["dt"], shape=(n_runs, 4),
+                                   **scenario.control["estimator"])
 
 
 def simulate(scenario: Scenario, seeds=None, record: bool = False, clean_rail: bool = True,
@@ -65,7 +55,8 @@ def simulate(scenario: Scenario, seeds=None, record: bool = False, clean_rail: b
         if record:
             raise ValueError("simulate: record=True needs workers=1")
         chunks = [list(c) for c in np.array_split(seeds, min(workers, len(seeds)))]
-        with ProcessPoolExecutor(len(chunks), mp_context=multiprocessing.get_context("fork")) as pool:
+        fork = multiprocessing.get_context("fork")
+        with ProcessPoolExecutor(len(chunks), mp_context=fork) as pool:
             parts = list(pool.map(_batch, [scenario] * len(chunks), chunks, [False] * len(chunks),
                                   [clean_rail] * len(chunks)))
         return Result([k for p in parts for k in p.kpis],
@@ -75,53 +66,83 @@ def simulate(scenario: Scenario, seeds=None, record: bool = False, clean_rail: b
 
 def _batch(scenario, seeds, record, clean_rail, progress=None) -> Result:
     result, acc = _run(scenario, seeds, record, progress)
-    clean_distance = None
-    if clean_rail:
-        _, clean = _run(scenario.replace(patches=[]), seeds, False, None)
-        clean_distance = [k["stopping_distance_m"] for k in clean.result()]
-    result.kpis = _labelled(acc, scenario, seeds, clean_distance)
+    clean = clean_rail_distance(scenario, seeds) if clean_rail else None
+    result.kpis = kpi_rows(acc, scenario, seeds, clean)
     return result
 
 
-def _labelled(acc, scenario, seeds, clean_distance=None):
-    rows = acc.result({"strategy": scenario.strategy, "measurement": scenario.control["measurement"]},
-                      clean_distance)
+def clean_rail_distance(scenario: Scenario, seeds) -> list[float]:
+    """The stopping distance [m] of the same stops without the contaminated patches."""
+    _, clean = _run(scenario.replace(patches=[]), seeds, False, None)
+    return [k["stopping_distance_m"] for k in clean.result()]
+
+
+def kpi_rows(acc: KpiAccumulator, scenario: Scenario, seeds, clean_distance=None) -> list[dict]:
+    """The KPIs of ``acc`` labelled with strategy, measurement and seed."""
+    rows = acc.result({"strategy": scenario.strategy,
+                       "measurement": scenario.control["measurement"]}, clean_distance)
     for row, seed in zip(rows, seeds):
         row["seed"] = seed
     return rows
 
 
+def kpi_accumulator(scenario: Scenario, n_runs: int) -> KpiAccumulator:
+    run = scenario.run
+    return KpiAccumulator(n_runs, run["dt"], scenario.cylinder["volume"], run["demand_start"])
+
+
+class InProcess:
+    """The transport of a batch in process: the controllers answer at once."""
+
+    peak_first = True
+
+    def __init__(self, scenario: Scenario, n_runs: int, record: bool, progress=None):
+        self.dt = scenario.run["dt"]
+        self.steps = step_count(scenario.run)
+        self.distributor = DistributorValve(scenario.distributor, (n_runs,))
+        self.controller = make_controller(scenario, (n_runs, 4))
+        estimated = scenario.control["measurement"] == "estimated"
+        self.estimator = make_estimator(scenario, n_runs) if estimated else None
+        self.trace = Trace() if record else None
+        self.progress = progress
+
+    def distributor_pressure(self, k):
+        return self.distributor.p_h
+
+    def send_state(self, k, obs, p_h, demand):
+        pass
+
+    def send_late(self, k, obs):
+        pass
+
+    def commands(self, k, obs, p_h):
+        if self.estimator is None:
+            nu, eps = obs.creepage, obs.ang_acc
+        else:
+            nu, eps, _ = self.estimator.step(obs.omega)
+        return self.controller.step(nu, eps, p_h, nu_peak=obs.nu_peak, mu_peak=obs.mu_peak)
+
+    def send_demand(self, k, demand):
+        self.distributor.step(demand, self.dt)
+
+    def outputs(self, k, obs, command, p_h):
+        if self.trace is not None:
+            self.trace.append(obs, command, p_h)
+        if self.progress is not None and k % 100 == 0:
+            self.progress(k, self.steps)
+
+
 def _run(scenario: Scenario, seeds, record, progress):
     """One batch of the stop; returns the unlabelled Result and the KPI accumulator."""
     n = len(seeds)
-    run = scenario.run
-    dt = run["dt"]
     coach = Coach(scenario, realise(scenario.track, scenario.patches, seeds), seeds)
-    distributor = DistributorValve(scenario.distributor, (n,))
-    controller = make_controller(scenario, (n, 4))
-    estimator = make_estimator(scenario, n) if scenario.control["measurement"] == "estimated" else None
-    acc = KpiAccumulator(n, dt, scenario.cylinder["volume"], run["demand_start"])
-    steps = int(np.ceil(run["max_time"] / dt))
-    times, rows = [], []
-    for k in range(steps + 1):
-        obs = coach.observe()
-        p_h = distributor.p_h
-        if estimator is None:
-            nu, eps = obs.creepage, obs.ang_acc
-        else:
-            nu, eps, _ = estimator.step(obs.omega)
-        command = controller.step(nu, eps, p_h, nu_peak=obs.nu_peak, mu_peak=obs.mu_peak)
-        acc.update(obs, command, p_h)
-        if record:
-            times.append(obs.t)
-            rows.append({**{f: getattr(obs, f) for f in TRACE_FIELDS}, "p_cmd": command, "p_h": p_h.copy()})
-        if obs.stopped.all() or k == steps:
-            break
-        coach.advance(command, p_h, dt)
-        distributor.step(demand(scenario, k * dt), dt)
-        if progress is not None and k % 100 == 0:
-            progress(k, steps)
-    energy = {**coach.energy, "initial_kinetic": coach.initial_kinetic, "kinetic": coach.kinetic_energy(),
-              "spring": coach.spring_energy(), "vented_free_air_l": coach.cylinders.vented_free_air_l.sum(1)}
-    trace = {f: np.stack([r[f] for r in rows], axis=1) for f in rows[0]} if record else {}
-    return Result([], energy, np.asarray(times), trace), acc
+    transport = InProcess(scenario, n, record, progress)
+    acc = kpi_accumulator(scenario, n)
+    run_lockstep(coach, transport, scenario.run, acc)
+    energy = {**coach.energy, "initial_kinetic": coach.initial_kinetic,
+              "kinetic": coach.kinetic_energy(), "spring": coach.spring_energy(),
+              "vented_free_air_l": coach.cylinders.vented_free_air_l.sum(1)}
+    if not record:
+        return Result([], energy), acc
+    t, trace = transport.trace.arrays()
+    return Result([], energy, t, trace), acc
