@@ -224,7 +224,7 @@ def test_installed_parameter_file_is_the_default_scenario(ros_env):
     try:
         plant = Plant()
         assert plant.scenario.flat() == load_scenario(None).flat()
-        assert plant.mode == "lockstep" and plant.clock_period == 0.1
+        assert plant.pacing.name == "lockstep" and plant.settings["clock_period"] == 0.1
         plant.destroy_node()
     finally:
         rclpy.shutdown()

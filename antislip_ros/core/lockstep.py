@@ -30,8 +30,9 @@ TRACE_FIELDS = ("x", "v", "omega", "creepage", "ang_acc", "p_cyl", "axle_x", "mu
 class Transport(Protocol):
     """How the step's messages travel: function calls in process, topics in the graph."""
 
-    peak_first: bool
-    """Whether a controller waits for the adhesion peak, so the state must carry it."""
+    def wants_peak(self, k: int) -> bool:
+        """Whether step k's state must carry the adhesion peak (a controller waits for it);
+        asked once per step, before the observation."""
 
     def distributor_pressure(self, k: int) -> np.ndarray:
         """``p_h(t_k)`` [Pa] per run, once it is there."""
@@ -79,13 +80,14 @@ def run_lockstep(coach: Coach, transport: Transport, run: dict, acc: KpiAccumula
     dt, last = run["dt"], step_count(run)
     pending = None
     for k in range(last + 1):
-        obs = coach.observe(with_peak=transport.peak_first)
+        with_peak = transport.wants_peak(k)
+        obs = coach.observe(with_peak=with_peak)
         p_h = transport.distributor_pressure(k)
         demand = brake_demand(run, k * dt)
         transport.send_state(k, obs, p_h, demand)
         if pending is not None:
             _account(transport, acc, *pending)
-        if not transport.peak_first:
+        if not with_peak:
             obs = coach.observe()  # the same instant, now with the adhesion peak
         transport.send_late(k, obs)
         command = transport.commands(k, obs, p_h)

@@ -94,8 +94,6 @@ def kpi_accumulator(scenario: Scenario, n_runs: int) -> KpiAccumulator:
 class InProcess:
     """The transport of a batch in process: the controllers answer at once."""
 
-    peak_first = True
-
     def __init__(self, scenario: Scenario, n_runs: int, record: bool, progress=None):
         self.dt = scenario.run["dt"]
         self.steps = step_count(scenario.run)
@@ -105,6 +103,9 @@ class InProcess:
         self.estimator = make_estimator(scenario, n_runs) if estimated else None
         self.trace = Trace() if record else None
         self.progress = progress
+
+    def wants_peak(self, k):
+        return True
 
     def distributor_pressure(self, k):
         return self.distributor.p_h

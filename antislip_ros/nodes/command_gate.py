@@ -1,0 +1,169 @@
+"""The plant's gate for the axle commands: validation, stamps, fail-safe, rejection counts.
+
+A command passes when it is readable, for its own axle, finite, in ``0..p_max`` and stamped for
+the current step (``msg_defs.contract.STEP_RULE``); every other one is rejected, counted per axle
+and reason, and never applied. Each axle is either controlled or fail-safe (braking at p_h); the
+gate holds that state per axle and logs each change as an event. No ROS import: the plant feeds
+it decoded commands and wall times.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from msg_defs import contract, convert
+
+N_AXLES = len(contract.AXLES)
+
+
+class CommandGate:
+    """The commands of the current step. ``hold``: real time, where an axle without a new command
+    keeps its latest valid one (zero-order hold); otherwise lock-step, where it goes fail-safe."""
+
+    def __init__(self, expected: np.ndarray, *, hold: bool, dt_ns: int, steps: int,
+                 p_max: float, command_timeout: float, log):
+        self.expected = np.asarray(expected, bool)
+        self.hold = hold
+        self.dt_ns = dt_ns
+        self.p_max = p_max
+        self.command_timeout = command_timeout
+        self.log = log
+        self.failsafe = ~self.expected
+        """Per axle: braking at p_h, its controller absent or silent."""
+        self.expect_ns = -1
+        self.got = np.zeros(N_AXLES, bool)
+        self.got_value = np.zeros(N_AXLES)
+        self.waiting = np.zeros(N_AXLES, bool)
+        self.missing = 0
+        self.last_ns = np.full(N_AXLES, -1, dtype=np.int64)
+        self.last_value = np.zeros(N_AXLES)
+        self.last_wall = np.zeros(N_AXLES)
+        self.heard_since = 0.0
+        self.rejected: dict[str, dict[str, int]] = {name: {} for name in contract.AXLE_NAMES}
+        self.events: list[dict] = []
+        self.sent_wall = np.full(steps + 1, np.nan)
+        """Per step: the wall time its state went out."""
+        self.latency: list[list[float]] = [[] for _ in contract.AXLES]
+        self.missed = np.zeros(N_AXLES, dtype=np.int64)
+
+    @property
+    def complete(self) -> bool:
+        """Every axle waited for in this step has its command."""
+        return self.missing == 0
+
+    def open(self, t_ns: int) -> None:
+        """Start the step stamped ``t_ns``."""
+        self.expect_ns = t_ns
+        self.got[:] = False
+        self.waiting = self.expected & ~self.failsafe
+        self.missing = int(self.waiting.sum())
+
+    def state_sent(self, k: int, wall: float) -> None:
+        """The state of step ``k`` left at wall time ``wall`` (for the command latency)."""
+        self.sent_wall[k] = wall
+
+    def start_clock(self, wall: float) -> None:
+        """The run starts at wall time ``wall``: silence is measured from here at the latest."""
+        self.heard_since = wall
+
+    def mark_failsafe(self, axle: int, why: str) -> None:
+        """Axle ``axle`` (1..4) brakes at p_h from now on."""
+        self.failsafe[axle - 1] = True
+        self._event(axle - 1, "failsafe", why)
+
+    def receive(self, axle: int, decoded, now: float) -> None:
+        """A command of ``axle``: ``decoded`` is ``(t_ns, frame_id, value)``, None: unreadable."""
+        i = axle - 1
+        t_ns, frame_id, value = decoded if decoded is not None else (-1, "?", math.nan)
+        fault = self._fault(i, t_ns, frame_id, value) if decoded is not None else "unreadable"
+        if fault is not None:
+            self._reject(i, fault, t_ns, frame_id, value)
+            return
+        step = t_ns // self.dt_ns
+        if step < self.sent_wall.size:
+            self.latency[i].append(now - self.sent_wall[step])
+        self.last_ns[i], self.last_value[i], self.last_wall[i] = t_ns, value, now
+        if t_ns == self.expect_ns and not self.got[i]:
+            self.got[i] = True
+            self.got_value[i] = value
+            if self.waiting[i]:  # an axle fail-safe at the step's start is not waited for
+                self.missing -= 1
+        if self.failsafe[i]:
+            self._restore(i, "valid command")
+
+    def resolve(self, p_h: float, now: float) -> tuple[np.ndarray, np.ndarray]:
+        """The step's command per axle [Pa] and whether each axle was fail-safe (1.0) or not."""
+        command = np.zeros(N_AXLES)
+        failsafe = np.zeros(N_AXLES)
+        for i in range(N_AXLES):
+            if self.got[i]:
+                command[i] = self.got_value[i]
+            elif self.hold:
+                command[i] = self._held(i, p_h, now)
+            else:
+                if self.waiting[i]:
+                    self.mark_failsafe(
+                        i + 1, f"no valid command within {self.command_timeout:g} s")
+                command[i] = p_h
+            failsafe[i] = float(self.failsafe[i] or not self.expected[i])
+        return command, failsafe
+
+    def _held(self, i: int, p_h: float, now: float) -> float:
+        """Real time, no new command: the latest valid one, or p_h once the axle is fail-safe."""
+        if self.expected[i]:
+            self.missed[i] += 1
+            heard = max(self.last_wall[i], self.heard_since)
+            if not self.failsafe[i] and now - heard > self.command_timeout:
+                self.mark_failsafe(i + 1, f"silent for more than {self.command_timeout:g} s")
+        held = self.last_ns[i] >= 0 and not self.failsafe[i]
+        return self.last_value[i] if held else p_h
+
+    def _fault(self, i: int, t_ns: int, frame_id: str, value: float) -> str | None:
+        if frame_id != contract.AXLE_NAMES[i]:
+            return "wrong_axle"
+        fault = convert.pressure_fault(value, self.p_max)
+        if fault is not None:
+            return fault
+        if not self.hold:
+            return convert.classify_stamp(t_ns, self.expect_ns, self.dt_ns)
+        if convert.step_of(t_ns, self.dt_ns) is None:
+            return "off_grid"
+        if t_ns > self.expect_ns:
+            return "future"
+        if t_ns <= self.last_ns[i]:
+            return "stale"
+        return None
+
+    def _reject(self, i: int, fault: str, t_ns: int, frame_id: str, value: float) -> None:
+        counts = self.rejected[contract.AXLE_NAMES[i]]
+        counts[fault] = counts.get(fault, 0) + 1
+        text = (f"axle {i + 1}: command {value!r} stamped {t_ns} ns ({frame_id!r}) "
+                f"rejected: {fault} ({counts[fault]} so far)")
+        if counts[fault] == 1:  # the first of each reason always, then at most 2 per second
+            self.log.warning(text)
+        else:
+            self.log.warning(text, throttle_duration_sec=0.5)
+        if fault == "stale" and self.failsafe[i] and self.expected[i]:
+            self._restore(i, "its controller answers again")
+
+    def _restore(self, i: int, why: str) -> None:
+        self.failsafe[i] = False
+        self._event(i, "controlled", why)
+
+    def _event(self, i: int, event: str, why: str) -> None:
+        t = max(self.expect_ns, 0) / convert.NS_PER_S  # before step 0: at t_0
+        self.events.append({"axle": i + 1, "event": event, "t_s": t, "reason": why})
+        text = f"axle {i + 1}: {event} at t = {t:.3f} s ({why})"
+        # rclpy's logger refuses another severity from the same call site
+        if event == "failsafe":
+            self.log.warning(text)
+        else:
+            self.log.info(text)
+
+    def latency_report(self) -> dict:
+        """Per axle: how many commands were timed, and their latency median, p99, max [ms]."""
+        return {n: ({"n": len(lat), "median": float(1e3 * np.median(lat)),
+                     "p99": float(1e3 * np.percentile(lat, 99)), "max": float(1e3 * np.max(lat))}
+                    if lat else {"n": 0})
+                for n, lat in zip(contract.AXLE_NAMES, self.latency)}

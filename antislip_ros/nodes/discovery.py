@@ -1,0 +1,121 @@
+"""Before step 0: wait for every participant of the handshake (``contract.HANDSHAKE``, item 1).
+
+Discovery passes through explicit phases: ``discovering`` until nothing is missing or the
+``discovery_timeout`` has passed, then ``settling`` for ``settle_time`` so that every peer matches
+back, then ``ready``; or ``aborted`` when something the run cannot start without is missing. What
+is missing is sorted by its consequence (:class:`Missing`).
+"""
+from __future__ import annotations
+
+import enum
+import time
+from dataclasses import dataclass, field
+
+from msg_defs import contract
+
+
+class Phase(enum.Enum):
+    DISCOVERING = "discovering"
+    SETTLING = "settling"
+    READY = "ready"
+    ABORTED = "aborted"
+
+
+@dataclass
+class Missing:
+    """What step 0 still waits for, by consequence."""
+
+    essential: list[str] = field(default_factory=list)
+    """The run cannot start without these."""
+    controllers: list[int] = field(default_factory=list)
+    """Axles whose controller was not found: they start fail-safe."""
+    matches: list[str] = field(default_factory=list)
+    """Subscribers that may miss the first messages."""
+    recorder: list[str] = field(default_factory=list)
+    """The recording may miss the first messages."""
+
+    def __bool__(self) -> bool:
+        return bool(self.essential or self.controllers or self.matches or self.recorder)
+
+    def lines(self) -> list[str]:
+        return (list(self.essential)
+                + [f"the controller of axle {a}; its axle starts fail-safe"
+                   for a in self.controllers]
+                + [f"{text}; a subscriber may miss the first messages" for text in self.matches]
+                + [f"{text}; the recording may miss the first messages" for text in self.recorder])
+
+
+class Discovery:
+    """The plant's wait for its peers; ``phase`` tells where it is."""
+
+    def __init__(self, node, topics, track, p_h, command_subs: dict, wait_recorder: bool):
+        self.node = node
+        self.topics = topics
+        self.track = track
+        self.p_h = p_h
+        self.command_subs = command_subs
+        self.wait_recorder = wait_recorder
+        self.phase = Phase.DISCOVERING
+
+    def missing(self) -> Missing:
+        out = Missing()
+        if self.track.grid is None:
+            out.essential.append(contract.TRIBOLOGY.name)
+        if self.track.patches is None:
+            out.essential.append(contract.PATCHES.name)
+        if not self.p_h.has(0):
+            out.essential.append("p_h(t_0)")
+        if self.topics.demand.pub.get_subscription_count() < 1:
+            out.essential.append("a subscriber of " + contract.BRAKE_DEMAND.name)
+        self._controllers(out)
+        self._outputs(out)
+        if self.wait_recorder and self.track.recorder_ready is None:
+            out.recorder.append(contract.RECORDER_READY.name)
+        return out
+
+    def _controllers(self, out: Missing) -> None:
+        """A controller counts once its command publisher and a state subscription are seen."""
+        node = self.node
+        readers = set()
+        for topic in (contract.SLIP, contract.JOINT_STATES):
+            readers |= {(e.node_namespace, e.node_name)
+                        for e in node.get_subscriptions_info_by_topic(topic.name)}
+        for axle, sub in self.command_subs.items():
+            name = contract.COMMAND.for_axle(axle)
+            publishers = node.get_publishers_info_by_topic(name)
+            if not {(e.node_namespace, e.node_name) for e in publishers} & readers:
+                out.controllers.append(axle)
+            elif sub.get_publisher_count() < len(publishers):  # else its first commands are lost
+                out.matches.append(f"a match with every publisher of {name}")
+
+    def _outputs(self, out: Missing) -> None:
+        """Every step publisher matched with each subscriber seen, the recorder's among them."""
+        for step_out in self.topics.outputs:
+            # a volatile sample reaches only the subscribers its publisher has matched
+            subscribers = self.node.get_subscriptions_info_by_topic(step_out.name)
+            if step_out.pub.get_subscription_count() < len(subscribers):
+                out.matches.append(f"a match with every subscriber of {step_out.name}")
+            recorders = sum(e.node_name == contract.RECORDER for e in subscribers)
+            self.topics.recorder_readers[step_out.name] = recorders
+            if self.wait_recorder and not recorders:
+                out.recorder.append(f"{contract.RECORDER} on {step_out.name}")
+
+    def run(self, spin, timeout: float, settle_time: float) -> Missing:
+        """Discover, then settle; returns what was still missing at the end of discovery."""
+        deadline = time.monotonic() + timeout
+        missing = self.missing()
+        while missing and time.monotonic() < deadline:
+            spin(0.05)
+            missing = self.missing()
+        log = self.node.get_logger()
+        for text in missing.lines():
+            log.error(f"after {timeout:g} s still missing: {text}")
+        if missing.essential:
+            self.phase = Phase.ABORTED
+            return missing
+        self.phase = Phase.SETTLING
+        settle_end = time.monotonic() + settle_time
+        while (rest := settle_end - time.monotonic()) > 0:
+            spin(rest)
+        self.phase = Phase.READY
+        return missing

@@ -1,0 +1,79 @@
+"""What the plant receives besides the commands: the track, p_h and the recorder's ready message.
+
+Each input is validated where it arrives; a message that fails is logged and dropped, so the plant
+either holds a valid value or knows it is missing (discovery waits for it, a step holds p_h).
+"""
+from __future__ import annotations
+
+from msg_defs import contract, convert
+
+from . import cdr
+
+
+class DistributorPressures:
+    """p_h by stamp, as the distributor sends it; :meth:`take` gives p_h(t_k)."""
+
+    def __init__(self, p_max: float, dt_ns: int, log):
+        self.p_max = p_max
+        self.dt_ns = dt_ns
+        self.log = log
+        self.by_ns: dict[int, float] = {}
+        self.missing = 0
+        """Steps that had no p_h stamped for them and held an earlier value."""
+
+    def receive(self, data: bytes) -> None:
+        try:
+            t_ns, _, value = cdr.read_pressure(data)
+        except ValueError as exc:
+            self.log.warning(f"distributor pressure unreadable: {exc}", throttle_duration_sec=1.0)
+            return
+        if convert.pressure_fault(value, self.p_max) or convert.step_of(t_ns, self.dt_ns) is None:
+            self.log.warning(f"distributor pressure {value!r} stamped {t_ns} ns rejected",
+                             throttle_duration_sec=1.0)
+            return
+        self.by_ns[t_ns] = value
+
+    def has(self, t_ns: int) -> bool:
+        return t_ns in self.by_ns
+
+    def take(self, t_ns: int, held: float) -> float:
+        """p_h(t_k): the value stamped ``t_ns``, else the latest before it, else ``held``."""
+        earlier = [t for t in self.by_ns if t < t_ns]
+        value = self.by_ns.get(t_ns)
+        if value is None:
+            self.missing += 1
+            value = self.by_ns[max(earlier)] if earlier else held
+            self.log.warning(f"no distributor pressure for t = {t_ns * 1e-9:.3f} s; "
+                             f"holding {value:.0f} Pa", throttle_duration_sec=1.0)
+        for t in earlier:
+            del self.by_ns[t]
+        return value
+
+
+class TrackInputs:
+    """The tribology grid and the patches (latched, once per run) and /recorder/ready."""
+
+    def __init__(self, node, wait_recorder: bool):
+        self.log = node.get_logger()
+        self.grid = None
+        self.patches = None
+        self.recorder_ready = None
+        node.subscribe(contract.TRIBOLOGY, self._on_grid)
+        node.subscribe(contract.PATCHES, self._on_patches)
+        if wait_recorder:
+            node.subscribe(contract.RECORDER_READY, self._on_recorder_ready)
+
+    def _on_grid(self, msg) -> None:
+        try:
+            self.grid = convert.grid_from_msg(msg)
+        except ValueError as exc:
+            self.log.error(f"tribology grid rejected: {exc}")
+
+    def _on_patches(self, msg) -> None:
+        try:
+            self.patches = convert.patches_from_msg(msg)
+        except ValueError as exc:
+            self.log.error(f"patches rejected: {exc}")
+
+    def _on_recorder_ready(self, msg) -> None:
+        self.recorder_ready = msg.data

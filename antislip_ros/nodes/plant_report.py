@@ -1,0 +1,43 @@
+"""The plant's end-of-run report: the JSON of /run/end (contract.END_OF_RUN) and report_file."""
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+
+
+def end_report(reason: str, steps: int, t_s: float, kpi: dict | None, gate, p_h_missing: int,
+               timing: dict, published: dict, received: dict) -> dict:
+    """Why and when the run ended, its KPIs, what the command gate saw, timing and counts."""
+    return {"reason": reason, "steps": steps, "t_s": t_s, "kpi": kpi,
+            "rejected": gate.rejected, "failsafe_events": gate.events,
+            "distributor_pressure_missing": p_h_missing, "timing": timing,
+            "published": published, "received": received}
+
+
+def report_json(report: dict) -> str:
+    """``report`` as strict JSON: numpy scalars as numbers, non-finite floats as null."""
+    return json.dumps(_finite(report), allow_nan=False)
+
+
+def _finite(value):
+    if isinstance(value, dict):
+        return {k: _finite(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_finite(v) for v in value]
+    if isinstance(value, (np.floating, np.integer, np.bool_)):
+        value = value.item()
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
+
+
+def summary_line(report: dict) -> str | None:
+    """The log line of a completed run, None for an aborted one."""
+    kpi = report["kpi"]
+    if kpi is None:
+        return None
+    return (f"{report['reason']} after {report['steps']} steps: stopping distance "
+            f"{kpi['stopping_distance_m']:.3f} m, braking time {kpi['braking_time_s']:.2f} s; "
+            f"{report['timing']['ms_per_step']:.3f} ms per step")

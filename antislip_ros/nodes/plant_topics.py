@@ -1,0 +1,114 @@
+"""What the plant publishes each step, from prebuilt CDR templates (:class:`.common.StepOutput`).
+
+The state (/wheelsets/slip, /wheelsets/joint_states with p_h(t_k) as effort, and the adhesion
+peak) goes out first; /clock, the cylinder pressures and /plant/diagnostics of step k follow
+while the controllers answer step k+1. A topic only the recorder reads is sent after the topics a
+controller waits for.
+"""
+from __future__ import annotations
+
+from msg_defs import contract, convert
+
+from .common import StepOutput, message_class
+
+
+def _vector(names, fields):
+    """A JointState used as named vector: ``names``, zeros in ``fields``, the others empty."""
+    msg = message_class(contract.SLIP)()
+    msg.name = list(names)
+    for field in fields:
+        setattr(msg, field, [0.0] * len(names))
+    return msg
+
+
+def _pressure(frame_id: str = ""):
+    msg = message_class(contract.CYLINDER)()
+    msg.header.frame_id = frame_id
+    return msg
+
+
+class PlantTopics:
+    """The plant's step publishers; numbers are taken from run 0 of a batch observation."""
+
+    def __init__(self, node, clock_every: int):
+        names = contract.AXLE_NAMES
+        self.clock_every = clock_every
+        self.slip = StepOutput(node, contract.SLIP,
+                               _vector(names, ("position", "velocity", "effort")))
+        self.joint = StepOutput(node, contract.JOINT_STATES,
+                                _vector(names, ("velocity", "effort")))
+        self.peak = StepOutput(node, contract.ADHESION_PEAK,
+                               _vector(names, ("position", "velocity")))
+        self.clock = StepOutput(node, contract.CLOCK, message_class(contract.CLOCK)())
+        self.demand = StepOutput(node, contract.BRAKE_DEMAND, _pressure())
+        self.cylinders = [StepOutput(node, contract.CYLINDER, _pressure(n), a)
+                          for a, n in zip(contract.AXLES, names)]
+        self.diagnostics = StepOutput(node, contract.DIAGNOSTICS,
+                                      _vector(contract.diagnostic_channels(), ("position",)))
+        self.outputs = [self.slip, self.joint, self.peak, self.clock, self.demand,
+                        *self.cylinders, self.diagnostics]
+        self.recorder_readers: dict[str, int] = {}
+        """Per output: how many of its subscriptions before step 0 were the recorder's."""
+        self._late: list[StepOutput] = []
+
+    def read_by_others(self, out: StepOutput) -> bool:
+        """Whether ``out`` has a subscriber besides the recorder (a controller may wait for it)."""
+        return out.pub.get_subscription_count() > self.recorder_readers.get(out.name, 0)
+
+    def send_state(self, t_ns: int, obs, p_h: float, with_peak: bool) -> None:
+        """/wheelsets/slip, and /wheelsets/joint_states and the adhesion peak (``with_peak``)
+        where a controller may wait for them; the others go out with :meth:`send_late`."""
+        for out, fields, values in ((self.slip, ("position", "velocity", "effort"),
+                                     (obs.creepage[0], obs.ang_acc[0], p_h)),
+                                    (self.joint, ("velocity", "effort"), (obs.omega[0], p_h))):
+            out.set_stamp(t_ns)
+            for field, value in zip(fields, values):
+                out.view(field)[:] = value
+        self.slip.send()
+        self._late = []
+        if self.read_by_others(self.joint):
+            self.joint.send()
+        else:
+            self._late.append(self.joint)
+        if with_peak:
+            self._set_peak(t_ns, obs)
+            self.peak.send()
+        else:
+            self._late.append(self.peak)
+
+    def send_late(self, t_ns: int, obs) -> None:
+        """What :meth:`send_state` held back; ``obs`` now holds the adhesion peak."""
+        if self.peak in self._late:
+            self._set_peak(t_ns, obs)
+        for out in self._late:
+            out.send()
+
+    def _set_peak(self, t_ns: int, obs) -> None:
+        self.peak.set_stamp(t_ns)
+        self.peak.view("position")[:] = obs.nu_peak[0]
+        self.peak.view("velocity")[:] = obs.mu_peak[0]
+
+    def send_demand(self, t_ns: int, demand_pa: float) -> None:
+        self.demand.set_stamp(t_ns)
+        self.demand.view("fluid_pressure")[0] = demand_pa
+        self.demand.send()
+
+    def send_outputs(self, k: int, t_ns: int, obs, command, p_h: float, failsafe) -> None:
+        """/clock (every ``clock_every`` steps), cylinder pressures and diagnostics of step k."""
+        if k % self.clock_every == 0:
+            self.clock.set_stamp(t_ns)
+            self.clock.send()
+        for i, out in enumerate(self.cylinders):
+            out.set_stamp(t_ns)
+            out.view("fluid_pressure")[0] = obs.p_cyl[0, i]
+            out.send()
+        self.diagnostics.set_stamp(t_ns)
+        self.diagnostics.view("position")[:] = convert.diagnostics_values(
+            {"x": obs.x[0], "v": obs.v[0], "p_h": p_h, "stopped": float(obs.stopped[0]),
+             "stop_time": obs.stop_time[0], "stop_x": obs.stop_x[0]},
+            {"axle_x": obs.axle_x[0], "mu_used": obs.mu_used[0], "wheel_load": obs.wheel_load[0],
+             "locked": obs.locked[0], "p_cmd": command, "failsafe": failsafe})
+        self.diagnostics.send()
+
+    def published(self) -> dict[str, int]:
+        return {out.name: out.sent for out in self.outputs}
