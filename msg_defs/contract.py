@@ -352,3 +352,38 @@ def markdown_table() -> str:
 def markdown_handshake() -> str:
     """The handshake and the step rule as a Markdown list."""
     return "".join(f"{i}. {s}\n" for i, s in enumerate(HANDSHAKE, 1)) + "\n" + STEP_RULE + "\n"
+
+
+def markdown_settings() -> str:
+    """The plant's run settings as a Markdown table."""
+    rows = ["| Parameter | Default | Range | Meaning |", "|---|---|---|---|",
+            f"| `timing_mode` | `{TIMING_MODES[0]}` | {', '.join(TIMING_MODES)} | "
+            "lock-step or wall-clock pacing |"]
+    rows += [f"| `{name}` | {s.default:g} {s.unit} | [{s.lo:g}, {s.hi:g}] {s.unit} | "
+             f"{s.description} |" for name, s in PLANT_SETTINGS.items()]
+    return "\n".join(rows) + "\n"
+
+
+README_SECTIONS = {"interface": markdown_table, "handshake": markdown_handshake,
+                   "settings": markdown_settings}
+"""The README sections rendered from this module, between ``<!-- NAME:begin/end -->`` markers."""
+
+
+def render_readme(text: str) -> str:
+    """``text`` with every section of :data:`README_SECTIONS` it marks rendered afresh."""
+    for name, render in README_SECTIONS.items():
+        begin, end = f"<!-- {name}:begin -->", f"<!-- {name}:end -->"
+        if begin in text and end in text:
+            head, rest = text.split(begin, 1)
+            text = head + begin + "\n" + render() + end + rest.split(end, 1)[1]
+    return text
+
+
+if __name__ == "__main__":
+    import sys
+    from pathlib import Path
+
+    if len(sys.argv) != 2:
+        sys.exit("usage: python -m msg_defs.contract README.md  (renders its contract sections)")
+    readme = Path(sys.argv[1])
+    readme.write_text(render_readme(readme.read_text(encoding="utf-8")), encoding="utf-8")

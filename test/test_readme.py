@@ -11,3 +11,10 @@ def test_readme_handshake_section_is_the_contracts():
     begin, end = "<!-- handshake:begin -->", "<!-- handshake:end -->"
     assert begin in text and end in text
     assert text.split(begin, 1)[1].split(end, 1)[0].strip() == contract.markdown_handshake().strip()
+
+
+def test_readme_is_rendered_from_the_contract_with_every_section():
+    text = README.read_text(encoding="utf-8")
+    for name in contract.README_SECTIONS:
+        assert f"<!-- {name}:begin -->" in text, f"README.md lacks the {name} section"
+    assert contract.render_readme(text) == text, "render: python -m msg_defs.contract README.md"
