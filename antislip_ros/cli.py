@@ -12,11 +12,16 @@ import argparse
 import importlib
 import json
 import sys
+from typing import TYPE_CHECKING
 
 from .core.params import ParameterError
 
+if TYPE_CHECKING:  # the scenario module is imported when a command runs
+    from .core.scenario import Scenario
+
 COMMANDS = {
-    "run": ("antislip_ros.graph", "add_run_arguments", "run_graph", "start the ROS 2 node graph and run the stop"),
+    "run": ("antislip_ros.graph", "add_run_arguments", "run_graph",
+            "start the ROS 2 node graph and run the stop"),
     "report": ("antislip_ros.analysis.report", "add_report_arguments", "run_report",
                "KPI table, JSON and plots from recordings"),
     "replay": ("antislip_ros.analysis.replay", "add_replay_arguments", "run_replay",
@@ -27,24 +32,37 @@ COMMANDS = {
 
 
 def add_simulate_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("scenario", nargs="?", help="scenario YAML file (default: the paper's oil-spot stop)")
+    parser.add_argument("scenario", nargs="?",
+                        help="scenario YAML file (default: the paper's oil-spot stop)")
     parser.add_argument("--strategy", default=None,
-                        help="controller strategy, or 'all' for every strategy and 'none' side by side")
-    parser.add_argument("--seed", type=int, default=None, help="seed of the track tribology realisation")
+                        help="controller strategy, or 'all' for every strategy and 'none' side "
+                             "by side")
+    parser.add_argument("--seed", type=int, default=None,
+                        help="seed of the track tribology realisation")
     parser.add_argument("--runs", type=int, default=1,
-                        help="Monte Carlo: this many realisations with seeds seed, seed+1, ... (one batch)")
+                        help="Monte Carlo: this many realisations with seeds seed, seed+1, ... "
+                             "(one batch)")
     parser.add_argument("--measurement", choices=("true", "estimated"), default=None,
-                        help="controller inputs: the plant's true creepage, or estimated from wheel speeds")
-    parser.add_argument("--json", action="store_true", help="print one JSON object per strategy and run")
+                        help="controller inputs: the plant's true creepage, or estimated from "
+                             "wheel speeds")
+    parser.add_argument("--json", action="store_true",
+                        help="print one JSON object per strategy and run")
     parser.add_argument("--plot", metavar="DIR", default=None,
                         help="write PNG plots of every strategy (first run) into DIR")
 
 
-def run_simulate(args) -> int:
-    from .core import control
+def with_strategy(scenario: Scenario, strategy: str) -> Scenario:
+    """``scenario`` with the controller ``strategy``: its own ``q`` if the strategy is the
+    scenario's, else the strategy's default ``q``."""
+    if strategy == scenario.strategy:
+        return scenario
+    return scenario.replace(control={"strategy": strategy, "q": {}})
+
+
+def scenario_from_args(args, strategy: str | None = None) -> Scenario:
+    """The scenario file ``args.scenario`` (None: the built-in default) with ``args.seed`` and
+    ``args.measurement`` if given, and :func:`with_strategy` ``strategy`` if given."""
     from .core.scenario import load_scenario
-    from .core.simulate import simulate
-    from .summary import print_summary
 
     scenario = load_scenario(args.scenario)
     changes = {}
@@ -53,24 +71,37 @@ def run_simulate(args) -> int:
     if args.measurement is not None:
         changes["control"] = {"measurement": args.measurement}
     scenario = scenario.replace(**changes) if changes else scenario
-    strategies = control.STRATEGIES if args.strategy == "all" else [args.strategy or scenario.strategy]
+    return scenario if strategy is None else with_strategy(scenario, strategy)
+
+
+def run_simulate(args) -> int:
+    from .analysis.summary import print_summary
+    from .core import control
+    from .core.simulate import simulate
+
+    scenario = scenario_from_args(args)
+    strategies = (control.STRATEGIES if args.strategy == "all"
+                  else [args.strategy or scenario.strategy])
     if args.runs < 1:
         raise ParameterError(f"--runs: expected at least 1, got {args.runs}")
     seeds = [scenario.run["seed"] + i for i in range(args.runs)]
     if args.plot is not None:
-        from .simulate_plots import output_dir, write_plots
+        from .analysis.simulate_plots import output_dir, write_plots
         plot_dir = output_dir(args.plot)
     rows, recorded = [], []
     for i, strategy in enumerate(strategies):
         if strategy not in control.STRATEGIES:
-            raise ParameterError(f"--strategy: unknown {strategy!r}; allowed: all, {', '.join(control.STRATEGIES)}")
-        s = scenario if strategy == scenario.strategy else scenario.replace(control={"strategy": strategy, "q": {}})
-        progress = _progress(f"{strategy} ({i + 1}/{len(strategies)})") if args.runs > 1 and not args.json else None
+            raise ParameterError(f"--strategy: unknown {strategy!r}; allowed: all, "
+                                 f"{', '.join(control.STRATEGIES)}")
+        s = with_strategy(scenario, strategy)
+        progress = (_progress(f"{strategy} ({i + 1}/{len(strategies)})")
+                    if args.runs > 1 and not args.json else None)
         one = len(seeds) == 1
         result = simulate(s, seeds, record=args.plot is not None and one, progress=progress)
         rows.extend(result.kpis)
         if args.plot is not None:
-            recorded.append((s, result if one else simulate(s, seeds[:1], record=True, clean_rail=False)))
+            recorded.append((s, result if one else
+                             simulate(s, seeds[:1], record=True, clean_rail=False)))
     if args.json:
         for row in rows:
             print(json.dumps(row))
@@ -95,7 +126,8 @@ def build_parser(load: str | None = None) -> argparse.ArgumentParser:
     """
     parser = argparse.ArgumentParser(prog="antislip", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
-    simulate = sub.add_parser("simulate", help="run the stop in process (batch of runs, every strategy)")
+    simulate = sub.add_parser("simulate",
+                              help="run the stop in process (batch of runs, every strategy)")
     add_simulate_arguments(simulate)
     simulate.set_defaults(func=run_simulate)
     for name, (module, add, run, text) in COMMANDS.items():

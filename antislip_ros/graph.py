@@ -26,39 +26,50 @@ import yaml
 
 from msg_defs import contract
 
+from .cli import scenario_from_args
 from .core.params import ParameterError
-from .core.scenario import Scenario, load_scenario
+from .core.scenario import Scenario
 
-MODES = ("lockstep", "realtime")
+RUN_SETTINGS = ("command_timeout", "discovery_timeout")
+"""The plant's run settings (:data:`contract.PLANT_SETTINGS`) that are ``antislip run`` options."""
 NODE_MODULE = "antislip_ros.nodes.{}"
 PR_SET_PDEATHSIG = 1
 STOP_GRACE_S = (5.0, 3.0, 2.0)
 """Wall time given to a child after SIGINT, then after SIGTERM, before SIGKILL."""
 
 
+def _option(name: str) -> str:
+    return "--" + name.replace("_", "-")
+
+
 def add_run_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("scenario", nargs="?", help="scenario YAML file (default: the paper's oil-spot stop)")
+    parser.add_argument("scenario", nargs="?",
+                        help="scenario YAML file (default: the paper's oil-spot stop)")
     parser.add_argument("--params-file", action="append", default=[],
                         help="ROS parameter file given to every node after the generated one")
     parser.add_argument("--strategy", default=None, help="controller strategy")
-    parser.add_argument("--seed", type=int, default=None, help="seed of the track tribology realisation")
+    parser.add_argument("--seed", type=int, default=None,
+                        help="seed of the track tribology realisation")
     parser.add_argument("--measurement", choices=("true", "estimated"), default=None,
                         help="controller inputs: true creepage, or estimated from wheel speeds")
-    parser.add_argument("--mode", choices=MODES, default="lockstep",
-                        help="lockstep (deterministic, as fast as the graph goes) or realtime (wall clock)")
+    parser.add_argument("--mode", choices=contract.TIMING_MODES, default=contract.TIMING_MODES[0],
+                        help="lockstep (deterministic, as fast as the graph goes) or realtime "
+                             "(wall clock)")
     parser.add_argument("--json", action="store_true", help="print the KPI object as JSON")
-    parser.add_argument("--external-controller", type=int, action="append", default=[], metavar="N",
-                        choices=contract.AXLES, help="do not start axle N's controller; an outside "
-                        "process serves it (repeatable)")
+    parser.add_argument("--external-controller", type=int, action="append", default=[],
+                        metavar="N", choices=contract.AXLES,
+                        help="do not start axle N's controller; an outside process serves it "
+                             "(repeatable)")
     parser.add_argument("--output", default="runs", metavar="DIR",
                         help="directory the recording (a rosbag2 bag directory) goes into")
     parser.add_argument("--bag-name", default="", metavar="NAME",
-                        help="name of the bag directory under --output (default: strategy, seed and time)")
+                        help="name of the bag directory under --output (default: strategy, seed "
+                             "and time)")
     parser.add_argument("--no-record", action="store_true", help="do not record the run")
-    parser.add_argument("--command-timeout", type=float, default=1.0, metavar="S",
-                        help="wall time a controller may stay silent before its axle goes fail-safe")
-    parser.add_argument("--discovery-timeout", type=float, default=60.0, metavar="S",
-                        help="wall time to wait for every participant before step 0")
+    for name in RUN_SETTINGS:
+        s = contract.PLANT_SETTINGS[name]
+        parser.add_argument(_option(name), type=float, default=s.default, metavar="S",
+                            help=s.description)
     parser.add_argument("--executor", choices=("events", "single"), default="events",
                         help="rclpy executor of the nodes")
     parser.add_argument("--report", metavar="FILE", default=None,
@@ -80,7 +91,8 @@ class GraphRun:
     workdir: Path | None = None
 
     def stop(self, names=None) -> None:
-        """SIGINT, then SIGTERM, then SIGKILL to the process groups of the children in ``names``."""
+        """SIGINT, then SIGTERM, then SIGKILL to the process groups of the children in
+        ``names``."""
         targets = [c for c in self.children if names is None or c.name in names]
         for sig, grace in zip((signal.SIGINT, signal.SIGTERM, signal.SIGKILL), STOP_GRACE_S):
             running = [c for c in targets if c.proc.poll() is None]
@@ -117,20 +129,6 @@ def _die_with_parent() -> None:
         pass
 
 
-def scenario_from_args(args) -> Scenario:
-    scenario = load_scenario(args.scenario)
-    control = {}
-    if args.strategy is not None:
-        control.update(strategy=args.strategy, q={} if args.strategy != scenario.strategy
-                       else scenario.control["q"])
-    if args.measurement is not None:
-        control["measurement"] = args.measurement
-    changes = {"control": control} if control else {}
-    if args.seed is not None:
-        changes["run"] = {"seed": args.seed}
-    return scenario.replace(**changes) if changes else scenario
-
-
 def write_params(workdir: Path, scenario: Scenario, *, mode: str, record: bool,
                  command_timeout: float, discovery_timeout: float, executor: str) -> Path:
     """The generated parameter file: the scenario for every node, the plant's run settings."""
@@ -140,17 +138,18 @@ def write_params(workdir: Path, scenario: Scenario, *, mode: str, record: bool,
         "/**": {"ros__parameters": {"scenario_file": str(scenario_file), "executor": executor}},
         f"/{contract.PLANT}": {"ros__parameters": {
             "timing_mode": mode, "recorder": record, "report_file": str(workdir / "report.json"),
-            "command_timeout": float(command_timeout), "discovery_timeout": float(discovery_timeout),
-            "use_sim_time": False}},
+            "command_timeout": float(command_timeout),
+            "discovery_timeout": float(discovery_timeout), "use_sim_time": False}},
     }
     path = workdir / "params.yaml"
     path.write_text(yaml.safe_dump(params, sort_keys=False))
     return path
 
 
-def start_graph(scenario: Scenario, workdir: Path, *, mode: str = "lockstep", external=(),
-                record_dir: str | None = None, bag_name: str = "", params_files=(),
-                command_timeout: float = 1.0, discovery_timeout: float = 60.0,
+def start_graph(scenario: Scenario, workdir: Path, *, mode: str = contract.TIMING_MODES[0],
+                external=(), record_dir: str | None = None, bag_name: str = "", params_files=(),
+                command_timeout: float = contract.PLANT_SETTINGS["command_timeout"].default,
+                discovery_timeout: float = contract.PLANT_SETTINGS["discovery_timeout"].default,
                 executor: str = "events", output=None) -> GraphRun:
     """Start every node of the graph as a child process; ``output`` receives their output.
 
@@ -166,7 +165,8 @@ def start_graph(scenario: Scenario, workdir: Path, *, mode: str = "lockstep", ex
     sim_time = ["-p", "use_sim_time:=true"]
     nodes = [(contract.TRACK, "track_tribology", sim_time, True),
              (contract.DISTRIBUTOR, "distributor_valve", sim_time, True)]
-    nodes += [(contract.CONTROLLER.format(axle=a), "axle_controller", sim_time + ["-p", f"axle:={a}"], False)
+    nodes += [(contract.CONTROLLER.format(axle=a), "axle_controller",
+               sim_time + ["-p", f"axle:={a}"], False)
               for a in contract.AXLES if a not in external]
     if record_dir is not None:
         info = workdir / "run_info.json"
@@ -227,9 +227,11 @@ def launch(scenario: Scenario, **options) -> dict | None:
 
 def run_graph(args) -> int:
     """``antislip run``: exit code 0 when the run reached its end, 1 if not, 130 on a signal."""
-    scenario = scenario_from_args(args)
-    if not (1e-3 <= args.command_timeout <= 600 and 0.1 <= args.discovery_timeout <= 3600):
-        raise ParameterError("--command-timeout must be in [0.001, 600] s, --discovery-timeout in [0.1, 3600] s")
+    scenario = scenario_from_args(args, args.strategy)
+    for name in RUN_SETTINGS:
+        s = contract.PLANT_SETTINGS[name]
+        if not s.lo <= getattr(args, name) <= s.hi:
+            raise ParameterError(f"{_option(name)} must be in [{s.lo:g}, {s.hi:g}] {s.unit}")
     record_dir, bag = None, None
     if not args.no_record:
         from .recording import RecordingError, prepare_bag_dir
@@ -241,11 +243,14 @@ def run_graph(args) -> int:
         except RecordingError as exc:
             raise ParameterError(f"--output: {exc}") from None
     signals = []
-    previous = {s: signal.signal(s, lambda n, _f: signals.append(n)) for s in (signal.SIGINT, signal.SIGTERM)}
+    previous = {s: signal.signal(s, lambda n, _f: signals.append(n))
+                for s in (signal.SIGINT, signal.SIGTERM)}
     try:
         with tempfile.TemporaryDirectory(prefix="antislip_run_") as tmp:
-            run = start_graph(scenario, Path(tmp), mode=args.mode, external=args.external_controller,
-                              record_dir=record_dir and str(record_dir), bag_name=bag and bag.name,
+            run = start_graph(scenario, Path(tmp), mode=args.mode,
+                              external=args.external_controller,
+                              record_dir=record_dir and str(record_dir),
+                              bag_name=bag and bag.name,
                               params_files=args.params_file,
                               command_timeout=args.command_timeout,
                               discovery_timeout=args.discovery_timeout, executor=args.executor)
@@ -264,7 +269,7 @@ def run_graph(args) -> int:
     if args.json:
         print(json.dumps(report["kpi"]))
     else:
-        from .summary import print_summary
+        from .analysis.summary import print_summary
         print_summary([report["kpi"]], per_axle=True)
         print(graph_summary(report))
     if bag is not None:
@@ -284,8 +289,9 @@ def _report_beside(bag: Path, kpi: dict, quiet: bool) -> int:
         return 1
     written = write_report([run], bag)
     if run.kpis["stopping_distance_m"] != kpi["stopping_distance_m"]:
-        print(f"antislip run: the recording's stopping distance {run.kpis['stopping_distance_m']} m "
-              f"differs from the plant's {kpi['stopping_distance_m']} m", file=sys.stderr)
+        print(f"antislip run: the recording's stopping distance "
+              f"{run.kpis['stopping_distance_m']} m differs from the plant's "
+              f"{kpi['stopping_distance_m']} m", file=sys.stderr)
         return 1
     if not quiet:
         print(f"recording: {bag}")

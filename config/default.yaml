@@ -99,7 +99,8 @@
   ros__parameters:
     timing_mode: lockstep
     command_timeout: 1.0
-    discovery_timeout: 30.0
+    discovery_timeout: 60.0
+    settle_time: 0.5
     clock_period: 0.1
     controller_axles:
     - 1

@@ -3,10 +3,11 @@
 Every function reads fields by attribute name only (``header.stamp.sec``, ``name``, ``position``,
 ``fluid_pressure``, ``layout.dim``, ``data``...), so it works on rclpy messages and on messages
 decoded from a recording without rclpy (rosbags, mcap_ros2), whose sequences may be lists or
-numpy arrays.
+numpy arrays. :func:`message_class` imports the ROS message packages, only when it is called.
 """
 from __future__ import annotations
 
+import importlib
 import math
 from typing import Sequence
 
@@ -15,6 +16,15 @@ import numpy as np
 from . import contract
 
 NS_PER_S = 1_000_000_000
+
+
+def message_class(message_type: contract.Topic | str):
+    """The Python class of a ROS message type, given as ``pkg/msg/Name`` or by a contract topic.
+    Imports the message package (a ROS 2 environment) on the call."""
+    if isinstance(message_type, contract.Topic):
+        message_type = message_type.type
+    package, kind, name = message_type.split("/")
+    return getattr(importlib.import_module(f"{package}.{kind}"), name)
 
 
 def dt_to_ns(dt: float) -> int:
@@ -100,7 +110,8 @@ def wheel_speeds(msg) -> np.ndarray:
 
 def diagnostics_values(scalars: dict, per_axle: dict) -> np.ndarray:
     """The ``position`` vector of a /plant/diagnostics message, in
-    :func:`contract.diagnostic_channels` order, from ``{name: float}`` and ``{name: (4,) array}``."""
+    :func:`contract.diagnostic_channels` order, from ``{name: float}`` and
+    ``{name: (4,) array}``."""
     head = [float(scalars[n]) for n, _, _ in contract.DIAGNOSTIC_SCALARS]
     body = [np.asarray(per_axle[q], dtype=float).reshape(len(contract.AXLES))
             for q, _, _ in contract.DIAGNOSTIC_PER_AXLE]
@@ -169,7 +180,8 @@ def patches_from_msg(msg) -> tuple[dict, ...]:
     columns = tuple(dims[1].label.split(","))
     data = np.asarray(msg.data, dtype=float)
     if columns[:3] != PATCH_COLUMNS or len(columns) != c or data.shape != (m * c,):
-        raise ValueError(f"patches: columns {columns} or size {data.size} do not match m={m}, C={c}")
+        raise ValueError(
+            f"patches: columns {columns} or size {data.size} do not match m={m}, C={c}")
     if not np.all(np.isfinite(data)):
         raise ValueError("patches: values must be finite")
     return tuple({k: float(v) for k, v in zip(columns, row)} for row in data.reshape(m, c))

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Iterable, Iterator
+from typing import Any, Iterable
 
 from mcap.reader import make_reader
 from rosbags.highlevel import AnyReader
@@ -54,21 +54,6 @@ def read_run_info(path: str | Path) -> dict[str, Any]:
             if record.name == RUN_INFO_RECORD:
                 return decode_run_info(record.metadata)
     return {}
-
-
-def iter_raw(path: str | Path, topics: Iterable[str] | None = None
-             ) -> Iterator[tuple[str, str, int, bytes]]:
-    """``(topic, type, log_time_ns, cdr_bytes)`` in log-time order."""
-    wanted = None if topics is None else set(topics)
-    try:
-        with AnyReader([bag_dir(path)]) as reader:
-            conns = [c for c in reader.connections if wanted is None or c.topic in wanted]
-            for conn, stamp, raw in reader.messages(connections=conns):
-                yield conn.topic, conn.msgtype, stamp, raw
-    except BagError:
-        raise
-    except Exception as exc:  # rosbags raises several unrelated types for a damaged bag
-        raise BagError(f"{path}: cannot read: {exc}") from exc
 
 
 def read(path: str | Path, topics: Iterable[str] | None = None) -> Recording:

@@ -17,9 +17,8 @@ import json
 import numpy as np
 import yaml
 
-from msg_defs import contract, convert
-
 from antislip_ros.core.scenario import Scenario
+from msg_defs import contract, convert
 
 from .bag_reader import Recording
 

@@ -46,22 +46,34 @@ def _save(fig, path: Path) -> Path:
     return path
 
 
-def speed_distance(runs: list[Run], path: Path) -> Path:
-    """Speed [km/h] and distance since the brake demand [m] over time."""
-    fig, axes = _columns(runs, 2, "Speed and distance")
+def speed_distance(runs: list[Run], path: Path, overlay: bool = False) -> Path:
+    """Speed [km/h] and distance since the brake demand [m] over time: one column per run, or
+    with ``overlay`` one line per run on shared axes."""
+    if overlay:
+        fig, axes = plt.subplots(2, 1, figsize=(8.0, 6.5), sharex=True, squeeze=False)
+        fig.suptitle("Speed and distance of every strategy")
+    else:
+        fig, axes = _columns(runs, 2, "Speed and distance")
     for j, run in enumerate(runs):
+        ax_v, ax_x = axes[:, 0 if overlay else j]
         tr = run.trace
         t0 = run.scenario.run["demand_start"]
         start = np.searchsorted(tr["t"], t0 - 1e-12)
         x0 = tr["x"][min(start, len(tr["x"]) - 1)]
-        axes[0, j].plot(tr["t"], 3.6 * tr["v"], color="k")
-        axes[1, j].plot(tr["t"], tr["x"] - x0, color="k")
-        for ax in axes[:, j]:
-            ax.axvline(t0, color="0.6", lw=0.8, ls=":")
-            ax.grid(alpha=0.3)
-        axes[1, j].set_xlabel("t [s]")
+        style = {"lw": 1.0, "label": run.label} if overlay else {"color": "k"}
+        ax_v.plot(tr["t"], 3.6 * tr["v"], **style)
+        ax_x.plot(tr["t"], tr["x"] - x0, **style)
+        if not overlay:
+            for ax in (ax_v, ax_x):
+                ax.axvline(t0, color="0.6", lw=0.8, ls=":")
+    for ax in axes.flat:
+        ax.grid(alpha=0.3)
+    for ax in axes[1]:
+        ax.set_xlabel("t [s]")
     axes[0, 0].set_ylabel("v [km/h]")
     axes[1, 0].set_ylabel("distance [m]")
+    if overlay:
+        axes[1, 0].legend(fontsize=7, loc="lower right")
     return _save(fig, path)
 
 

@@ -15,11 +15,12 @@ second (a lock-step run, recorded faster or slower than real time, is replayed i
 from __future__ import annotations
 
 import argparse
-import importlib
 import time
 
 from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_typestore
+
+from msg_defs.convert import message_class
 
 from .bag_reader import BagError, bag_dir
 
@@ -73,8 +74,12 @@ def schedule(messages, rate: float, timing: str, store=None):
 
 
 def _qos(profiles):
-    from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile,  # noqa: PLC0415
-                           ReliabilityPolicy)
+    from rclpy.qos import (  # noqa: PLC0415
+        DurabilityPolicy,
+        HistoryPolicy,
+        QoSProfile,
+        ReliabilityPolicy,
+    )
     qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10)
     if profiles:
         p = profiles[0]
@@ -87,18 +92,14 @@ def _qos(profiles):
     return qos
 
 
-def _message_class(type_name: str):
-    package, kind, name = type_name.split("/")
-    return getattr(importlib.import_module(f"{package}.{kind}"), name)
-
-
 def _wait_for_subscribers(pubs: dict, timeout: float) -> None:
     end = time.monotonic() + timeout
     while time.monotonic() < end and any(p.get_subscription_count() < 1 for p in pubs.values()):
         time.sleep(0.01)
     missing = sorted(t for t, p in pubs.items() if p.get_subscription_count() < 1)
     if timeout > 0 and missing:
-        print(f"replay: no subscriber after {timeout:g} s on {', '.join(missing)}; replaying anyway")
+        print(f"replay: no subscriber after {timeout:g} s on {', '.join(missing)}; "
+              "replaying anyway")
 
 
 def run_replay(args: argparse.Namespace) -> int:
@@ -106,6 +107,8 @@ def run_replay(args: argparse.Namespace) -> int:
     import rclpy  # noqa: PLC0415  (the report and this module's schedule need no rclpy)
     from rclpy.duration import Duration  # noqa: PLC0415
     from rclpy.signals import SignalHandlerOptions  # noqa: PLC0415
+
+    from antislip_ros.nodes.common import FINAL_ACK_TIMEOUT_S  # noqa: PLC0415
 
     if not args.rate > 0:
         print(f"replay: --rate must be positive, got {args.rate}")
@@ -130,7 +133,7 @@ def run_replay(args: argparse.Namespace) -> int:
             for conn in reader.connections:
                 if conn.topic in wanted and conn.topic not in pubs:
                     pubs[conn.topic] = node.create_publisher(
-                        _message_class(conn.msgtype), conn.topic,
+                        message_class(conn.msgtype), conn.topic,
                         _qos(conn.ext.offered_qos_profiles))
             timed = [c for c in reader.connections
                      if c.topic in wanted or (args.timing == "sim" and c.topic == CLOCK)]
@@ -148,7 +151,7 @@ def run_replay(args: argparse.Namespace) -> int:
                     pubs[topic].publish(bytes(raw))
                     published[topic] = published.get(topic, 0) + 1
             for pub in pubs.values():
-                pub.wait_for_all_acked(Duration(seconds=2.0))
+                pub.wait_for_all_acked(Duration(seconds=FINAL_ACK_TIMEOUT_S))
             elapsed = time.monotonic() - start
     except KeyboardInterrupt:
         print("replay: interrupted")

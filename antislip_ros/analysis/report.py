@@ -19,7 +19,7 @@ import numpy as np
 from antislip_ros.core.kpi import KpiAccumulator
 from antislip_ros.core.scenario import Scenario
 
-from . import bag_reader, plots
+from . import bag_reader, plots, summary
 from .bag_trace import TraceError, end_of_run, scenario_of, trace_from_recording
 
 
@@ -85,42 +85,6 @@ def load_run(path: str | Path) -> RecordedRun:
                        trace, kpis)
 
 
-ROWS = (("stopping distance [m]", "stopping_distance_m", "{:.3f}"),
-        ("braking time [s]", "braking_time_s", "{:.3f}"),
-        ("mean deceleration [m/s^2]", "mean_deceleration_m_s2", "{:.4f}"),
-        ("clean-rail distance [m]", "clean_rail_stopping_distance_m", "{:.3f}"),
-        ("extension [m]", "stopping_distance_extension_m", "{:+.3f}"),
-        ("adhesion utilisation", "adhesion_utilisation", "{:.4f}"),
-        ("air consumption [l]", "air_consumption_l", "{:.2f}"))
-AXLE_ROWS = (("max |creepage|", "max_abs_creepage", "{:.4f}"),
-             ("beyond peak [s]", "time_beyond_peak_s", "{:.2f}"),
-             ("locked [s]", "locked_time_s", "{:.2f}"),
-             ("slid locked [m]", "locked_distance_m", "{:.3f}"),
-             ("air [l]", "air_consumption_l", "{:.2f}"))
-
-
-def _cell(fmt: str, value) -> str:
-    return "-" if value is None else fmt.format(value)
-
-
-def table(runs: list[RecordedRun]) -> str:
-    """The KPI table, one column per bag, per-axle rows below."""
-    heads = [r.bag.name for r in runs]
-    rows = [("strategy", [r.kpis["strategy"] for r in runs]),
-            ("seed", [str(r.kpis.get("seed")) for r in runs]),
-            ("stopped", ["yes" if r.kpis["stopped"] else "NO" for r in runs])]
-    rows += [(name, [_cell(fmt, r.kpis.get(key)) for r in runs]) for name, key, fmt in ROWS]
-    for i in range(plots.AXLES):
-        rows += [(f"axle {i + 1} {name}", [_cell(fmt, r.kpis["axles"][i][key]) for r in runs])
-                 for name, key, fmt in AXLE_ROWS]
-    width = max(len(name) for name, _ in rows)
-    cols = [max(len(h), *(len(v[j]) for _, v in rows)) for j, h in enumerate(heads)]
-    lines = [" " * width + "  " + "  ".join(h.rjust(c) for h, c in zip(heads, cols))]
-    lines += [name.ljust(width) + "  " + "  ".join(v.rjust(c) for v, c in zip(vals, cols))
-              for name, vals in rows]
-    return "\n".join(lines)
-
-
 def _output_dir(args, runs: list[RecordedRun]) -> Path:
     if args.output:
         return Path(args.output)
@@ -131,7 +95,9 @@ def write_report(runs: list[RecordedRun], out: Path, plot: bool = True) -> list[
     """Write ``report.json`` and, if ``plot``, the PNG plots into ``out``; the PNG paths."""
     out.mkdir(parents=True, exist_ok=True)
     (out / "report.json").write_text(json.dumps([r.kpis for r in runs], indent=1) + "\n")
-    return plots.write_all([plots.Run(r.label, r.trace, r.scenario) for r in runs], out) if plot else []
+    if not plot:
+        return []
+    return plots.write_all([plots.Run(r.label, r.trace, r.scenario) for r in runs], out)
 
 
 def run_report(args: argparse.Namespace) -> int:
@@ -147,6 +113,6 @@ def run_report(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(kpis, indent=1))
     else:
-        print(table(runs))
+        print(summary.comparison([r.bag.name for r in runs], kpis))
         print(f"\nwritten: {out / 'report.json'}" + "".join(f"\n         {p}" for p in written))
     return 0

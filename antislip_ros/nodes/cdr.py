@@ -1,4 +1,4 @@
-"""The step messages as serialized CDR bytes: read on raw subscriptions, patched for raw publishing.
+"""The step messages as serialized CDR: read on raw subscriptions, patched for raw publishing.
 
 rclpy turns every received message into Python objects and every published one back; for the few
 stamped messages a node handles each control step that costs more than the node's own work.
@@ -32,7 +32,8 @@ def _aligned(offset: int, size: int) -> int:
 
 
 def _string_end(data, order: str, offset: int) -> tuple[str, int]:
-    """The CDR string at ``offset`` (4-aligned length with its NUL, bytes) and the offset after it."""
+    """The CDR string at ``offset`` (4-aligned length with its NUL, bytes) and the offset after
+    it."""
     (n,) = struct.unpack_from(order + "I", data, offset)
     end = offset + 4 + n
     if n < 1 or end > len(data):
@@ -143,7 +144,8 @@ class Template:
         else:
             raise TypeError(f"no template for {type(msg).__name__}")
         del self.buf[end:]
-        self._views = {f: np.frombuffer(self.buf, dtype, n, offset) for f, (offset, n) in fields.items()}
+        self._views = {f: np.frombuffer(self.buf, dtype, n, offset)
+                       for f, (offset, n) in fields.items()}
 
     def view(self, field: str) -> np.ndarray:
         """Writable float64 view of ``field`` (``fluid_pressure`` has one element)."""

@@ -1,44 +1,66 @@
-"""What every node of the graph shares: endpoints from the contract, the executor, the run loop."""
+"""What every node of the graph shares: endpoints from the contract, parameter descriptors, the
+executor, the run loop."""
 from __future__ import annotations
 
-import importlib
 import json
 import os
 import sys
 import threading
 
 import rclpy
-from rcl_interfaces.msg import ParameterDescriptor, ParameterType
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType
 from rclpy.duration import Duration
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 
 from msg_defs import contract
+from msg_defs.convert import message_class  # the nodes import it from here
 
 from . import cdr
 
 EXECUTORS = ("events", "single")
 ACK_TIMEOUT_S = 0.5
 """Wall time a finishing node waits for its subscribers to acknowledge its last messages."""
+FINAL_ACK_TIMEOUT_S = 2.0
+"""Wall time a publisher waits for every subscriber to acknowledge its final messages when they
+must arrive: the plant's last step and /run/end, the replay's last messages."""
 TEARDOWN_TIMEOUT_S = 5.0
 """Wall time the ROS teardown of a finished node may take before the process exits anyway: Fast
 DDS 3.2 can deadlock destroying a publisher while peers leave (event thread against discovery)."""
 
 
-def message_class(topic: contract.Topic):
-    """The rclpy message class of a contract topic."""
-    package, kind, name = topic.type.split("/")
-    return getattr(importlib.import_module(f"{package}.{kind}"), name)
-
-
 def descriptor(text: str, *, read_only: bool = True, kind: int | None = None,
-               choices: tuple[str, ...] = ()) -> ParameterDescriptor:
+               choices: tuple[str, ...] = (), lo: float | None = None,
+               hi: float | None = None) -> ParameterDescriptor:
+    """A parameter descriptor; ``lo``..``hi`` is the closed range of a ``kind`` double or
+    integer parameter."""
     d = ParameterDescriptor(description=text, read_only=read_only)
     if kind is not None:
         d.type = kind
     if choices:
         d.additional_constraints = "one of: " + ", ".join(choices)
+    if lo is not None and kind == ParameterType.PARAMETER_DOUBLE:
+        d.floating_point_range = [FloatingPointRange(from_value=float(lo), to_value=float(hi),
+                                                     step=0.0)]
+    elif lo is not None and kind == ParameterType.PARAMETER_INTEGER:
+        d.integer_range = [IntegerRange(from_value=int(lo), to_value=int(hi), step=1)]
+    elif lo is not None:
+        raise ValueError(f"a range needs a double or integer parameter, not type {kind}")
     return d
+
+
+def float_parameter(node: Node, name: str, default: float, lo: float, hi: float,
+                    text: str) -> float:
+    """Declare the read-only double parameter ``name`` in [``lo``, ``hi``]; its value."""
+    return node.declare_parameter(name, float(default), descriptor(
+        text, kind=ParameterType.PARAMETER_DOUBLE, lo=lo, hi=hi)).value
+
+
+def setting_parameter(node: Node, name: str, setting: contract.Setting | None = None) -> float:
+    """Declare the run setting ``name`` (``setting``, default
+    ``contract.PLANT_SETTINGS[name]``) as with :func:`float_parameter`; its value."""
+    s = setting or contract.PLANT_SETTINGS[name]
+    return float_parameter(node, name, s.default, s.lo, s.hi, f"{s.description} [{s.unit}]")
 
 
 class GraphNode(Node):
@@ -52,7 +74,8 @@ class GraphNode(Node):
             "(SingleThreadedExecutor)", kind=ParameterType.PARAMETER_STRING,
             choices=EXECUTORS)).value
         if self.executor_kind not in EXECUTORS:
-            raise ValueError(f"executor: {self.executor_kind!r} is not one of {', '.join(EXECUTORS)}")
+            raise ValueError(f"executor: {self.executor_kind!r} is not one of "
+                             f"{', '.join(EXECUTORS)}")
         self.exit_code: int | None = None
         if listen_for_end:
             self.subscribe(contract.END_OF_RUN, self._on_end)
@@ -61,8 +84,8 @@ class GraphNode(Node):
         name = topic.for_axle(axle) if topic.per_axle else topic.name
         return self.create_publisher(message_class(topic), name, topic.qos.profile())
 
-    def subscribe(self, topic: contract.Topic, callback, axle: int | None = None, raw: bool = False,
-                  qos: contract.QoS | None = None):
+    def subscribe(self, topic: contract.Topic, callback, axle: int | None = None,
+                  raw: bool = False, qos: contract.QoS | None = None):
         """``raw``: ``callback`` gets the serialized bytes (read them with :mod:`.cdr`); ``qos``
         instead of the topic's."""
         name = topic.for_axle(axle) if topic.per_axle else topic.name

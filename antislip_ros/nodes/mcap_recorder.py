@@ -24,7 +24,6 @@ from __future__ import annotations
 
 import datetime
 import functools
-import importlib
 import json
 import signal
 import sys
@@ -33,18 +32,23 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import rclpy
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rcl_interfaces.msg import ParameterType
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
-from rclpy.qos import (HistoryPolicy, QoSProfile, qos_profile_parameter_events,
-                       qos_profile_rosout_default)
+from rclpy.qos import (
+    HistoryPolicy,
+    QoSProfile,
+    qos_profile_parameter_events,
+    qos_profile_rosout_default,
+)
 from rclpy.serialization import deserialize_message
 from rclpy.signals import SignalHandlerOptions
 from std_msgs.msg import String
 
-from antislip_ros.nodes.common import exit_after_teardown_timeout
+from antislip_ros.nodes.common import descriptor, exit_after_teardown_timeout
 from antislip_ros.recording import BagWriter, RecordingError, load_run_info_file
 from msg_defs import contract
+from msg_defs.convert import message_class
 
 RECORD_DEPTH = 1000
 """History depth of the recorder's subscriptions (messages buffered while it writes)."""
@@ -78,12 +82,6 @@ def contract_topics() -> list[RecordedTopic]:
     return topics + [t for t in SYSTEM_TOPICS if t.name not in names]
 
 
-def message_class(type_name: str):
-    """The Python message class of ``pkg/msg/Type``."""
-    package, kind, name = type_name.split("/")
-    return getattr(importlib.import_module(f"{package}.{kind}"), name)
-
-
 def subscription_qos(offered: QoSProfile) -> QoSProfile:
     """What the recorder requests: the offer's reliability and durability, a deep history."""
     return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=max(RECORD_DEPTH, offered.depth),
@@ -94,33 +92,25 @@ def default_bag_name() -> str:
     return datetime.datetime.now().strftime("antislip_%Y_%m_%d-%H_%M_%S")
 
 
-def _descriptor(text: str, *, lo=None, hi=None, floating=False) -> ParameterDescriptor:
-    d = ParameterDescriptor(description=text, read_only=True)
-    if lo is not None and floating:
-        d.floating_point_range = [FloatingPointRange(from_value=lo, to_value=hi)]
-    elif lo is not None:
-        d.integer_range = [IntegerRange(from_value=lo, to_value=hi, step=1)]
-    return d
-
-
 class McapRecorder(Node):
     """Raw subscriptions to ``topics`` written into one bag."""
 
     def __init__(self, topics: list[RecordedTopic] | None = None, **node_kwargs):
         super().__init__("mcap_recorder", **node_kwargs)
         p = self.declare_parameter
-        output_dir = p("output_dir", ".", _descriptor(
+        output_dir = p("output_dir", ".", descriptor(
             "directory the bag directory is created in")).value
-        bag_name = p("bag_name", "", _descriptor(
+        bag_name = p("bag_name", "", descriptor(
             "bag directory name (new or empty); '' = antislip_<date>-<time>")).value
-        run_info_file = p("run_info_file", "", _descriptor(
+        run_info_file = p("run_info_file", "", descriptor(
             "JSON run description (scenario flat dict, strategy, seed, mode) stored in the bag; "
             "'' = none")).value
-        chunk_size = p("chunk_size", 32 * 1024, _descriptor(
-            "MCAP chunk size [byte]", lo=1024, hi=64 * 2**20)).value
-        flush_period = p("flush_period", 0.25, _descriptor(
+        chunk_size = p("chunk_size", 32 * 1024, descriptor(
+            "MCAP chunk size [byte]", kind=ParameterType.PARAMETER_INTEGER,
+            lo=1024, hi=64 * 2**20)).value
+        flush_period = p("flush_period", 0.25, descriptor(
             "longest time a received message stays in memory before it is written [s]",
-            lo=0.01, hi=1.0, floating=True)).value
+            kind=ParameterType.PARAMETER_DOUBLE, lo=0.01, hi=1.0)).value
 
         self.bag_dir = Path(output_dir) / (bag_name or default_bag_name())
         run_info = load_run_info_file(run_info_file) if run_info_file else None
@@ -162,8 +152,9 @@ class McapRecorder(Node):
         missing = self.unmatched()
         if missing:
             if time.monotonic() - self._started > UNMATCHED_WARNING_S:
-                self.get_logger().warning(f"not yet matched with every publisher on {', '.join(missing)}",
-                                          throttle_duration_sec=5.0)
+                self.get_logger().warning(
+                    f"not yet matched with every publisher on {', '.join(missing)}",
+                    throttle_duration_sec=5.0)
             return
         self._match_timer.cancel()
         counts = {sub.topic_name: sub.get_publisher_count() for sub in self._awaited}

@@ -8,11 +8,15 @@ scenario file would be.
 """
 from __future__ import annotations
 
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType
+from rcl_interfaces.msg import ParameterDescriptor, ParameterType
 
-from ..core import control, estimator, scenario as scenario_mod
+from msg_defs import contract
+
+from ..core import control, estimator
+from ..core import scenario as scenario_mod
 from ..core.params import Spec
 from ..core.scenario import Scenario, load_scenario
+from .common import descriptor
 
 
 def spec_of(name: str, strategy: str) -> Spec | None:
@@ -34,29 +38,26 @@ def spec_of(name: str, strategy: str) -> Spec | None:
 def descriptor_for(name: str, value, strategy: str) -> ParameterDescriptor:
     """A read-only descriptor with the Spec's description, unit, source and range."""
     spec = spec_of(name, strategy)
-    d = ParameterDescriptor(read_only=True)
     if spec is not None:
-        d.description = f"{spec.description} [{spec.unit}]; default {spec.default:g}: {spec.source}"
-        if spec.integer:
-            d.type = ParameterType.PARAMETER_INTEGER
-            d.integer_range = [IntegerRange(from_value=int(spec.lo), to_value=int(spec.hi), step=1)]
-        else:
-            d.type = ParameterType.PARAMETER_DOUBLE
-            d.floating_point_range = [FloatingPointRange(from_value=float(spec.lo),
-                                                         to_value=float(spec.hi), step=0.0)]
-    elif name == "control.strategy":
+        kind = ParameterType.PARAMETER_INTEGER if spec.integer else ParameterType.PARAMETER_DOUBLE
+        return descriptor(
+            f"{spec.description} [{spec.unit}]; default {spec.default:g}: {spec.source}",
+            kind=kind, lo=spec.lo, hi=spec.hi)
+    d = ParameterDescriptor(read_only=True)
+    if name == "control.strategy":
         d.type = ParameterType.PARAMETER_STRING
         d.description = "anti-slip control strategy (paper, section 3)"
         d.additional_constraints = "one of: " + ", ".join(control.STRATEGIES)
     elif name == "control.measurement":
         d.type = ParameterType.PARAMETER_STRING
-        d.description = ("controller inputs: 'true' creepage and angular acceleration of the plant, or "
-                         "'estimated' from the four wheel speeds")
+        d.description = ("controller inputs: 'true' creepage and angular acceleration of the "
+                         "plant, or 'estimated' from the four wheel speeds")
         d.additional_constraints = "one of: " + ", ".join(scenario_mod.MEASUREMENTS)
     elif isinstance(value, list):
         d.type = ParameterType.PARAMETER_DOUBLE_ARRAY
-        d.description = {"coupler.time_s": "coupler force sample times [s], increasing",
-                         "coupler.force_N": "coupler force on the body, positive forward [N]"}.get(name, name)
+        d.description = {
+            "coupler.time_s": "coupler force sample times [s], increasing",
+            "coupler.force_N": "coupler force on the body, positive forward [N]"}.get(name, name)
     else:
         d.type = ParameterType.PARAMETER_STRING
         d.description = "patch name" if name.endswith(".name") else name
@@ -83,14 +84,15 @@ def declare_scenario(node, prefixes: tuple[str, ...] | None = None) -> Scenario:
     flat = base.flat()
     names = [k for k in flat if k != "control.strategy"
              and (prefixes is None or k.startswith(prefixes))]
-    node.declare_parameters("", [(k, flat[k], descriptor_for(k, flat[k], strategy)) for k in names])
+    node.declare_parameters(
+        "", [(k, flat[k], descriptor_for(k, flat[k], strategy)) for k in names])
     values = {k: _plain(node.get_parameter(k).value) for k in names}
     return Scenario.from_flat({**flat, **values, "control.strategy": strategy})
 
 
 def parameter_tree(scenario: Scenario) -> dict:
-    """The flat parameters of ``scenario`` nested by their dots, as a ROS parameter file holds them.
-    Empty lists are left out: a parameter file cannot give an empty array its type."""
+    """The flat parameters of ``scenario`` nested by their dots, as a ROS parameter file holds
+    them. Empty lists are left out: a parameter file cannot give an empty array its type."""
     tree: dict = {}
     for name, value in scenario.flat().items():
         if isinstance(value, list) and not value:
@@ -113,14 +115,16 @@ _HEADER = """\
 
 
 def default_parameter_file() -> str:
-    """The text of config/default.yaml: every node's scenario parameters, the plant's run settings."""
+    """The text of config/default.yaml: every node's scenario parameters, the plant's run
+    settings."""
     import yaml
 
-    from msg_defs import contract
-    doc = {"/**": {"ros__parameters": {"scenario_file": "", **parameter_tree(load_scenario(None))}},
-           f"/{contract.PLANT}": {"ros__parameters": {
-               "timing_mode": "lockstep", "command_timeout": 1.0, "discovery_timeout": 30.0,
-               "clock_period": 0.1, "controller_axles": list(contract.AXLES)}}}
+    scenario = {"scenario_file": "", **parameter_tree(load_scenario(None))}
+    plant = {"timing_mode": contract.TIMING_MODES[0],
+             **{name: s.default for name, s in contract.PLANT_SETTINGS.items()},
+             "controller_axles": list(contract.AXLES)}
+    doc = {"/**": {"ros__parameters": scenario},
+           f"/{contract.PLANT}": {"ros__parameters": plant}}
     for name in (contract.TRACK, contract.DISTRIBUTOR,
                  *(contract.CONTROLLER.format(axle=a) for a in contract.AXLES)):
         doc[f"/{name}"] = {"ros__parameters": {"use_sim_time": True}}

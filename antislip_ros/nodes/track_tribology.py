@@ -20,7 +20,8 @@ from .scenario_params import declare_scenario
 
 def _array_message(topic, dims, offset, data):
     msg = message_class(topic)()
-    msg.layout.dim = [MultiArrayDimension(label=l, size=s, stride=st) for l, s, st in dims]
+    msg.layout.dim = [MultiArrayDimension(label=label, size=s, stride=st)
+                      for label, s, st in dims]
     msg.layout.data_offset = offset
     msg.data = array.array("d", data.tobytes())
     return msg
@@ -33,8 +34,8 @@ class TrackTribology(GraphNode):
         grid = realise(scenario.track, list(scenario.patches), [scenario.run["seed"]])
         self.grid_pub = self.publisher(contract.TRIBOLOGY)
         self.patch_pub = self.publisher(contract.PATCHES)
-        self.grid_pub.publish(_array_message(
-            contract.TRIBOLOGY, *convert.grid_layout(grid.x0, grid.dx, grid.names, grid.values[0])))
+        layout = convert.grid_layout(grid.x0, grid.dx, grid.names, grid.values[0])
+        self.grid_pub.publish(_array_message(contract.TRIBOLOGY, *layout))
         self.patch_pub.publish(_array_message(
             contract.PATCHES, *convert.patches_layout(grid.patches, grid.names)))
         self.get_logger().info(

@@ -15,14 +15,13 @@ import time
 from pathlib import Path
 from typing import Any, Iterable, Mapping
 
+from mcap.well_known import MessageEncoding, Profile, SchemaEncoding
 from mcap.writer import CompressionType, Writer
 
 from . import metadata as md
 from . import schemas
 
-PROFILE = "ros2"
 LIBRARY = "antislip_ros recording (python mcap)"
-MESSAGE_ENCODING = "cdr"
 DEFAULT_CHUNK_SIZE = 32 * 1024
 DEFAULT_FLUSH_PERIOD_S = 0.25
 MIN_FREE_BYTES = 16 * 1024 * 1024
@@ -33,7 +32,7 @@ class RecordingError(RuntimeError):
 
 
 def prepare_bag_dir(bag_dir: str | Path, min_free_bytes: int = MIN_FREE_BYTES) -> Path:
-    """Create the (new or empty) bag directory and prove it is writable, or raise RecordingError."""
+    """Create the (new or empty) bag directory and prove it writable, or raise RecordingError."""
     bag_dir = Path(bag_dir)
     try:
         if bag_dir.exists() and (not bag_dir.is_dir() or any(bag_dir.iterdir())):
@@ -76,7 +75,7 @@ class BagWriter:
             self._file = open(self.path, "xb")
             self._mcap = Writer(self._file, chunk_size=chunk_size,
                                 compression=CompressionType.NONE)
-            self._mcap.start(profile=PROFILE, library=LIBRARY)
+            self._mcap.start(profile=Profile.ROS2, library=LIBRARY)
             if self.run_info:
                 self._mcap.add_metadata(md.RUN_INFO_RECORD, self.run_info)
             self._file.flush()
@@ -93,12 +92,12 @@ class BagWriter:
         if full not in self._schemas:
             text = schemas.message_definition(full)
             self._schemas[full] = self._guard(
-                self._mcap.register_schema, full, schemas.SCHEMA_ENCODING, text.encode())
+                self._mcap.register_schema, full, SchemaEncoding.ROS2, text.encode())
         record = md.TopicRecord(name=name, type=full,
                                 offered_qos_profiles=[md.qos_entry(q) for q in offered_qos],
                                 type_description_hash=schemas.type_hash(full))
         channel = self._guard(
-            self._mcap.register_channel, name, MESSAGE_ENCODING, self._schemas[full],
+            self._mcap.register_channel, name, MessageEncoding.CDR, self._schemas[full],
             {"offered_qos_profiles": md.qos_yaml(record.offered_qos_profiles),
              "topic_type_hash": record.type_description_hash})
         self._channels[name] = channel
@@ -150,7 +149,7 @@ class BagWriter:
         return md.bag_information(self._stats, self.run_info)
 
     def close(self) -> dict:
-        """Finish the MCAP file (summary, footer) and write ``metadata.yaml``; returns its content."""
+        """Finish the MCAP file (summary, footer), write ``metadata.yaml``; returns its content."""
         if self._closed:
             return self.information()
         info = self.information()

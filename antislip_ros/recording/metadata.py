@@ -14,11 +14,11 @@ from pathlib import Path
 from typing import Any, Mapping
 
 import yaml
+from mcap.well_known import MessageEncoding
 
 METADATA_VERSION = 9
 ROS_DISTRO = "kilted"
 STORAGE_IDENTIFIER = "mcap"
-SERIALIZATION_FORMAT = "cdr"
 RUN_INFO_RECORD = "antislip_ros"
 """Name of the MCAP metadata record holding the run description."""
 ROSBAG2_RECORD = "rosbag2"
@@ -47,7 +47,8 @@ def _duration(value: Any) -> dict:
 
 def qos_entry(profile: Any) -> dict:
     """One offered QoS profile in rosbag2's v9 form, from an rclpy ``QoSProfile`` or a mapping."""
-    get = profile.get if isinstance(profile, Mapping) else (lambda k, d=None: getattr(profile, k, d))
+    get = (profile.get if isinstance(profile, Mapping)
+           else lambda k, d=None: getattr(profile, k, d))
     return {
         "history": _policy_name(get("history")),
         "depth": int(get("depth", 0)),
@@ -103,7 +104,7 @@ def bag_information(stats: BagStats, custom_data: Mapping[str, str]) -> dict:
         "message_count": stats.message_count,
         "topics_with_message_count": [
             {"topic_metadata": {"name": t.name, "type": t.type,
-                                "serialization_format": SERIALIZATION_FORMAT,
+                                "serialization_format": MessageEncoding.CDR,
                                 "offered_qos_profiles": t.offered_qos_profiles,
                                 "type_description_hash": t.type_description_hash},
              "message_count": t.message_count}
@@ -152,7 +153,8 @@ def _plain(value: Any) -> Any:
 
 def run_info(scenario_flat: Mapping[str, Any], **fields: Any) -> dict[str, str]:
     """The run description stored in a recording: ``scenario`` (the flat ``section.key`` dict as
-    JSON, floats exactly round-tripped) plus free fields such as ``strategy``, ``seed``, ``mode``."""
+    JSON, floats exactly round-tripped) plus free fields such as ``strategy``, ``seed``,
+    ``mode``."""
     info = {"scenario": json.dumps({k: _plain(v) for k, v in sorted(scenario_flat.items())})}
     for key, value in fields.items():
         info[key] = value if isinstance(value, str) else json.dumps(_plain(value))
@@ -160,7 +162,8 @@ def run_info(scenario_flat: Mapping[str, Any], **fields: Any) -> dict[str, str]:
 
 
 def load_run_info_file(path: str | os.PathLike) -> dict[str, str]:
-    """Read a run description written as JSON: ``{"scenario": {...flat...}, "strategy": ..., ...}``."""
+    """Read a run description written as JSON:
+    ``{"scenario": {...flat...}, "strategy": ..., ...}``."""
     try:
         data = json.loads(Path(path).read_text(encoding="utf-8"))
     except (OSError, ValueError) as exc:

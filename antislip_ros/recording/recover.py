@@ -19,10 +19,11 @@ import yaml
 from mcap.exceptions import McapError
 from mcap.records import Channel, Footer, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader
+from mcap.well_known import Profile
 from mcap.writer import CompressionType, Writer
 
 from . import metadata as md
-from .bag_writer import DEFAULT_CHUNK_SIZE, LIBRARY, PROFILE
+from .bag_writer import DEFAULT_CHUNK_SIZE, LIBRARY
 
 
 @dataclass
@@ -100,7 +101,7 @@ def recover(path: str | Path) -> dict:
         tmp = src.with_suffix(".mcap.recovering")
         with open(tmp, "wb") as f:
             w = Writer(f, chunk_size=DEFAULT_CHUNK_SIZE, compression=CompressionType.NONE)
-            w.start(profile=PROFILE, library=LIBRARY)
+            w.start(profile=Profile.ROS2, library=LIBRARY)
             if run_info:
                 w.add_metadata(md.RUN_INFO_RECORD, run_info)
             schema_ids = {sid: w.register_schema(s.name, s.encoding, s.data)

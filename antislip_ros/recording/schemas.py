@@ -15,7 +15,6 @@ import re
 import sys
 from pathlib import Path
 
-SCHEMA_ENCODING = "ros2msg"
 DELIMITER = "=" * 80 + "\n"
 
 # Field types in a .msg text ("foo_msgs/Bar" in "foo_msgs/Bar[] bar"), the pattern rosbag2 uses.
@@ -103,7 +102,8 @@ def type_hash(type_name: str) -> str:
     for entry in data.get("type_hashes", []):
         if entry.get("type_name") == full:
             return entry["hash_string"]
-    raise DefinitionNotFoundError(f"no type hash for {full} in {interface_file(type_name, '.json')}")
+    raise DefinitionNotFoundError(
+        f"no type hash for {full} in {interface_file(type_name, '.json')}")
 
 
 def full_type_name(type_name: str) -> str:

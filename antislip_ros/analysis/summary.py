@@ -1,0 +1,112 @@
+"""Plain-text KPI tables (the dicts of :mod:`antislip_ros.core.kpi`): one line per run
+(``antislip simulate``, ``antislip run``) or one column per run (``antislip report``)."""
+from __future__ import annotations
+
+import math
+
+# (key, title, format) of the columns of summary() and of the rows of comparison(), which shows
+# recorded runs with one more digit.
+COLUMNS = (
+    ("strategy", "strategy", "{}"),
+    ("seed", "seed", "{}"),
+    ("stopped", "stopped", "{}"),
+    ("stopping_distance_m", "stop [m]", "{:.2f}"),
+    ("clean_rail_stopping_distance_m", "clean [m]", "{:.2f}"),
+    ("stopping_distance_extension_pct", "ext [%]", "{:+.2f}"),
+    ("braking_time_s", "time [s]", "{:.2f}"),
+    ("mean_deceleration_m_s2", "decel [m/s2]", "{:.3f}"),
+    ("adhesion_utilisation", "adh.util", "{:.3f}"),
+    ("air_consumption_l", "air [l]", "{:.1f}"),
+)
+AXLE_COLUMNS = (
+    ("axle", "axle", "{}"),
+    ("max_abs_creepage", "max|creepage|", "{:.4f}"),
+    ("time_beyond_peak_s", "beyond peak [s]", "{:.2f}"),
+    ("locked_time_s", "locked [s]", "{:.2f}"),
+    ("locked_distance_m", "slid locked [m]", "{:.2f}"),
+    ("air_consumption_l", "air [l]", "{:.1f}"),
+)
+WORST_COLUMNS = (
+    ("strategy", "strategy", "{}"),
+    ("seed", "seed", "{}"),
+    ("locked_s", "worst locked [s]", "{:.2f}"),
+    ("slid_m", "worst slid [m]", "{:.2f}"),
+    ("creep", "worst max|creepage|", "{:.4f}"),
+)
+COMPARISON_ROWS = (
+    ("stopping_distance_m", "stopping distance [m]", "{:.3f}"),
+    ("braking_time_s", "braking time [s]", "{:.3f}"),
+    ("mean_deceleration_m_s2", "mean deceleration [m/s^2]", "{:.4f}"),
+    ("clean_rail_stopping_distance_m", "clean-rail distance [m]", "{:.3f}"),
+    ("stopping_distance_extension_m", "extension [m]", "{:+.3f}"),
+    ("adhesion_utilisation", "adhesion utilisation", "{:.4f}"),
+    ("air_consumption_l", "air consumption [l]", "{:.2f}"),
+)
+COMPARISON_AXLE_ROWS = (
+    ("max_abs_creepage", "max |creepage|", "{:.4f}"),
+    ("time_beyond_peak_s", "beyond peak [s]", "{:.2f}"),
+    ("locked_time_s", "locked [s]", "{:.2f}"),
+    ("locked_distance_m", "slid locked [m]", "{:.3f}"),
+    ("air_consumption_l", "air [l]", "{:.2f}"),
+)
+
+def _cell(value, fmt: str) -> str:
+    if value is None or (isinstance(value, float) and not math.isfinite(value)):
+        return "-"
+    return fmt.format(value)
+
+
+def _text(cells: list[list[str]], *, rule: bool, first_left: bool = False) -> str:
+    """Fixed-width text of ``cells`` (the first row the heading), right-aligned but for the
+    first column with ``first_left``, with a dashed line under the heading if ``rule``."""
+    widths = [max(len(r[i]) for r in cells) for i in range(len(cells[0]))]
+
+    def line(row):
+        return "  ".join(c.ljust(w) if first_left and i == 0 else c.rjust(w)
+                         for i, (c, w) in enumerate(zip(row, widths)))
+    lines = [line(r) for r in cells]
+    if rule:
+        lines.insert(1, "  ".join("-" * w for w in widths))
+    return "\n".join(lines)
+
+
+def table(rows, columns) -> str:
+    """A fixed-width text table of ``rows`` (dicts) with ``columns`` (key, title, format)."""
+    cells = [[title for _, title, _ in columns]]
+    cells += [[_cell(row.get(key), fmt) for key, _, fmt in columns] for row in rows]
+    return _text(cells, rule=True)
+
+
+def summary(rows, per_axle: bool = True) -> str:
+    """The run table, the worst axle per run (locked time, largest creepage), and per-axle
+    tables."""
+    out = [table(rows, COLUMNS)]
+    worst = [{"strategy": r.get("strategy"), "seed": r.get("seed"),
+              "locked_s": max(a["locked_time_s"] for a in r["axles"]),
+              "slid_m": max(a["locked_distance_m"] for a in r["axles"]),
+              "creep": max(a["max_abs_creepage"] for a in r["axles"])} for r in rows]
+    out.append(table(worst, WORST_COLUMNS))
+    if per_axle:
+        for r in rows:
+            out.append(f"axles of {r.get('strategy')} (seed {r.get('seed')}):\n"
+                       + table(r["axles"], AXLE_COLUMNS))
+    return "\n\n".join(out)
+
+
+def print_summary(rows, per_axle: bool = True) -> None:
+    print(summary(rows, per_axle))
+
+
+def comparison(heads: list[str], rows: list[dict]) -> str:
+    """The KPIs of several runs side by side: one column per run (titled ``heads``), one line
+    per KPI, the per-axle KPIs below."""
+    lines = [("strategy", [r["strategy"] for r in rows]),
+             ("seed", [str(r.get("seed")) for r in rows]),
+             ("stopped", ["yes" if r["stopped"] else "NO" for r in rows])]
+    lines += [(title, [_cell(r.get(key), fmt) for r in rows])
+              for key, title, fmt in COMPARISON_ROWS]
+    for i in range(len(rows[0]["axles"])):
+        lines += [(f"axle {i + 1} {title}", [_cell(r["axles"][i][key], fmt) for r in rows])
+                  for key, title, fmt in COMPARISON_AXLE_ROWS]
+    return _text([["", *heads]] + [[title, *values] for title, values in lines],
+                 rule=False, first_left=True)
