@@ -15,7 +15,7 @@ import time
 
 import numpy as np
 import yaml
-from rcl_interfaces.msg import FloatingPointRange, ParameterType
+from rcl_interfaces.msg import ParameterType
 from rclpy.duration import Duration
 
 from msg_defs import contract, convert
@@ -27,23 +27,20 @@ from ..core.tribology import TribologyGrid
 from ..core.vehicle import Coach
 from . import cdr
 from .command_gate import CommandGate
-from .common import GraphNode, descriptor, message_class, run_node
+from .common import (
+    FINAL_ACK_TIMEOUT_S,
+    GraphNode,
+    descriptor,
+    message_class,
+    run_node,
+    setting_parameter,
+)
 from .discovery import Discovery, Phase
 from .pacing import PACINGS
 from .plant_inputs import DistributorPressures, TrackInputs
 from .plant_report import end_report, report_json, summary_line
 from .plant_topics import PlantTopics
 from .scenario_params import declare_scenario
-
-FINAL_ACK_TIMEOUT_S = 2.0
-"""Wall time the plant waits for its subscribers to acknowledge its last messages."""
-
-
-def _setting(node, name: str) -> float:
-    s = contract.PLANT_SETTINGS[name]
-    d = descriptor(f"{s.description} [{s.unit}]", kind=ParameterType.PARAMETER_DOUBLE)
-    d.floating_point_range = [FloatingPointRange(from_value=s.lo, to_value=s.hi, step=0.0)]
-    return node.declare_parameter(name, s.default, d).value
 
 
 class Plant(GraphNode):
@@ -56,7 +53,7 @@ class Plant(GraphNode):
         if mode not in PACINGS:
             raise ValueError(f"timing_mode: {mode!r} is not one of "
                              f"{', '.join(contract.TIMING_MODES)}")
-        self.settings = {name: _setting(self, name) for name in contract.PLANT_SETTINGS}
+        self.settings = {name: setting_parameter(self, name) for name in contract.PLANT_SETTINGS}
         expected = self._controller_axles()
         wait_recorder = self.declare_parameter("recorder", False, descriptor(
             f"wait for {contract.RECORDER_READY.name} and the {contract.RECORDER} node's "
