@@ -35,7 +35,8 @@ def test_creep_force_is_polachs_formula_and_its_derivative(p):
             numeric = (polach(slip + h, v, 117e3, p) - polach(slip - h, v, 117e3, p)) / (2 * h)
             assert float(df) == pytest.approx(numeric, rel=1e-5, abs=1e-3)
     f, _ = creep_force(np.array(-0.1), np.array(10.0), np.array(117e3), np.array(p), C)
-    assert float(f) == pytest.approx(-polach(0.1, 10.0, 117e3, p))  # traction: the force changes sign
+    # traction: the force changes sign
+    assert float(f) == pytest.approx(-polach(0.1, 10.0, 117e3, p))
 
 
 @pytest.mark.parametrize("p", [DRY, WET, (0.06, 0.3, 0.1, 0.4, 0.2)])
@@ -50,14 +51,14 @@ def test_adhesion_peak_and_falling_branch(p):
 
 
 def test_dry_rail_carries_service_braking_and_oil_does_not():
-    demand = 0.11  # REFERENCE-DATA: 1.0 to 1.2 m/s^2 needs 0.11 to 0.12
+    demand = 0.11  # typical (not verified): 1.0 to 1.2 m/s^2 needs 0.11 to 0.12
     s = load_scenario()
     dry = np.array([s.track[f"base_{k}"] for k in P_NAMES])
     oil = np.array([s.patches[0][k] for k in P_NAMES])
     for v in (3.0, 10.0, 22.0):
         assert float(adhesion_peak(np.array(v), np.array(117e3), dry, C, 0.1)[0]) > 2 * demand
         oil_peak = float(adhesion_peak(np.array(v), np.array(117e3), oil, C, 0.1)[0])
-        assert 0.02 < oil_peak < 0.08 < demand  # "a few hundredths" (REFERENCE-DATA)
+        assert 0.02 < oil_peak < 0.08 < demand  # "a few hundredths" (typical, not verified)
 
 
 def test_field_is_reproducible_by_seed_and_independent_of_the_batch():
@@ -73,7 +74,8 @@ def test_field_is_reproducible_by_seed_and_independent_of_the_batch():
 
 
 def test_field_has_the_configured_spread_and_correlation_length():
-    s = load_scenario().replace(track={"end_m": 20000.0, "grid_step_m": 1.0, "correlation_length_m": 10.0})
+    s = load_scenario().replace(
+        track={"end_m": 20000.0, "grid_step_m": 1.0, "correlation_length_m": 10.0})
     g = realise(s.track, [], [11])
     log_mu = np.log(g.values[0, :, 0] / s.track["base_mu_0"])
     assert log_mu.std() == pytest.approx(s.track["sigma_mu_0"], rel=0.15)
@@ -89,12 +91,14 @@ def test_patch_replaces_the_field_inside_and_not_outside():
     g = realise(s.track, s.patches, [1])
     bare = realise(s.track, [], [1])
     start, end = patch["start_m"], patch["start_m"] + patch["length_m"]
-    inside = np.array([[start + patch["edge_m"] + 0.01, 0.5 * (start + end), end - patch["edge_m"] - 0.01]])
+    inside = np.array([[start + patch["edge_m"] + 0.01, 0.5 * (start + end),
+                        end - patch["edge_m"] - 0.01]])
     outside = np.array([[start - 0.5, end + 0.5, 10.0]])
     assert np.allclose(g.sample(inside)[0], [patch[k] for k in P_NAMES], rtol=0, atol=1e-15)
     assert np.array_equal(g.sample(outside), bare.sample(outside))
     edge = g.sample(np.array([[start + 0.5 * patch["edge_m"]]]))[0, 0, 0]
-    assert edge == pytest.approx(0.5 * (patch["mu_0"] + bare.sample(np.array([[start + 0.05]]))[0, 0, 0]), rel=1e-6)
+    bare_edge = bare.sample(np.array([[start + 0.05]]))[0, 0, 0]
+    assert edge == pytest.approx(0.5 * (patch["mu_0"] + bare_edge), rel=1e-6)
 
 
 def test_distributor_fills_in_the_uic_filling_time_and_releases():

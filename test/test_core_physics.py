@@ -24,7 +24,8 @@ def clean_scenario(**run):
 def analytic_stop(s):
     """Stopping distance and time with the distributor's ramp and a constant full deceleration."""
     v, b, run = s.vehicle, s.brake, s.run
-    mass = v["m_body"] + 2 * v["m_bogie"] + 4 * v["m_wheelset"] + 4 * v["J_wheelset"] / v["wheel_radius"] ** 2
+    mass = (v["m_body"] + 2 * v["m_bogie"] + 4 * v["m_wheelset"]
+            + 4 * v["J_wheelset"] / v["wheel_radius"] ** 2)
     p_max = s.distributor["p_max"]
     moment = 2 * b["discs_per_axle"] * b["pad_friction"] * b["friction_radius"] * b["clamp_gain"]
     a_max = 4 * moment * (p_max - b["return_pressure"]) / v["wheel_radius"] / mass
@@ -48,7 +49,7 @@ def test_clean_rail_stop_matches_the_analytic_stop():
     assert kpi["stopped"]
     assert kpi["stopping_distance_m"] == pytest.approx(distance, rel=2e-3)
     assert kpi["braking_time_s"] == pytest.approx(duration, rel=2e-3)
-    assert 1.0 <= a_max <= 1.2  # the rigging is derived for 1.1 m/s^2 (REFERENCE-DATA: 1.0 to 1.2)
+    assert 1.0 <= a_max <= 1.2  # the rigging is derived for 1.1 m/s^2 (typical target 1.0 to 1.2)
     assert all(a["locked_time_s"] == 0.0 and a["max_abs_creepage"] < 0.01 for a in kpi["axles"])
 
 
@@ -125,7 +126,8 @@ def test_a_locked_wheel_stays_locked_under_a_holding_brake_and_spins_up_when_rel
     for _ in range(150):  # the creep moment on oil turns it up at about 20 rad/s^2
         coach.advance(np.zeros((1, 4)), np.full(1, p_max), 0.01)
     assert not coach.locked[0, 0]
-    assert coach.omega[0, 0] * s.vehicle["wheel_radius"] == pytest.approx(coach.v_w[0, 0], rel=0.02)
+    rolling_speed = coach.omega[0, 0] * s.vehicle["wheel_radius"]
+    assert rolling_speed == pytest.approx(coach.v_wheelset[0, 0], rel=0.02)
 
 
 def test_braked_wheel_on_oil_locks_cleanly_without_reverse_rotation():
@@ -138,7 +140,8 @@ def test_braked_wheel_on_oil_locks_cleanly_without_reverse_rotation():
     first = np.argmax(locked.any(axis=1))
     assert np.all(omega[locked] == 0.0)
     # once locked under full braking, no axle leaves the lock again (no chatter)
-    assert np.all(locked[first:].sum(axis=0) == (locked[first:].shape[0] - np.argmax(locked[first:], axis=0)) * locked[-1])
+    after = locked[first:]
+    assert np.all(after.sum(axis=0) == (after.shape[0] - np.argmax(after, axis=0)) * locked[-1])
     assert r.kpis[0]["stopped"]
 
 
@@ -173,11 +176,11 @@ def test_a_stopped_run_stays_where_it_stopped():
     coach.cylinders.p[:] = p[0]
     while not coach.stopped.all():
         coach.advance(np.full((2, 4), p[0]), p, 0.01)
-    x, t = coach.x_c.copy(), coach.stop_time.copy()
+    x, t = coach.x_body.copy(), coach.stop_time.copy()
     for _ in range(20):
         coach.advance(np.full((2, 4), p[0]), p, 0.01)
-    assert np.array_equal(coach.x_c, x) and np.array_equal(coach.stop_time, t)
-    assert np.all(coach.stop_x == coach.x_c)
+    assert np.array_equal(coach.x_body, x) and np.array_equal(coach.stop_time, t)
+    assert np.all(coach.stop_x == coach.x_body)
 
 
 def test_load_transfer_shifts_load_to_the_leading_axles_while_braking():

@@ -21,21 +21,26 @@ P_NAMES = ("mu_0", "k_A", "k_S", "A", "B")
 
 P_SPECS = {
     "mu_0": Spec("1", 0.55, 0.005, 1.0, "Polach (2005) dry set", "maximum friction coefficient"),
-    "k_A": Spec("1", 1.00, 0.01, 2.0, "Polach (2005) dry set", "reduction factor in the area of adhesion"),
-    "k_S": Spec("1", 0.40, 0.001, 2.0, "Polach (2005) dry set", "reduction factor in the area of slip"),
-    "A": Spec("1", 0.40, 0.01, 1.0, "Polach (2005) dry set", "ratio of friction at infinite slip velocity to mu_0"),
-    "B": Spec("s/m", 0.60, 0.0, 5.0, "Polach (2005) dry set", "exponential friction decrease rate"),
+    "k_A": Spec("1", 1.00, 0.01, 2.0, "Polach (2005) dry set",
+                "reduction factor in the area of adhesion"),
+    "k_S": Spec("1", 0.40, 0.001, 2.0, "Polach (2005) dry set",
+                "reduction factor in the area of slip"),
+    "A": Spec("1", 0.40, 0.01, 1.0, "Polach (2005) dry set",
+              "ratio of friction at infinite slip velocity to mu_0"),
+    "B": Spec("s/m", 0.60, 0.0, 5.0, "Polach (2005) dry set",
+              "exponential friction decrease rate"),
 }
 
 CONTACT_SPECS = {
     "contact_stiffness_N": Spec(
         "N", 9.7e6, 1e5, 1e8,
-        "C = G*pi*a*b*c11/4 with G = 80 GPa, Hertz semi-axes a = 6.5 mm, b = 5.5 mm (typical for a "
-        "0.46 m wheel on a UIC 60 rail at ~58 kN) and Kalker's c11 = 4.3",
+        "C = G*pi*a*b*c11/4 with G = 80 GPa, Hertz semi-axes a = 6.5 mm, b = 5.5 mm (typical "
+        "for a 0.46 m wheel on a UIC 60 rail at ~58 kN) and Kalker's c11 = 4.3",
         "contact shear stiffness of one wheel"),
     "v_min": Spec(
         "m/s", 0.1, 1e-3, 1.0,
-        "numerical regularisation: creepage is referred to max(v, v_min) so that it stays finite at standstill",
+        "numerical regularisation: creepage is referred to max(v, v_min) so that it stays "
+        "finite at standstill",
         "smallest reference speed for creepage"),
 }
 
@@ -71,7 +76,8 @@ def creep_force(slip, v_ref, wheel_load, p, contact_stiffness, derivative=True):
 
 
 PEAK_CREEPAGES = np.geomspace(1e-3, 1.0, 13)
-"""Creepage magnitudes searched for the adhesion peak (refined by a parabola through the best three)."""
+"""Creepage magnitudes searched for the adhesion peak (refined by a parabola through the best
+three)."""
 
 
 def adhesion_peak(v, wheel_load, p, contact_stiffness, v_min):

@@ -32,7 +32,8 @@ DISTRIBUTOR_SPECS = {
                          "UIC 540 filling time, passenger position: 4 +/- 1 s to 95 % of p_max",
                          "time from brake demand to 95 % of p_max"),
     "release_time": Spec("s", 17.0, 3.0, 60.0,
-                         "UIC 540 release time, passenger position: 15 to 20 s (typical value taken)",
+                         "UIC 540 release time, passenger position: 15 to 20 s "
+                         "(typical value taken)",
                          "time from p_max down to 0.4 bar"),
 }
 
@@ -52,14 +53,24 @@ CYLINDER_SPECS = {
 }
 
 
+def dumped_free_air_l(p_before, p_after, command, p_h, volume):
+    """Free air [l at ``P_ATM``] let out through the dump valve of cylinders of ``volume`` [m^3].
+
+    The pressure fall from ``p_before`` to ``p_after`` [Pa] counts where the ``command`` was below
+    the distributor pressure ``p_h``; a fall that follows ``p_h`` itself is the distributor's.
+    """
+    fall = np.maximum(p_before - p_after, 0.0)
+    return np.where(command < p_h, fall, 0.0) * (1e3 * volume / P_ATM)
+
+
 def _toward(p, target, rise_rate, fall_rate, time_constant, dt):
-    """Move ``p`` toward ``target`` by a first-order lag, limited to the given rates (no overshoot)."""
+    """Move ``p`` toward ``target`` by a first-order lag, limited to the rates (no overshoot)."""
     step = (target - p) * -math.expm1(-dt / time_constant)
     return p + np.minimum(np.maximum(step, -fall_rate * dt), rise_rate * dt)
 
 
 class DistributorValve:
-    """The common pressure ``p_h`` follows the brake demand at the UIC filling and release rates."""
+    """The common pressure ``p_h`` follows the brake demand at UIC filling and release rates."""
 
     def __init__(self, params: dict, shape):
         self.p_max = params["p_max"]
@@ -76,7 +87,9 @@ class DistributorValve:
 
 
 class AxleCylinders:
-    """Cylinder pressures driven toward min(command, p_h); air through the dump valve is counted."""
+    """Cylinder pressures driven toward min(command, p_h); dump-valve air is counted."""
+
+    _STATE = ("p", "vented_free_air_l", "refill_free_air_l")
 
     def __init__(self, params: dict, shape):
         self.volume = params["volume"]
@@ -87,6 +100,15 @@ class AxleCylinders:
         self.vented_free_air_l = np.zeros(shape)
         self.refill_free_air_l = np.zeros(shape)
 
+    def snapshot(self, rows):
+        """Copies of the state (pressure and air counts) of the runs in ``rows``."""
+        return {k: getattr(self, k)[rows].copy() for k in self._STATE}
+
+    def restore(self, rows, saved):
+        """Put back the state of the runs in ``rows`` taken by :meth:`snapshot`."""
+        for k in self._STATE:
+            getattr(self, k)[rows] = saved[k]
+
     def advance(self, command, p_h, dt):
         """Advance ``dt`` with the controller's ``command`` and the distributor pressure ``p_h``.
 
@@ -96,10 +118,8 @@ class AxleCylinders:
         target = np.minimum(np.maximum(command, 0.0), p_h)
         new = np.minimum(_toward(self.p, target, self.refill_rate, self.vent_rate,
                                  self.time_constant, dt), p_h)
-        dumping = command < p_h
+        self.vented_free_air_l += dumped_free_air_l(self.p, new, command, p_h, self.volume)
         litres_per_pa = 1e3 * self.volume / P_ATM
-        change = new - self.p
-        self.vented_free_air_l += np.where(dumping & (change < 0.0), -change, 0.0) * litres_per_pa
-        self.refill_free_air_l += np.maximum(change, 0.0) * litres_per_pa
+        self.refill_free_air_l += np.maximum(new - self.p, 0.0) * litres_per_pa
         self.p = new
         return new

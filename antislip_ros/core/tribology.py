@@ -58,7 +58,7 @@ class TribologyGrid:
 
     @cached_property
     def _segments(self):
-        """Per grid interval: the value at its start and the rise to its end, rows of all runs stacked."""
+        """Per grid interval: the value at its start and the rise to its end (runs stacked)."""
         v = self.values
         rise = np.diff(v, axis=-2, append=v[..., -1:, :])
         return np.stack([v, rise], axis=-2).reshape(-1, 2, v.shape[-1])
@@ -89,7 +89,7 @@ def correlated_normals(seeds, stream: int, n: int, count: int, rho: float) -> np
 
 
 def patch_weight(x, start, length, edge):
-    """1 inside [start, start+length], 0 outside, rising linearly over ``edge`` at both ends inside."""
+    """1 inside [start, start+length], 0 outside, rising linearly over ``edge`` inside each end."""
     if edge <= 0.0:
         return ((x >= start) & (x <= start + length)).astype(float)
     rise = (x - start) / edge
@@ -114,4 +114,5 @@ def realise(track: dict, patches: list, seeds) -> TribologyGrid:
     values = base * np.exp(sigma * z - 0.5 * sigma * sigma)
     lo = np.array([P_SPECS[k].lo for k in P_NAMES])
     hi = np.array([P_SPECS[k].hi for k in P_NAMES])
-    return TribologyGrid(float(x0), float(dx), P_NAMES, np.clip(values, lo, hi), tuple(dict(p) for p in patches))
+    return TribologyGrid(float(x0), float(dx), P_NAMES, np.clip(values, lo, hi),
+                         tuple(dict(p) for p in patches))

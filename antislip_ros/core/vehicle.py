@@ -38,44 +38,63 @@ CROSSING_ITERATIONS = 6
 
 VEHICLE_SPECS = {
     "m_body": Spec("kg", 35200.0, 5000.0, 80000.0,
-                   "48 t loaded UIC-Z1 coach (REFERENCE-DATA: 45 to 50 t) less two 3.2 t bogie frames and "
-                   "four 1.6 t wheelsets", "car-body mass"),
-    "m_bogie": Spec("kg", 3200.0, 500.0, 10000.0, "typical bogie frame with equipment, without wheelsets",
-                    "bogie-frame mass"),
-    "m_wheelset": Spec("kg", 1600.0, 500.0, 4000.0, "REFERENCE-DATA: 1.4 to 1.9 t", "wheelset mass"),
+                   "48 t loaded UIC-Z1 coach (typical, not verified: 45 to 50 t) less two 3.2 t "
+                   "bogie frames and four 1.6 t wheelsets", "car-body mass"),
+    "m_bogie": Spec("kg", 3200.0, 500.0, 10000.0,
+                    "typical bogie frame with equipment, without wheelsets", "bogie-frame mass"),
+    "m_wheelset": Spec("kg", 1600.0, 500.0, 4000.0, "typical (not verified): 1.4 to 1.9 t",
+                       "wheelset mass"),
     "J_wheelset": Spec("kg m^2", 110.0, 20.0, 500.0,
-                       "derived: two wheels of 380 kg with 60 % of their mass at R (2*0.6*380*0.46^2 = 96.5), "
-                       "two discs of 115 kg, outer radius 0.32 m (2*0.5*115*0.32^2 = 11.8), axle 1.3",
+                       "derived: two wheels of 380 kg with 60 % of their mass at R "
+                       "(2*0.6*380*0.46^2 = 96.5), two discs of 115 kg, outer radius 0.32 m "
+                       "(2*0.5*115*0.32^2 = 11.8), axle 1.3",
                        "polar moment of inertia of a wheelset with its discs"),
-    "wheel_radius": Spec("m", 0.46, 0.3, 0.6, "REFERENCE-DATA: 920 mm new wheel", "wheel radius R"),
-    "axle_spacing": Spec("m", 2.5, 1.5, 3.5, "typical passenger bogie wheelbase", "axle distance in a bogie"),
+    "wheel_radius": Spec("m", 0.46, 0.3, 0.6, "typical (not verified): 920 mm new wheel",
+                         "wheel radius R"),
+    "axle_spacing": Spec("m", 2.5, 1.5, 3.5, "typical passenger bogie wheelbase",
+                         "axle distance in a bogie"),
     "bogie_distance": Spec("m", 19.0, 5.0, 25.0, "UIC-Z1 coach: 19 m between bogie centres",
                            "bogie-centre distance"),
-    "h_body": Spec("m", 1.8, 0.5, 3.0, "typical car-body centre of gravity above rail", "car-body CoG height"),
+    "h_body": Spec("m", 1.8, 0.5, 3.0, "typical car-body centre of gravity above rail",
+                   "car-body CoG height"),
     "h_secondary": Spec("m", 0.9, 0.3, 1.5, "typical traction-rod height above rail",
                         "height of the bogie-to-body longitudinal connection"),
-    "h_bogie": Spec("m", 0.6, 0.3, 1.2, "typical bogie-frame CoG above rail", "bogie-frame CoG height"),
+    "h_bogie": Spec("m", 0.6, 0.3, 1.2, "typical bogie-frame CoG above rail",
+                    "bogie-frame CoG height"),
     "k_guidance": Spec("N/m", 1.0e7, 1e5, 1e9, "typical rubber axle-box guidance, 5 to 20 MN/m",
                        "longitudinal guidance stiffness per wheelset"),
-    "c_guidance": Spec("N s/m", 2.5e4, 0.0, 1e6, "about 10 % of critical damping with the wheelset mass",
+    "c_guidance": Spec("N s/m", 2.5e4, 0.0, 1e6,
+                       "about 10 % of critical damping with the wheelset mass",
                        "longitudinal guidance damping per wheelset"),
-    "k_secondary": Spec("N/m", 5.0e6, 1e5, 1e9, "typical traction-rod stiffness", "bogie-to-body stiffness"),
-    "c_secondary": Spec("N s/m", 5.0e4, 0.0, 1e6, "typical traction-rod damping", "bogie-to-body damping"),
+    "k_secondary": Spec("N/m", 5.0e6, 1e5, 1e9, "typical traction-rod stiffness",
+                        "bogie-to-body stiffness"),
+    "c_secondary": Spec("N s/m", 5.0e4, 0.0, 1e6, "typical traction-rod damping",
+                        "bogie-to-body damping"),
     "resistance_c0": Spec("1", 1.5e-3, 0.0, 0.01, "typical coach rolling resistance 1.5 N/kN",
                           "constant specific running resistance"),
     "resistance_c2": Spec("s^2/m^2", 2.5e-6, 0.0, 1e-4,
-                          "typical: gives 3.4 N/kN at 100 km/h with c0 (Sauthoff-type coach formulas: 3 to 4 N/kN)",
+                          "typical: gives 3.4 N/kN at 100 km/h with c0 "
+                          "(Sauthoff-type coach formulas: 3 to 4 N/kN)",
                           "quadratic specific running resistance"),
-    "load_sigma": Spec("1", 0.05, 0.0, 0.3, "typical dynamic wheel-load variation on good track, 5 to 10 %",
+    "load_sigma": Spec("1", 0.05, 0.0, 0.3,
+                       "typical dynamic wheel-load variation on good track, 5 to 10 %",
                        "relative standard deviation of the wheel-load fluctuation F_n(t)"),
     "load_correlation_length": Spec("m", 2.0, 0.1, 50.0,
                                     "typical track-unevenness wavelengths of 1 to 10 m",
-                                    "correlation length of the wheel-load fluctuation along the track"),
+                                    "correlation length of the wheel-load fluctuation along the "
+                                    "track"),
 }
+
+DESIGN_DECELERATION = 1.1
+DISCS_PER_AXLE = 2
+PAD_FRICTION = 0.35
+FRICTION_RADIUS = 0.25
+RETURN_PRESSURE = 0.2 * BAR
 
 
 def _design_clamp_gain() -> float:
-    """Pad clamp force per Pa above the return-spring pressure giving ``DESIGN_DECELERATION`` on dry rail."""
+    """Pad clamp force per Pa above the return-spring pressure that gives
+    ``DESIGN_DECELERATION`` on dry rail."""
     v = {k: s.default for k, s in VEHICLE_SPECS.items()}
     mass = v["m_body"] + 2 * v["m_bogie"] + 4 * v["m_wheelset"]
     inertia_mass = 4 * v["J_wheelset"] / v["wheel_radius"] ** 2
@@ -84,26 +103,27 @@ def _design_clamp_gain() -> float:
     return moment / (faces * PAD_FRICTION * FRICTION_RADIUS * (3.8 * BAR - RETURN_PRESSURE))
 
 
-DESIGN_DECELERATION = 1.1
-DISCS_PER_AXLE = 2
-PAD_FRICTION = 0.35
-FRICTION_RADIUS = 0.25
-RETURN_PRESSURE = 0.2 * BAR
-
 BRAKE_SPECS = {
-    "pad_friction": Spec("1", PAD_FRICTION, 0.1, 0.6, "REFERENCE-DATA: organic pads about 0.35 (typical)",
+    "pad_friction": Spec("1", PAD_FRICTION, 0.1, 0.6,
+                         "typical (not verified): organic pads about 0.35",
                          "pad-to-disc friction coefficient"),
-    "friction_radius": Spec("m", FRICTION_RADIUS, 0.1, 0.4, "REFERENCE-DATA: about 0.25 m", "disc friction radius r"),
-    "discs_per_axle": Spec("1", DISCS_PER_AXLE, 1, 4, "REFERENCE-DATA: two axle-mounted discs", "discs per axle",
+    "friction_radius": Spec("m", FRICTION_RADIUS, 0.1, 0.4, "typical (not verified): about 0.25 m",
+                            "disc friction radius r"),
+    "discs_per_axle": Spec("1", DISCS_PER_AXLE, 1, 4,
+                           "typical (not verified): two axle-mounted discs", "discs per axle",
                            integer=True),
     "return_pressure": Spec("Pa", RETURN_PRESSURE, 0.0, 1.0 * BAR,
-                            "typical cylinder return-spring pressure", "pressure below which the pads do not clamp"),
+                            "typical cylinder return-spring pressure",
+                            "pressure below which the pads do not clamp"),
     "clamp_gain": Spec("N/Pa", round(_design_clamp_gain(), 6), 1e-3, 1.0,
-                       "derived: the rigging (cylinder area times lever ratio and efficiency) that gives "
-                       f"{DESIGN_DECELERATION} m/s^2 on dry rail at 3.8 bar with all masses and the rotating "
-                       "inertia of the default coach (REFERENCE-DATA target 1.0 to 1.2 m/s^2)",
-                       "pad clamp force per face per Pa of cylinder pressure above the return pressure"),
-    "static_hold": Spec("1", 1.0, 1.0, 1.5, "static disc friction taken equal to kinetic (conservative)",
+                       "derived: the rigging (cylinder area times lever ratio and efficiency) "
+                       f"that gives {DESIGN_DECELERATION} m/s^2 on dry rail at 3.8 bar with all "
+                       "masses and the rotating inertia of the default coach (target 1.0 to "
+                       "1.2 m/s^2, typical, not verified)",
+                       "pad clamp force per face per Pa of cylinder pressure above the return "
+                       "pressure"),
+    "static_hold": Spec("1", 1.0, 1.0, 1.5,
+                        "static disc friction taken equal to kinetic (conservative)",
                         "holding moment of a stopped disc over its kinetic friction moment"),
 }
 
@@ -131,221 +151,303 @@ class Observation:
 
 
 class Coach:
-    """State and step of a batch of ``n_runs`` independent coaches."""
+    """State and step of a batch of ``n_runs`` independent coaches.
+
+    State arrays, runs first: ``x_body``, ``v_body``, ``a_body`` (runs,) the car body;
+    ``d_bogie``, ``v_bogie``, ``a_bogie`` (runs, 2) the bogie frames, ``d_bogie`` their
+    displacement against the body; ``d_wheelset``, ``v_wheelset``, ``a_wheelset``, ``omega``
+    (runs, 4) the wheelsets, ``d_wheelset`` their displacement against the bogie frame. Symbols:
+    ``R`` wheel radius, ``M_f`` disc friction moment, ``F_guid`` guidance force, ``h`` substep.
+    """
 
     def __init__(self, scenario, grid: TribologyGrid, seeds, track_energy: bool = True):
-        vp, bp = scenario.vehicle, scenario.brake
-        n = len(seeds)
+        vehicle, brake = scenario.vehicle, scenario.brake
+        n_runs = len(seeds)
         self.grid = grid
-        self.n = n
-        self.R = vp["wheel_radius"]
-        self.m_c, self.m_b, self.m_w, self.J = vp["m_body"], vp["m_bogie"], vp["m_wheelset"], vp["J_wheelset"]
-        self.mass = self.m_c + 2 * self.m_b + 4 * self.m_w
-        self.m_eff = 1.0 / (1.0 / self.m_w + self.R ** 2 / self.J)
-        self.vp = vp
-        half_l, half_s = vp["bogie_distance"] / 2, vp["axle_spacing"] / 2
-        self.axle_offset = np.array([half_l + half_s, half_l - half_s, -half_l + half_s, -half_l - half_s])
-        self.q_static = G * (self.m_c / 4 + self.m_b / 2 + self.m_w)
-        self.moment_per_pa = (2 * bp["discs_per_axle"] * bp["pad_friction"] * bp["friction_radius"]
-                              * bp["clamp_gain"])
-        self.return_pressure = bp["return_pressure"]
-        self.static_hold = bp["static_hold"]
-        self.contact = scenario.adhesion["contact_stiffness_N"]
+        self.vehicle = vehicle
+        self.R = vehicle["wheel_radius"]
+        self.m_body, self.m_bogie = vehicle["m_body"], vehicle["m_bogie"]
+        self.m_wheelset, self.J_wheelset = vehicle["m_wheelset"], vehicle["J_wheelset"]
+        self.mass = self.m_body + 2 * self.m_bogie + 4 * self.m_wheelset
+        self.slip_mass = 1.0 / (1.0 / self.m_wheelset + self.R ** 2 / self.J_wheelset)
+        """Mass of the slip equation of a turning wheelset (translation and rotation) [kg]."""
+        half_l, half_s = vehicle["bogie_distance"] / 2, vehicle["axle_spacing"] / 2
+        self.axle_offset = np.array([half_l + half_s, half_l - half_s,
+                                     -half_l + half_s, -half_l - half_s])
+        self.q_static = G * (self.m_body / 4 + self.m_bogie / 2 + self.m_wheelset)
+        self.moment_per_pa = (2 * brake["discs_per_axle"] * brake["pad_friction"]
+                              * brake["friction_radius"] * brake["clamp_gain"])
+        self.return_pressure = brake["return_pressure"]
+        self.static_hold = brake["static_hold"]
+        self.contact_stiffness = scenario.adhesion["contact_stiffness_N"]
         self.v_min = scenario.adhesion["v_min"]
-        self.resistance = (vp["resistance_c0"], vp["resistance_c2"])
-        self.coupler = (np.asarray(scenario.coupler["time_s"], float), np.asarray(scenario.coupler["force_N"], float))
-        self.cylinders = AxleCylinders(scenario.cylinder, (n, 4))
-        self.load_field = self._load_field(scenario.track, vp, seeds)
+        self.resistance = (vehicle["resistance_c0"], vehicle["resistance_c2"])
+        self.coupler = (np.asarray(scenario.coupler["time_s"], float),
+                        np.asarray(scenario.coupler["force_N"], float))
+        self.cylinders = AxleCylinders(scenario.cylinder, (n_runs, 4))
+        self.load_field = self._load_field(scenario.track, vehicle, seeds)
         self.substeps = scenario.run["substeps"]
-
-        v0 = scenario.run["v0"]
-        self.t = 0.0
-        self.x_c = np.zeros(n)
-        self.v_c = np.full(n, v0)
-        self.d_b = np.zeros((n, 2))
-        self.v_b = np.full((n, 2), v0)
-        self.d_w = np.zeros((n, 4))
-        self.v_w = np.full((n, 4), v0)
-        self.omega = np.full((n, 4), v0 / self.R)
-        self.locked = np.zeros((n, 4), bool)
-        self.stopped = np.zeros(n, bool)
-        self.stop_time = np.full(n, np.nan)
-        self.stop_x = np.full(n, np.nan)
-        self.a_c = np.zeros(n)
-        self.a_b = np.zeros((n, 2))
-        self.a_w = np.zeros((n, 4))
-        self.force = np.zeros((n, 4))
-        self.wheel_load = np.full((n, 4), self.q_static)
-        self.omega_prev = self.omega.copy()
-        self.ang_acc = np.zeros((n, 4))
         self.track_energy = track_energy
-        """Account the energy dissipated (disc, creep, resistance, damping) and the coupler's work."""
-        self.energy = {k: np.zeros(n) for k in ("disc", "creep", "resistance", "damping", "coupler")}
+        """Account the energy dissipated (disc, creep, resistance, damping) and coupler work."""
+        self._start_state(n_runs, scenario.run["v0"])
         self.initial_kinetic = self.kinetic_energy()
+
+    def _start_state(self, n_runs, v0):
+        """All bodies and wheels moving at ``v0`` [m/s] at ``x = 0``, springs relaxed."""
+        self.t = 0.0
+        self.x_body = np.zeros(n_runs)
+        self.v_body = np.full(n_runs, v0)
+        self.d_bogie = np.zeros((n_runs, 2))
+        self.v_bogie = np.full((n_runs, 2), v0)
+        self.d_wheelset = np.zeros((n_runs, 4))
+        self.v_wheelset = np.full((n_runs, 4), v0)
+        self.omega = np.full((n_runs, 4), v0 / self.R)
+        self.locked = np.zeros((n_runs, 4), bool)
+        self.stopped = np.zeros(n_runs, bool)
+        self.stop_time = np.full(n_runs, np.nan)
+        self.stop_x = np.full(n_runs, np.nan)
+        self.a_body = np.zeros(n_runs)
+        self.a_bogie = np.zeros((n_runs, 2))
+        self.a_wheelset = np.zeros((n_runs, 4))
+        self.f_creep = np.zeros((n_runs, 4))
+        self.wheel_load = np.full((n_runs, 4), self.q_static)
+        self.omega_prev = self.omega.copy()
+        self.ang_acc = np.zeros((n_runs, 4))
+        self.energy = {k: np.zeros(n_runs)
+                       for k in ("disc", "creep", "resistance", "damping", "coupler")}
 
     # --- set-up -------------------------------------------------------------------------------
     @staticmethod
-    def _load_field(track, vp, seeds):
+    def _load_field(track, vehicle, seeds):
+        """Relative wheel load ``F_n / Q`` along the track, a seeded AR(1) field per run."""
         dx = track["grid_step_m"]
         n = int(np.floor((track["end_m"] - track["start_m"]) / dx)) + 1
-        rho = float(np.exp(-dx / vp["load_correlation_length"]))
+        rho = float(np.exp(-dx / vehicle["load_correlation_length"]))
         z = correlated_normals(seeds, SEED_STREAM_LOAD, n, 1, rho)[..., 0]
-        return TribologyGrid(track["start_m"], dx, ("load",), (1.0 + vp["load_sigma"] * z)[..., None])
+        relative = (1.0 + vehicle["load_sigma"] * z)[..., None]
+        return TribologyGrid(track["start_m"], dx, ("load",), relative)
 
     # --- quantities -----------------------------------------------------------------------------
     def axle_positions(self):
-        return self.x_c[:, None] + self.axle_offset - self.d_b[:, BOGIE_OF_AXLE] - self.d_w
+        """Track coordinate of each wheelset [m] (runs, 4)."""
+        return (self.x_body[:, None] + self.axle_offset - self.d_bogie[:, BOGIE_OF_AXLE]
+                - self.d_wheelset)
 
     def kinetic_energy(self):
-        return 0.5 * (self.m_c * self.v_c ** 2 + self.m_b * (self.v_b ** 2).sum(1)
-                      + self.m_w * (self.v_w ** 2).sum(1) + self.J * (self.omega ** 2).sum(1))
+        """Kinetic energy of translation and wheelset rotation per run [J]."""
+        return 0.5 * (self.m_body * self.v_body ** 2 + self.m_bogie * (self.v_bogie ** 2).sum(1)
+                      + self.m_wheelset * (self.v_wheelset ** 2).sum(1)
+                      + self.J_wheelset * (self.omega ** 2).sum(1))
 
     def spring_energy(self):
-        vp = self.vp
-        return 0.5 * (vp["k_guidance"] * (self.d_w ** 2).sum(1) + vp["k_secondary"] * (self.d_b ** 2).sum(1))
+        """Energy stored in the guidance and traction-rod springs per run [J]."""
+        vehicle = self.vehicle
+        return 0.5 * (vehicle["k_guidance"] * (self.d_wheelset ** 2).sum(1)
+                      + vehicle["k_secondary"] * (self.d_bogie ** 2).sum(1))
 
     def brake_moment(self):
         """Kinetic disc friction moment M_f at the cylinder pressures [N m]."""
         return self.moment_per_pa * np.maximum(self.cylinders.p - self.return_pressure, 0.0)
+
+    def _guidance(self):
+        """Axle-box guidance forces ``F_guid`` on the wheelsets [N] and the velocities of the
+        bogie frames against the wheelsets [m/s] (runs, 4)."""
+        vehicle = self.vehicle
+        dv_guidance = self.v_bogie[:, BOGIE_OF_AXLE] - self.v_wheelset
+        f_guid = vehicle["k_guidance"] * self.d_wheelset + vehicle["c_guidance"] * dv_guidance
+        return f_guid, dv_guidance
+
+    def _traction_rods(self):
+        """Bogie-to-body forces on the bogie frames [N] and the velocities of the body against
+        the bogie frames [m/s] (runs, 2)."""
+        vehicle = self.vehicle
+        dv_secondary = self.v_body[:, None] - self.v_bogie
+        f_secondary = (vehicle["k_secondary"] * self.d_bogie
+                       + vehicle["c_secondary"] * dv_secondary)
+        return f_secondary, dv_secondary
+
+    def _body_loads(self):
+        """Running resistance (while moving forward) and coupler force on the body [N]."""
+        t_coupler, f_coupler = self.coupler
+        coupler = float(np.interp(self.t, t_coupler, f_coupler)) if t_coupler.size else 0.0
+        c0, c2 = self.resistance
+        f_res = np.where(self.v_body > 0.0, self.mass * G * (c0 + c2 * self.v_body ** 2), 0.0)
+        return f_res, coupler
 
     def _wheel_loads(self):
         """Quasi-static axle loads: static share, load transfer, and the unevenness fluctuation.
 
         Evaluated once per control period from the latest accelerations and traction-rod forces.
         """
-        vp = self.vp
-        f_sec = vp["k_secondary"] * self.d_b + vp["c_secondary"] * (self.v_c[:, None] - self.v_b)
-        body = -self.m_c * self.a_c * (vp["h_body"] - vp["h_secondary"]) / vp["bogie_distance"]
-        a_w = self.a_w.reshape(-1, 2, 2).sum(2)
-        bogie = (f_sec * vp["h_secondary"] - self.m_b * self.a_b * vp["h_bogie"]
-                 - self.m_w * a_w * self.R) / vp["axle_spacing"]
+        vehicle = self.vehicle
+        f_secondary, _ = self._traction_rods()
+        body = (-self.m_body * self.a_body * (vehicle["h_body"] - vehicle["h_secondary"])
+                / vehicle["bogie_distance"])
+        a_wheelsets_of_bogie = self.a_wheelset.reshape(-1, 2, 2).sum(2)
+        bogie = (f_secondary * vehicle["h_secondary"]
+                 - self.m_bogie * self.a_bogie * vehicle["h_bogie"]
+                 - self.m_wheelset * a_wheelsets_of_bogie * self.R) / vehicle["axle_spacing"]
         transfer = body[:, None] * BODY_SIGN + bogie[:, BOGIE_OF_AXLE] * BOGIE_SIGN
         return self.q_static * self.load_field.sample(self.axle_positions())[..., 0] + transfer
 
     # --- the step ---------------------------------------------------------------------------
-    def _solve_slip(self, s0, accel, m, v_ref, load, p, guess):
-        """Backward Euler for the slip: s = s0 + h*(accel - F(s)/m); returns (s, F(s)).
+    def _solve_slip(self, slip_start, accel, mass, v_ref, load, tribology, guess):
+        """Backward Euler for the slip, s = slip_start + h*(accel - F(s)/mass); returns F(s).
 
         One Newton step from ``guess``; the force at the iterate is carried to the root by its
         tangent (second-order small). Where the step crosses zero slip, across the creep curve's
         steep middle, the tangent of the saturated branch is no guide: those elements restart from
         zero slip and iterate to convergence (elementwise, so a batch gives what single runs give).
         """
-        s, f = self._newton(s0, accel, m, v_ref, load, p, guess, NEWTON_ITERATIONS)
-        crossing = (s * guess < 0.0) & (np.abs(guess) > 0.0)
+        equation = (slip_start, accel, mass, v_ref, load, tribology)
+        slip, f_creep = self._newton(*equation, guess, NEWTON_ITERATIONS)
+        crossing = (slip * guess < 0.0) & (np.abs(guess) > 0.0)
         if crossing.any():
-            s_c, f_c = self._newton(s0, accel, m, v_ref, load, p, np.zeros_like(s), CROSSING_ITERATIONS)
-            s, f = np.where(crossing, s_c, s), np.where(crossing, f_c, f)
-        return s, f
+            _, f_crossing = self._newton(*equation, np.zeros_like(slip), CROSSING_ITERATIONS)
+            f_creep = np.where(crossing, f_crossing, f_creep)
+        return f_creep
 
-    def _newton(self, s0, accel, m, v_ref, load, p, s, iterations):
+    def _newton(self, slip_start, accel, mass, v_ref, load, tribology, slip, iterations):
+        """Newton iterations on the slip equation; returns the slip and the creep force there."""
         h = self.h
         for _ in range(iterations):
-            f, df = creep_force(s, v_ref, load, p, self.contact)
-            step = (s - s0 - h * (accel - f / m)) / (1.0 + h * df / m)
-            s = s - step
-        return s, f - df * step
+            f_creep, df = creep_force(slip, v_ref, load, tribology, self.contact_stiffness)
+            step = (slip - slip_start - h * (accel - f_creep / mass)) / (1.0 + h * df / mass)
+            slip = slip - step
+        return slip, f_creep - df * step
 
-    def _account(self, h, held, f, m_f, omega, v_w, v_b, v_c, v_rel_w, v_rel_b, f_res, coupler):
-        """Energy bookkeeping of a substep with its mean velocities (exact for the kinetic energy)."""
-        vp, R, J = self.vp, self.R, self.J
-        # the moment the disc really exerted: kinetic M_f while turning, the holding moment otherwise
-        m_b = np.where(held, R * f + J * self.omega / h, m_f)
-        omega_mean = 0.5 * (self.omega + omega)
-        v_w_mean = 0.5 * (self.v_w + v_w)
-        v_c_mean = 0.5 * (self.v_c + v_c)
-        vb_mean = 0.5 * (self.v_b + v_b)
-        rel_w_mean = vb_mean[:, BOGIE_OF_AXLE] - v_w_mean
-        rel_b_mean = v_c_mean[:, None] - vb_mean
-        energy = self.energy
-        energy["disc"] += h * (m_b * omega_mean).sum(1)
-        energy["creep"] += h * (f * (v_w_mean - R * omega_mean)).sum(1)
-        energy["resistance"] += h * f_res * v_c_mean
-        energy["damping"] += h * ((vp["c_guidance"] * v_rel_w * rel_w_mean).sum(1)
-                                  + (vp["c_secondary"] * v_rel_b * rel_b_mean).sum(1))
-        energy["coupler"] += h * coupler * v_c_mean
-
-    def _substep(self, command, p_h):
-        vp, h, R, J = self.vp, self.h, self.R, self.J
-        axle_x = self.axle_positions()
-        p = self.grid.sample(axle_x)
-        v_rel_w = self.v_b[:, BOGIE_OF_AXLE] - self.v_w
-        f_guid = vp["k_guidance"] * self.d_w + vp["c_guidance"] * v_rel_w
-        v_rel_b = self.v_c[:, None] - self.v_b
-        f_sec = vp["k_secondary"] * self.d_b + vp["c_secondary"] * v_rel_b
-        load = self.wheel_load
-        m_f = self.brake_moment()
-        v_ref = np.maximum(np.abs(self.v_w), self.v_min)
-
-        # A locked wheel stays locked while the disc holds the creep moment at full sliding.
-        slip0 = self.v_w - R * self.omega
+    def _held_by_disc(self, v_ref, tribology, M_f):
+        """Locked wheels that stay locked: the disc holds the creep moment at full sliding."""
         held = self.locked
         if held.any():
-            f_slide = creep_force(self.v_w, v_ref, load, p, self.contact, derivative=False)
-            held = held & (R * f_slide <= self.static_hold * m_f)
-            s0 = np.where(held, self.v_w, slip0)
-            accel = f_guid / self.m_w + np.where(held, 0.0, R * m_f / J)
-            m = np.where(held, self.m_w, self.m_eff)
-        else:
-            s0, accel, m = slip0, f_guid / self.m_w + R * m_f / J, self.m_eff
-        s, f = self._solve_slip(s0, accel, m, v_ref, load, p, slip0)
-        omega = np.where(held, 0.0, self.omega + h * (R * f - m_f) / J)
+            f_slide = creep_force(self.v_wheelset, v_ref, self.wheel_load, tribology,
+                                  self.contact_stiffness, derivative=False)
+            held = held & (self.R * f_slide <= self.static_hold * M_f)
+        return held
+
+    def _slip_equation(self, held, slip, f_guid, M_f):
+        """Start value, explicit rate and mass of the slip equation s' = accel - F(s)/mass.
+
+        A held wheel does not turn: its slip is the wheelset speed, driven by the guidance alone.
+        """
+        R, J, m_wheelset = self.R, self.J_wheelset, self.m_wheelset
+        if not held.any():
+            return slip, f_guid / m_wheelset + R * M_f / J, self.slip_mass
+        return (np.where(held, self.v_wheelset, slip),
+                f_guid / m_wheelset + np.where(held, 0.0, R * M_f / J),
+                np.where(held, m_wheelset, self.slip_mass))
+
+    def _rotate_wheelsets(self, tribology, f_guid, M_f):
+        """Creep forces and angular speeds after the substep; returns (held, f_creep, omega).
+
+        A wheel whose angular speed would cross zero locks; ``held`` marks the locked wheels.
+        """
+        R, J, m_wheelset, load = self.R, self.J_wheelset, self.m_wheelset, self.wheel_load
+        v_ref = np.maximum(np.abs(self.v_wheelset), self.v_min)
+        slip = self.v_wheelset - R * self.omega
+        held = self._held_by_disc(v_ref, tribology, M_f)
+        equation = self._slip_equation(held, slip, f_guid, M_f)
+        f_creep = self._solve_slip(*equation, v_ref, load, tribology, slip)
+        omega = np.where(held, 0.0, self.omega + self.h * (R * f_creep - M_f) / J)
         locking = omega < 0.0
         if locking.any():
             held = held | locking
-            s_l, f_l = self._solve_slip(self.v_w, f_guid / self.m_w, self.m_w, v_ref, load, p, self.v_w)
-            f = np.where(locking, f_l, f)
+            f_locked = self._solve_slip(self.v_wheelset, f_guid / m_wheelset, m_wheelset,
+                                        v_ref, load, tribology, self.v_wheelset)
+            f_creep = np.where(locking, f_locked, f_creep)
             omega = np.where(locking, 0.0, omega)
-        v_w = self.v_w + h * (f_guid - f) / self.m_w
+        return held, f_creep, omega
 
-        a_b = (f_sec - f_guid.reshape(-1, 2, 2).sum(2)) / self.m_b
-        v_b = self.v_b + h * a_b
-        t_coupler, f_coupler = self.coupler
-        coupler = float(np.interp(self.t, t_coupler, f_coupler)) if t_coupler.size else 0.0
-        c0, c2 = self.resistance
-        f_res = np.where(self.v_c > 0.0, self.mass * G * (c0 + c2 * self.v_c ** 2), 0.0)
-        a_c = (coupler - f_res - f_sec.sum(1)) / self.m_c
-        v_c = self.v_c + h * a_c
+    def _account(self, held, f_creep, M_f, omega, velocities, dv_guidance, dv_secondary, f_res,
+                 coupler):
+        """Energy bookkeeping of a substep with its mean velocities (exact for the kinetic
+        energy); ``velocities`` are the new (wheelset, bogie, body) speeds."""
+        vehicle, h, R, J = self.vehicle, self.h, self.R, self.J_wheelset
+        v_wheelset, v_bogie, v_body = velocities
+        # the moment the disc really exerted: kinetic M_f while turning, else the holding moment
+        disc_moment = np.where(held, R * f_creep + J * self.omega / h, M_f)
+        omega_mean = 0.5 * (self.omega + omega)
+        v_wheelset_mean = 0.5 * (self.v_wheelset + v_wheelset)
+        v_body_mean = 0.5 * (self.v_body + v_body)
+        v_bogie_mean = 0.5 * (self.v_bogie + v_bogie)
+        dv_guidance_mean = v_bogie_mean[:, BOGIE_OF_AXLE] - v_wheelset_mean
+        dv_secondary_mean = v_body_mean[:, None] - v_bogie_mean
+        energy = self.energy
+        energy["disc"] += h * (disc_moment * omega_mean).sum(1)
+        energy["creep"] += h * (f_creep * (v_wheelset_mean - R * omega_mean)).sum(1)
+        energy["resistance"] += h * f_res * v_body_mean
+        energy["damping"] += h * ((vehicle["c_guidance"] * dv_guidance * dv_guidance_mean).sum(1)
+                                  + (vehicle["c_secondary"] * dv_secondary
+                                     * dv_secondary_mean).sum(1))
+        energy["coupler"] += h * coupler * v_body_mean
 
-        if self.track_energy:
-            self._account(h, held, f, m_f, omega, v_w, v_b, v_c, v_rel_w, v_rel_b, f_res, coupler)
-
-        stopping = (v_c <= 0.0) & ~self.stopped
+    def _detect_stop(self, v_body):
+        """Runs whose body comes to rest in this substep: record the stop; returns them."""
+        stopping = (v_body <= 0.0) & ~self.stopped
         if stopping.any():
-            frac = np.where(stopping, self.v_c / np.maximum(self.v_c - v_c, 1e-12), 1.0)
+            h = self.h
+            frac = np.where(stopping, self.v_body / np.maximum(self.v_body - v_body, 1e-12), 1.0)
             self.stop_time = np.where(stopping, self.t + frac * h, self.stop_time)
-            self.stop_x = np.where(stopping, self.x_c + 0.5 * self.v_c * frac * h, self.stop_x)
+            self.stop_x = np.where(stopping, self.x_body + 0.5 * self.v_body * frac * h,
+                                   self.stop_x)
             self.stopped = self.stopped | stopping
-        self.a_w = (v_w - self.v_w) / h
-        self.a_b, self.a_c = a_b, a_c
-        self.d_w = self.d_w + h * (v_b[:, BOGIE_OF_AXLE] - v_w)
-        self.d_b = self.d_b + h * (v_c[:, None] - v_b)
-        self.x_c = np.where(stopping, self.stop_x, self.x_c + h * v_c)
-        self.v_w, self.v_b, self.v_c = v_w, v_b, v_c
-        self.omega, self.locked, self.force = omega, held, f
+        return stopping
+
+    def _move(self, v_wheelset, v_bogie, v_body, stopping):
+        """Take the new velocities; displacements by semi-implicit Euler (a run that stops in
+        this substep is put at its stopping point)."""
+        h = self.h
+        self.a_wheelset = (v_wheelset - self.v_wheelset) / h
+        self.d_wheelset = self.d_wheelset + h * (v_bogie[:, BOGIE_OF_AXLE] - v_wheelset)
+        self.d_bogie = self.d_bogie + h * (v_body[:, None] - v_bogie)
+        self.x_body = np.where(stopping, self.stop_x, self.x_body + h * v_body)
+        self.v_wheelset, self.v_bogie, self.v_body = v_wheelset, v_bogie, v_body
+
+    def _substep(self, command, p_h):
+        """Advance every run by ``h``: forces, wheelset rotation, translation, stop, valves."""
+        h = self.h
+        tribology = self.grid.sample(self.axle_positions())
+        f_guid, dv_guidance = self._guidance()
+        f_secondary, dv_secondary = self._traction_rods()
+        M_f = self.brake_moment()
+        held, f_creep, omega = self._rotate_wheelsets(tribology, f_guid, M_f)
+        v_wheelset = self.v_wheelset + h * (f_guid - f_creep) / self.m_wheelset
+        a_bogie = (f_secondary - f_guid.reshape(-1, 2, 2).sum(2)) / self.m_bogie
+        v_bogie = self.v_bogie + h * a_bogie
+        f_res, coupler = self._body_loads()
+        a_body = (coupler - f_res - f_secondary.sum(1)) / self.m_body
+        v_body = self.v_body + h * a_body
+        if self.track_energy:
+            self._account(held, f_creep, M_f, omega, (v_wheelset, v_bogie, v_body), dv_guidance,
+                          dv_secondary, f_res, coupler)
+        stopping = self._detect_stop(v_body)
+        self._move(v_wheelset, v_bogie, v_body, stopping)
+        self.a_bogie, self.a_body = a_bogie, a_body
+        self.omega, self.locked, self.f_creep = omega, held, f_creep
         self.cylinders.advance(command, p_h[:, None], h)
         self.t += h
 
-    _STATE = ("x_c", "v_c", "d_b", "v_b", "d_w", "v_w", "omega", "locked", "a_c", "a_b", "a_w", "force")
+    _STATE = ("x_body", "v_body", "d_bogie", "v_bogie", "d_wheelset", "v_wheelset", "omega",
+              "locked", "a_body", "a_bogie", "a_wheelset", "f_creep")
 
     def _freeze(self, rows):
         """Copies of the state of the runs in ``rows`` (they have stopped and must not move on)."""
         saved = {k: getattr(self, k)[rows].copy() for k in self._STATE}
         saved["energy"] = {k: e[rows].copy() for k, e in self.energy.items()}
-        saved["p"] = self.cylinders.p[rows].copy()
-        saved["air"] = (self.cylinders.vented_free_air_l[rows].copy(), self.cylinders.refill_free_air_l[rows].copy())
+        saved["cylinders"] = self.cylinders.snapshot(rows)
         return saved
 
     def _restore(self, rows, saved):
+        """Put back the state of ``rows`` taken by :meth:`_freeze`."""
         for k in self._STATE:
             getattr(self, k)[rows] = saved[k]
         for k, e in self.energy.items():
             e[rows] = saved["energy"][k]
-        self.cylinders.p[rows] = saved["p"]
-        self.cylinders.vented_free_air_l[rows], self.cylinders.refill_free_air_l[rows] = saved["air"]
+        self.cylinders.restore(rows, saved["cylinders"])
 
     def advance(self, command, p_h, dt):
-        """Advance one control period ``dt`` with cylinder ``command`` (runs, 4) and ``p_h`` (runs,) [Pa].
+        """Advance one control period ``dt`` with cylinder ``command`` (runs, 4) and ``p_h``
+        (runs,) [Pa].
 
         Runs that have come to a standstill stay frozen at their stopping state.
         """
@@ -362,19 +464,21 @@ class Coach:
         self.ang_acc = (self.omega - self.omega_prev) / dt
 
     def observe(self, with_peak: bool = True) -> Observation:
-        """The state at the current instant; ``with_peak`` adds the local adhesion peak (costly)."""
+        """The state at this instant; ``with_peak`` adds the local adhesion peak (costly)."""
         axle_x = self.axle_positions()
-        v_ref = np.maximum(np.abs(self.v_w), self.v_min)
-        creepage = np.where(self.locked & (np.abs(self.v_w) > self.v_min), -1.0,
-                            (self.R * self.omega - self.v_w) / v_ref)
+        v_ref = np.maximum(np.abs(self.v_wheelset), self.v_min)
+        creepage = np.where(self.locked & (np.abs(self.v_wheelset) > self.v_min), -1.0,
+                            (self.R * self.omega - self.v_wheelset) / v_ref)
         if with_peak:
-            mu_peak, nu_peak = adhesion_peak(self.v_w, self.wheel_load, self.grid.sample(axle_x),
-                                             self.contact, self.v_min)
+            mu_peak, nu_peak = adhesion_peak(self.v_wheelset, self.wheel_load,
+                                             self.grid.sample(axle_x), self.contact_stiffness,
+                                             self.v_min)
         else:
             mu_peak = nu_peak = np.full_like(creepage, np.nan)
         return Observation(
-            t=self.t, x=self.x_c.copy(), v=self.v_c.copy(), omega=self.omega.copy(), creepage=creepage,
-            ang_acc=self.ang_acc.copy(), p_cyl=self.cylinders.p.copy(), axle_x=axle_x,
-            wheel_load=self.wheel_load.copy(), mu_used=self.force / self.wheel_load,
-            mu_peak=mu_peak, nu_peak=nu_peak, locked=self.locked.copy(), stopped=self.stopped.copy(),
+            t=self.t, x=self.x_body.copy(), v=self.v_body.copy(), omega=self.omega.copy(),
+            creepage=creepage, ang_acc=self.ang_acc.copy(), p_cyl=self.cylinders.p.copy(),
+            axle_x=axle_x, wheel_load=self.wheel_load.copy(),
+            mu_used=self.f_creep / self.wheel_load, mu_peak=mu_peak, nu_peak=nu_peak,
+            locked=self.locked.copy(), stopped=self.stopped.copy(),
             stop_time=self.stop_time.copy(), stop_x=self.stop_x.copy())
