@@ -67,15 +67,8 @@ def speed_distance(runs: list[Run], path: Path) -> Path:
 
 def _creepage_thresholds(run: Run):
     """Creepage thresholds of the run's controller: constant values, or (steps, 4) arrays."""
-    c = run.scenario.control
-    strategy = c["strategy"]
-    if strategy == "none":
-        return {}
-    if strategy == "adaptive":
-        nu_0, _ = control.thresholds(strategy, c["q"], run.trace["nu_peak"], run.trace["mu_peak"])
-        return {"nu_0": nu_0}
-    a, b = control.thresholds(strategy, c["q"])
-    return {"nu_1": a, "nu_2": b} if strategy in control.TACT else {"nu_0": a}
+    c, tr = run.scenario.control, run.trace
+    return control.strategy(c["strategy"]).thresholds(c["q"], tr["nu_peak"], tr["mu_peak"])
 
 
 def creepage(runs: list[Run], path: Path) -> Path:

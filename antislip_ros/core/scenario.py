@@ -231,15 +231,21 @@ def _control(value) -> dict:
     allowed = {"strategy", "measurement", "safety_timer_s", "q", "estimator"}
     unknown = sorted(set(value) - allowed)
     if unknown:
-        raise ParameterError(f"control: unknown key(s) {', '.join(unknown)}; allowed: {', '.join(sorted(allowed))}")
-    strategy = _choice("control.strategy", value.get("strategy", "root"), control.STRATEGIES)
+        raise ParameterError(f"control: unknown key(s) {', '.join(unknown)}; "
+                             f"allowed: {', '.join(sorted(allowed))}")
+    strategy = _choice("control.strategy", value.get("strategy", control.DEFAULT_STRATEGY),
+                       control.STRATEGIES)
+    timer = control.CONTROLLER_SPECS["safety_timer_s"]
     return {
         "strategy": strategy,
-        "measurement": _choice("control.measurement", value.get("measurement", "true"), MEASUREMENTS),
-        "safety_timer_s": check("control.safety_timer_s", value.get("safety_timer_s", 7.0),
-                                control.CONTROLLER_SPECS["safety_timer_s"]),
-        "q": _prefixed("control.", control.validate_q, strategy, _mapping("control.q", value.get("q"))),
-        "estimator": check_all("control.estimator", _mapping("control.estimator", value.get("estimator")),
+        "measurement": _choice("control.measurement", value.get("measurement", "true"),
+                               MEASUREMENTS),
+        "safety_timer_s": check("control.safety_timer_s",
+                                value.get("safety_timer_s", timer.default), timer),
+        "q": _prefixed("control.", control.validate_q, strategy,
+                       _mapping("control.q", value.get("q"))),
+        "estimator": check_all("control.estimator",
+                               _mapping("control.estimator", value.get("estimator")),
                                estimator.ESTIMATOR_SPECS),
     }
 

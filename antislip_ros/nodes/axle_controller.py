@@ -18,6 +18,7 @@ from rcl_interfaces.msg import IntegerRange, ParameterType
 
 from msg_defs import contract, convert
 
+from ..core import control
 from ..core.simulate import make_controller, make_estimator
 from . import cdr
 from .common import GraphNode, StepOutput, descriptor, message_class, run_node
@@ -37,13 +38,14 @@ class AxleControllerNode(GraphNode):
         self.index = self.axle - 1
         scenario = declare_scenario(self, ("run.dt", "control."))
         self.strategy = scenario.strategy
+        self.needs_peak = control.strategy(self.strategy).needs_peak
         self.dt_ns = convert.dt_to_ns(scenario.run["dt"])
         self.controller = make_controller(scenario, (1,))
         self.estimator = (make_estimator(scenario, 1)
                           if scenario.control["measurement"] == "estimated" else None)
 
         self.inputs = [contract.SLIP if self.estimator is None else contract.JOINT_STATES]
-        if self.strategy == "adaptive":
+        if self.needs_peak:
             self.inputs.append(contract.ADHESION_PEAK)
         self.current_ns = -1
         self.answered_ns = -1
@@ -86,7 +88,7 @@ class AxleControllerNode(GraphNode):
             return
         nu, eps = self._measure()
         peak = {}
-        if self.strategy == "adaptive":
+        if self.needs_peak:
             nu_peak, mu_peak = self._pair(contract.ADHESION_PEAK.name, "position", "velocity")
             peak = {"nu_peak": nu_peak, "mu_peak": mu_peak}
         self.command[0] = self.controller.step(nu, eps, self._p_h(), **peak)[0]

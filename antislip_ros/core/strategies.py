@@ -1,0 +1,377 @@
+"""The anti-slip strategies of the paper, section 3: one :class:`Strategy` record each, one
+registry.
+
+
+Feedback functions (section 3.1) give the cylinder-pressure reduction ``g(nu, eps, q)`` in
+``0..p_hmax`` from the creepage ``nu`` and the angular acceleration ``eps`` (both negative while
+braking); the axle's command is ``max(0, p_h - g)``. The two- and three-tact strategies
+(section 3.2) step a held reduction once per control period. ``adaptive`` is the root feedback
+with thresholds taken from the local tribology (section 3, before 3.1). Every function works
+elementwise on arrays of any shape, so a batch of axles gives bit for bit what separate
+single-axle controllers give. A stateless feedback strategy is one :func:`feedback_strategy`
+record appended to ``REGISTRY``.
+"""
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import numpy as np
+
+from .params import BAR, G, ParameterError, Spec, check_all
+
+P_FULL = 3.8 * BAR
+"""Full-service cylinder pressure [Pa]; the paper's ``p_hmax = c * 3.8 bar``."""
+PEAK_INPUTS = ("nu_peak", "mu_peak")
+"""The local adhesion peak: its creepage and its force-connection coefficient."""
+
+
+class Period(NamedTuple):
+    """One control period's inputs per element; invalid elements hold quiet stand-ins."""
+
+    nu: np.ndarray
+    """Creepage [1]."""
+    eps: np.ndarray
+    """Angular acceleration [rad/s^2]."""
+    p_h: np.ndarray
+    """Distributor pressure [Pa], >= 0."""
+    held: np.ndarray
+    """Held reduction [Pa] of a stateful strategy: before its ``step``, after it in ``command``."""
+    dt: float
+    """Control period [s]."""
+    nu_peak: np.ndarray | None = None
+    mu_peak: np.ndarray | None = None
+
+
+@dataclass(frozen=True)
+class Strategy:
+    """One strategy of section 3: its parameter vector ``q``, its inputs and its control law."""
+
+    name: str
+    section: str
+    """The paper's section, e.g. ``"3.1.3"``."""
+    q_specs: Mapping[str, Spec]
+    command: Callable[[Period, dict], np.ndarray]
+    """``command(x, q)``: the commanded cylinder pressure [Pa] of period ``x``, ``0..p_h``."""
+    creepage_thresholds: Callable[[dict, object, object], dict]
+    """``(q, nu_peak, mu_peak) -> {name: creepage}``: where the device acts, for the plots."""
+    inputs: tuple[str, ...] = ()
+    """Inputs beyond creepage, angular acceleration and ``p_h`` (e.g. ``PEAK_INPUTS``)."""
+    check_q: Callable[[str, dict, Mapping[str, Spec]], None] | None = None
+    """``check_q(section, q, specs)`` raises ParameterError for bad relations between keys."""
+    step: Callable[[Period, dict], np.ndarray] | None = None
+    """``step(x, q)``: the held reduction [Pa] after period ``x`` (section 3.2); None if the
+    strategy is stateless."""
+    g: Callable | None = None
+    """The section 3.1 reduction ``g(nu, eps, q)`` [Pa] of a feedback strategy."""
+
+    @property
+    def needs_peak(self) -> bool:
+        """Whether :meth:`command` needs the local adhesion peak ``nu_peak``, ``mu_peak``."""
+        return all(name in self.inputs for name in PEAK_INPUTS)
+
+    @property
+    def stateful(self) -> bool:
+        """Whether the strategy holds a reduction from one period to the next."""
+        return self.step is not None
+
+    def validate_q(self, q: Mapping[str, object] | None) -> dict:
+        """``q`` with defaults filled in, checked key by key and for the relations between keys."""
+        section = f"q[{self.name}]"
+        if q is None:
+            q = {}
+        if not isinstance(q, Mapping):
+            raise ParameterError(f"{section}: expected a mapping, got {type(q).__name__}")
+        out = check_all(section, q, self.q_specs)
+        if self.check_q is not None:
+            self.check_q(section, out, self.q_specs)
+        return out
+
+    def thresholds(self, q: Mapping | None = None, nu_peak=None, mu_peak=None) -> dict:
+        """The creepage thresholds: ``nu_0``, or ``nu_1``, ``nu_2`` (tact), none for ``none``;
+        arrays shaped like ``nu_peak`` for a strategy that needs the adhesion peak."""
+        if self.needs_peak and (nu_peak is None or mu_peak is None):
+            raise ValueError(f"{self.name} thresholds need nu_peak and mu_peak")
+        return self.creepage_thresholds(self.validate_q(q), nu_peak, mu_peak)
+
+
+# ---- parameter tables (the paper gives no numbers; design figures behind the defaults) ----
+
+ROLLING_EPS = 1.1 / 0.46
+"""Angular deceleration [rad/s^2] of a wheel (R = 0.46 m) rolling under 1.1 m/s^2 braking."""
+D_NU = 0.02
+"""Creepage beyond ``nu_0`` at which the default feedback reaches the full reduction."""
+D_EPS = 5.0
+"""Angular acceleration [rad/s^2] beyond ``eps_0`` at which the default reaches the full
+reduction."""
+EXP_LEVEL = 4.0 * BAR
+"""Default exponential level ``lambda`` [Pa], just above ``P_FULL`` so that the curve reaches
+it."""
+
+_FULL = "full reduction p_hmax = 3.8 bar (c = 1)"
+_C = Spec("1", 1.0, 0.0, 1.0,
+          "paper 3.1.1: p_hmax = c * 3.8 bar, 0 <= c <= 1; c = 1 lets the device empty the "
+          "cylinder", "factor of the largest reduction p_hmax = c * 3.8 bar")
+_NU_0 = Spec("1", -0.04, -0.5, -1e-3,
+             "no number in the paper: beyond the dry-rail adhesion peak (creepage -0.005 to "
+             "-0.02) and far from macro-sliding (-1); twice the far end of the dry peak",
+             "commanded creepage nu_0: the device acts when nu < nu_0")
+_EPS_0 = Spec("rad/s^2", -10.0, -200.0, -0.1,
+              f"no number in the paper: about 4 times the {ROLLING_EPS:.1f} rad/s^2 a wheel "
+              "(R = 0.46 m) shows rolling under 1.1 m/s^2 dry-rail service braking",
+              "limit angular acceleration eps_0: the device acts when eps < eps_0")
+THRESHOLD_SPECS = {"nu_0": _NU_0, "eps_0": _EPS_0, "c": _C}
+"""``nu_0``, ``eps_0`` and ``c`` shared by the section 3.1 feedback functions."""
+
+
+def _slope(unit, default, lo, hi, law, dist, what):
+    return Spec(unit, default, lo, hi, f"paper 3.1 gives no number: {_FULL} reached {dist} "
+                f"beyond the threshold, {law}", what)
+
+
+_LINEAR_Q = {
+    **THRESHOLD_SPECS,
+    "lambda_nu": _slope("Pa", -P_FULL / D_NU, -1e10, -1e3, f"-3.8e5 Pa / {D_NU:g}", D_NU,
+                        "slope of the creepage branch (negative, paper 3.1.1)"),
+    "lambda_eps": _slope("Pa/(rad/s^2)", -P_FULL / D_EPS, -1e8, -1.0,
+                         f"-3.8e5 Pa / {D_EPS:g}", f"{D_EPS:g} rad/s^2",
+                         "slope of the angular-acceleration branch (negative, paper 3.1.1)"),
+}
+_QUADRATIC_Q = {
+    **THRESHOLD_SPECS,
+    "lambda_nu": _slope("Pa", P_FULL / D_NU**2, 1e3, 1e13, f"3.8e5 Pa / {D_NU:g}^2", D_NU,
+                        "parabola factor of the creepage branch"),
+    "lambda_eps": _slope("Pa/(rad/s^2)^2", P_FULL / D_EPS**2, 0.1, 1e9,
+                         f"3.8e5 Pa / {D_EPS:g}^2", f"{D_EPS:g} rad/s^2",
+                         "parabola factor of the angular-acceleration branch"),
+}
+_ROOT_Q = {
+    **THRESHOLD_SPECS,
+    "lambda_nu": _slope("Pa", P_FULL / math.sqrt(D_NU), 1e3, 1e10,
+                        f"3.8e5 Pa / {D_NU:g}^(1/2)", D_NU, "root slope of the creepage branch"),
+    "lambda_eps": _slope("Pa/(rad/s^2)^(1/n)", P_FULL / math.sqrt(D_EPS), 1.0, 1e8,
+                         f"3.8e5 Pa / {D_EPS:g}^(1/2)", f"{D_EPS:g} rad/s^2",
+                         "root slope of the angular-acceleration branch"),
+    "n": Spec("1", 2.0, 1.0, 10.0,
+              "paper 3.1.3: the square root (n = 2); any root exponent n > 1",
+              "root exponent; the default slopes reach p_hmax at the design distance only for "
+              "n = 2"),
+}
+_EXP_T = math.log(EXP_LEVEL / (EXP_LEVEL - P_FULL))
+_EXPONENTIAL_Q = {
+    **THRESHOLD_SPECS,
+    "lambda_nu": Spec("Pa", EXP_LEVEL, 1e3, 1e7,
+                      "no number in the paper: the level the branch tends to, 4 bar, just "
+                      "above 3.8 bar so that the branch reaches p_hmax", "exponential level"),
+    "lambda_eps": Spec("Pa", EXP_LEVEL, 1e3, 1e7, "as lambda_nu", "exponential level"),
+    "T_nu": _slope("1", D_NU / _EXP_T, 1e-4, 1.0, f"T = {D_NU:g} / ln(4 / (4 - 3.8))", D_NU,
+                   "creepage scale of the exponential"),
+    "T_eps": _slope("rad/s^2", D_EPS / _EXP_T, 1e-2, 100.0,
+                    f"T = {D_EPS:g} / ln(4 / (4 - 3.8))", f"{D_EPS:g} rad/s^2",
+                    "angular-acceleration scale of the exponential"),
+}
+_TACT_Q = {
+    "nu_1": Spec("1", -0.03, -0.5, -1e-3,
+                 "paper 3.2 gives no number: the critical interval starts just beyond the "
+                 "dry-rail adhesion peak (creepage -0.005 to -0.02)",
+                 "upper end of the critical interval"),
+    "nu_2": Spec("1", -0.06, -1.0, -2e-3,
+                 "paper 3.2 gives no number: twice nu_1, still far from macro-sliding (-1)",
+                 "lower end of the critical interval (nu_2 < nu_1)"),
+    "c_1": Spec("1", 1.0, 0.0, 100.0, "paper 3.2: the unit step factor; slow lowering "
+                "c_1 * dp_rate = 1.25 bar/s empties a 3.8 bar cylinder in 3 s",
+                "step factor inside the critical interval"),
+    "c_2": Spec("1", 6.0, 0.0, 100.0, "paper 3.2: c_2 about 5 to 7 times c_1; 7.5 bar/s "
+                "empties 3.8 bar in 0.5 s, the order of a dump valve",
+                "step factor beyond the interval"),
+    "dp_rate": Spec("Pa/s", 1.25 * BAR, 1e2, 1e7,
+                    "paper 3.2: a very small pressure change dp per step, no number; given as a "
+                    "rate so that dp = dp_rate * dt (0.0125 bar at 10 ms) and the strategy does "
+                    "not depend on the control period",
+                    "pressure change rate dp/dt of one unit step"),
+    "c": _C,
+}
+_THREE_TACT_Q = {
+    **_TACT_Q,
+    "c_3": Spec("1", 1.0, 0.0, 100.0, "paper 3.2: c_1 = c_3 gives a balanced operation",
+                "raising step factor when nu > nu_1"),
+}
+_ADAPTIVE_Q = {
+    **{k: s for k, s in _ROOT_Q.items() if k not in ("nu_0", "eps_0")},
+    "k_nu": Spec("1", 2.0, 1.0, 20.0, "no number in the paper: nu_0 = k_nu * nu_peak, twice the "
+                 "creepage of the local adhesion peak (just onto the falling branch)",
+                 "creepage threshold as a multiple of the local peak creepage"),
+    "k_eps": Spec("1", 2.0, 1.0, 20.0, "no number in the paper: eps_0 = -k_eps * mu_peak * G / "
+                  "R; a wheel rolling at the adhesion limit decelerates at mu_peak * G / R, "
+                  "doubled (-12.8 rad/s^2 at mu_peak = 0.3, near the fixed default -10)",
+                  "angular-acceleration threshold as a multiple of the adhesion-limit "
+                  "deceleration"),
+    "nu_0_max": Spec("1", -0.01, -0.5, -1e-3, "keeps nu_0 beyond the creepage of a wheel "
+                     "rolling under dry-rail service braking (-0.002 to -0.005, typical)",
+                     "least negative creepage threshold"),
+    "eps_0_max": Spec("rad/s^2", -3.0, -200.0, -0.1,
+                      f"keeps eps_0 beyond the {ROLLING_EPS:.1f} rad/s^2 of a wheel rolling "
+                      "under service braking, so that a rolling wheel on oil is not released",
+                      "least negative angular-acceleration threshold"),
+    "wheel_radius": Spec("m", 0.46, 0.2, 0.7, "920 mm new wheel of a UIC-Z1 class coach",
+                         "wheel radius R configured in the device"),
+}
+
+
+def _check_root(section, q, specs):
+    if not q["n"] > 1.0:
+        raise ParameterError(f"{section}.n: the root exponent must be > 1 (allowed (1, 10]), "
+                             f"got {q['n']:g}")
+
+
+def _check_tact(section, q, specs):
+    if not q["nu_2"] < q["nu_1"]:
+        raise ParameterError(f"{section}.nu_2: {q['nu_2']:g} must be below nu_1 = "
+                             f"{q['nu_1']:g} (nu_2 < nu_1 < 0; nu_2 allowed "
+                             f"{specs['nu_2'].range_text()})")
+    if not q["c_2"] >= q["c_1"]:
+        raise ParameterError(f"{section}.c_2: {q['c_2']:g} must not be below c_1 = "
+                             f"{q['c_1']:g} (deeper creepage lowers faster; allowed "
+                             f"{specs['c_2'].range_text()})")
+
+
+# ---- section 3.1: the feedback functions g(nu, eps, q) ----
+
+def _combine(a, b, q):
+    """The outer ``min(p_hmax, max(max(0, a), max(0, b)))`` common to section 3.1."""
+    return np.minimum(q["c"] * P_FULL, np.maximum(np.maximum(0.0, a), np.maximum(0.0, b)))
+
+
+def _beyond(x, x0, value):
+    """``(1 - U(x - x0)) * value``: ``value`` where ``x < x0``, else 0 (also for infinite
+    ``value``)."""
+    return np.where(np.asarray(x) < x0, value, 0.0)
+
+
+def g_piecewise_linear(nu, eps, q):
+    """Section 3.1.1: ``min(p_hmax, max(0, l_nu (nu - nu_0), l_eps (eps - eps_0)))``, the
+    slopes ``l`` negative."""
+    return _combine(q["lambda_nu"] * (nu - q["nu_0"]), q["lambda_eps"] * (eps - q["eps_0"]), q)
+
+
+def g_quadratic(nu, eps, q):
+    """Section 3.1.2: ``l (1 - U(x - x_0)) (x - x_0)^2`` per branch, joining zero smoothly."""
+    return _combine(q["lambda_nu"] * _beyond(nu, q["nu_0"], (nu - q["nu_0"]) ** 2),
+                    q["lambda_eps"] * _beyond(eps, q["eps_0"], (eps - q["eps_0"]) ** 2), q)
+
+
+def g_root(nu, eps, q):
+    """Section 3.1.3 (read as in the notes): ``l (1 - U(x - x_0)) |x - x_0|^(1/n)`` per branch."""
+    inv_n = 1.0 / q["n"]
+    a = q["lambda_nu"] * _beyond(nu, q["nu_0"], np.abs(nu - q["nu_0"]) ** inv_n)
+    b = q["lambda_eps"] * _beyond(eps, q["eps_0"], np.abs(eps - q["eps_0"]) ** inv_n)
+    return _combine(a, b, q)
+
+
+def g_exponential(nu, eps, q):
+    """Section 3.1.4: ``l (1 - U(x - x_0)) (1 - exp((x - x_0) / T))`` per branch."""
+    def branch(x, x0, lam, scale):  # the exponent is clipped at 0 where U = 1, against overflow
+        return lam * _beyond(x, x0, 1.0 - np.exp(np.minimum(x - x0, 0.0) / scale))
+    return _combine(branch(nu, q["nu_0"], q["lambda_nu"], q["T_nu"]),
+                    branch(eps, q["eps_0"], q["lambda_eps"], q["T_eps"]), q)
+
+
+def feedback_strategy(name: str, g, q_specs: Mapping[str, Spec], section: str,
+                      check_q=None) -> Strategy:
+    """The record of a stateless section 3.1 feedback ``g(nu, eps, q)``: the command is
+    ``max(0, p_h - g)``; ``q_specs`` holds ``nu_0`` (e.g. from ``THRESHOLD_SPECS``)."""
+    return Strategy(name, section, q_specs,
+                    command=lambda x, q: np.maximum(0.0, x.p_h - g(x.nu, x.eps, q)),
+                    creepage_thresholds=lambda q, nu_peak, mu_peak: {"nu_0": q["nu_0"]},
+                    check_q=check_q, g=g)
+
+
+# ---- section 3.2: the tact strategies ----
+
+def _tact_step(raising: bool):
+    """Section 3.2, one step of the held reduction: hold (two-tact) or raise the pressure by
+    ``c_3 dp`` (three-tact, ``raising``) when ``nu > nu_1``; lower it by ``c_1 dp`` for
+    ``nu_2 <= nu <= nu_1`` and by ``c_2 dp`` for ``nu < nu_2``; ``dp = dp_rate dt``; the
+    reduction stays in ``0..p_hmax``, so the command never exceeds ``p_h``. The paper writes the
+    rules on the cylinder pressure with the distributor pressure fixed; holding the reduction
+    below a time-varying ``p_h`` keeps the rules and lets the cylinder fill with the distributor,
+    where a held pressure would keep a cylinder empty through the filling."""
+    def step(x, q):
+        dp = q["dp_rate"] * x.dt
+        above = -q["c_3"] * dp if raising else 0.0
+        change = np.where(x.nu > q["nu_1"], above,
+                          np.where(x.nu >= q["nu_2"], q["c_1"] * dp, q["c_2"] * dp))
+        return np.clip(x.held + change, 0.0, q["c"] * P_FULL)
+    return step
+
+
+def _tact_strategy(name, q_specs, raising):
+    return Strategy(name, "3.2", q_specs,
+                    command=lambda x, q: np.maximum(0.0, x.p_h - x.held),
+                    creepage_thresholds=lambda q, nu_peak, mu_peak: {"nu_1": q["nu_1"],
+                                                                     "nu_2": q["nu_2"]},
+                    check_q=_check_tact, step=_tact_step(raising))
+
+
+# ---- section 3, before 3.1: adaptive thresholds ----
+
+def adaptive_thresholds(nu_peak, mu_peak, q):
+    """Section 3 (adaptive): ``nu_0 = k_nu nu_peak``, ``eps_0 = -k_eps mu_peak G / R``, each kept
+    at or beyond its ``*_max`` (a non-physical peak, e.g. positive, falls back to that bound)."""
+    nu_0 = np.minimum(q["k_nu"] * np.asarray(nu_peak, dtype=float), q["nu_0_max"])
+    eps_0 = np.minimum(-q["k_eps"] * np.asarray(mu_peak, dtype=float) * G / q["wheel_radius"],
+                       q["eps_0_max"])
+    return nu_0, eps_0
+
+
+def _adaptive_command(x, q):
+    """The root feedback (3.1.3) with :func:`adaptive_thresholds` from the local peak."""
+    nu_0, eps_0 = adaptive_thresholds(x.nu_peak, x.mu_peak, q)
+    return np.maximum(0.0, x.p_h - g_root(x.nu, x.eps, {**q, "nu_0": nu_0, "eps_0": eps_0}))
+
+
+# ---- the registry ----
+
+REGISTRY: dict[str, Strategy] = {s.name: s for s in (
+    Strategy("none", "5 (without the device)", {}, command=lambda x, q: x.p_h,
+             creepage_thresholds=lambda q, nu_peak, mu_peak: {}),
+    feedback_strategy("piecewise_linear", g_piecewise_linear, _LINEAR_Q, "3.1.1"),
+    feedback_strategy("quadratic", g_quadratic, _QUADRATIC_Q, "3.1.2"),
+    feedback_strategy("root", g_root, _ROOT_Q, "3.1.3", check_q=_check_root),
+    feedback_strategy("exponential", g_exponential, _EXPONENTIAL_Q, "3.1.4"),
+    _tact_strategy("two_tact", _TACT_Q, raising=False),
+    _tact_strategy("three_tact", _THREE_TACT_Q, raising=True),
+    Strategy("adaptive", "3 (adaptive), 3.1.3", _ADAPTIVE_Q, command=_adaptive_command,
+             creepage_thresholds=lambda q, nu_peak, mu_peak: {
+                 "nu_0": adaptive_thresholds(nu_peak, mu_peak, q)[0]},
+             inputs=PEAK_INPUTS, check_q=_check_root),
+)}
+"""Every strategy by name, in the order of the paper (``none`` first, as the reference)."""
+STRATEGIES = tuple(REGISTRY)
+DEFAULT_STRATEGY = "root"
+"""The paper's conclusion names the root strategy the best."""
+
+
+def strategy(name: str) -> Strategy:
+    """The record of strategy ``name``."""
+    if name not in REGISTRY:
+        raise ParameterError(f"control.strategy: unknown {name!r}; allowed: "
+                             f"{', '.join(STRATEGIES)}")
+    return REGISTRY[name]
+
+
+def q_specs(name: str) -> dict[str, Spec]:
+    """The parameter table of strategy ``name``."""
+    return dict(strategy(name).q_specs)
+
+
+def default_q(name: str) -> dict:
+    """The default parameter vector ``q`` of strategy ``name``."""
+    return validate_q(name, {})
+
+
+def validate_q(name: str, q: Mapping[str, object] | None) -> dict:
+    """``q`` with defaults filled in, checked key by key and for the relations between keys."""
+    return strategy(name).validate_q(q)
