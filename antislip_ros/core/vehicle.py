@@ -187,6 +187,8 @@ class Coach:
         self.cylinders = AxleCylinders(scenario.cylinder, (n_runs, 4))
         self.load_field = self._load_field(scenario.track, vehicle, seeds)
         self.substeps = scenario.run["substeps"]
+        self.h = scenario.run["dt"] / self.substeps
+        """Integration substep [s]; :meth:`advance` sets it from its control period."""
         self.track_energy = track_energy
         """Account the energy dissipated (disc, creep, resistance, damping) and coupler work."""
         self._start_state(n_runs, scenario.run["v0"])
