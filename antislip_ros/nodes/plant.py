@@ -46,13 +46,7 @@ from .scenario_params import declare_scenario
 class Plant(GraphNode):
     def __init__(self):
         super().__init__(contract.PLANT, listen_for_end=False)
-        mode = self.declare_parameter("timing_mode", contract.TIMING_MODES[0], descriptor(
-            "'lockstep': step when every expected command is in (deterministic); 'realtime': "
-            "step on the wall clock at the control period, zero-order hold of commands",
-            kind=ParameterType.PARAMETER_STRING, choices=contract.TIMING_MODES)).value
-        if mode not in PACINGS:
-            raise ValueError(f"timing_mode: {mode!r} is not one of "
-                             f"{', '.join(contract.TIMING_MODES)}")
+        pacing = self._pacing_class()
         self.settings = {name: setting_parameter(self, name) for name in contract.PLANT_SETTINGS}
         expected = self._controller_axles()
         wait_recorder = self.declare_parameter("recorder", False, descriptor(
@@ -69,7 +63,6 @@ class Plant(GraphNode):
         p_max = max(self.scenario.distributor["p_max"], control.P_FULL)
         timeout = self.settings["command_timeout"]
         log = self.get_logger()
-        pacing = PACINGS[mode]
         self.pacing = pacing(self._spin, run["dt"], step_count(run), timeout)
         self.gate = CommandGate(expected, hold=pacing.zero_order_hold, dt_ns=self.dt_ns,
                                 steps=step_count(run), p_max=p_max, command_timeout=timeout,
@@ -94,6 +87,16 @@ class Plant(GraphNode):
         self.p_h_now = 0.0
         self.failsafe_of_step: dict[int, np.ndarray] = {}
         """Per step not yet accounted: which axles braked fail-safe."""
+
+    def _pacing_class(self):
+        mode = self.declare_parameter("timing_mode", contract.TIMING_MODES[0], descriptor(
+            "'lockstep': step when every expected command is in (deterministic); 'realtime': "
+            "step on the wall clock at the control period, zero-order hold of commands",
+            kind=ParameterType.PARAMETER_STRING, choices=contract.TIMING_MODES)).value
+        if mode not in PACINGS:
+            raise ValueError(f"timing_mode: {mode!r} is not one of "
+                             f"{', '.join(contract.TIMING_MODES)}")
+        return PACINGS[mode]
 
     def _controller_axles(self) -> np.ndarray:
         d = descriptor("axles whose controllers are expected; the others brake at p_h "
