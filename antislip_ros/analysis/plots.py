@@ -18,6 +18,7 @@ import numpy as np  # noqa: E402
 
 from antislip_ros.core import control  # noqa: E402
 from antislip_ros.core.params import BAR  # noqa: E402
+from antislip_ros.core.pneumatics import demand_started  # noqa: E402
 
 AXLES = 4
 COLOURS = ("tab:blue", "tab:orange", "tab:green", "tab:red")
@@ -58,8 +59,8 @@ def speed_distance(runs: list[Run], path: Path, overlay: bool = False) -> Path:
         ax_v, ax_x = axes[:, 0 if overlay else j]
         tr = run.trace
         t0 = run.scenario.run["demand_start"]
-        start = np.searchsorted(tr["t"], t0 - 1e-12)
-        x0 = tr["x"][min(start, len(tr["x"]) - 1)]
+        braking = np.flatnonzero(demand_started(tr["t"], t0))
+        x0 = tr["x"][braking[0] if braking.size else -1]
         style = {"lw": 1.0, "label": run.label} if overlay else {"color": "k"}
         ax_v.plot(tr["t"], 3.6 * tr["v"], **style)
         ax_x.plot(tr["t"], tr["x"] - x0, **style)

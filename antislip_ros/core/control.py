@@ -25,12 +25,9 @@ from .strategies import (
     validate_q,
 )
 
-__all__ = ["CONTROLLER_SPECS", "DEFAULT_STRATEGY", "P_FULL", "Q_SPECS", "REDUCTION_TOLERANCE",
+__all__ = ["CONTROLLER_SPECS", "DEFAULT_STRATEGY", "P_FULL", "REDUCTION_TOLERANCE",
            "STRATEGIES", "AxleController", "Strategy", "default_q", "q_specs", "strategy",
            "validate_q"]
-
-Q_SPECS = {name: record.q_specs for name, record in REGISTRY.items()}
-"""The parameter table of every strategy, by name (a view of the registry)."""
 
 CONTROLLER_SPECS = {
     "safety_timer_s": Spec("s", 7.0, 0.1, 120.0,

@@ -11,11 +11,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from .control import CONTROLLER_SPECS, Q_SPECS
+from .control import CONTROLLER_SPECS, q_specs
 from .params import Spec, check
 
 ESTIMATOR_SPECS = {
-    "wheel_radius": Q_SPECS["adaptive"]["wheel_radius"],
+    "wheel_radius": q_specs("adaptive")["wheel_radius"],
     "speed_resolution": Spec(
         "m/s", 0.01, 0.0, 1.0,
         "typical, no primary source: a phonic wheel of 90 teeth (80 to 100 usual) on a 0.46 m wheel "
