@@ -82,8 +82,12 @@ class QoS:
 
     def profile(self):
         """The rclpy ``QoSProfile`` (rclpy is imported only here)."""
-        from rclpy.qos import (QoSDurabilityPolicy, QoSHistoryPolicy, QoSProfile,
-                               QoSReliabilityPolicy)
+        from rclpy.qos import (
+            QoSDurabilityPolicy,
+            QoSHistoryPolicy,
+            QoSProfile,
+            QoSReliabilityPolicy,
+        )
         return QoSProfile(
             reliability={"reliable": QoSReliabilityPolicy.RELIABLE,
                          "best_effort": QoSReliabilityPolicy.BEST_EFFORT}[self.reliability],

@@ -17,8 +17,8 @@ from antislip_ros.core.pneumatics import DistributorValve
 from antislip_ros.core.scenario import load_scenario
 from antislip_ros.core.simulate import make_controller
 from antislip_ros.core.tribology import realise
-from msg_defs import contract, convert
 from conftest import REPO
+from msg_defs import contract, convert
 
 DT_NS = 10_000_000
 

@@ -2,9 +2,10 @@
 the run description stored in it."""
 from __future__ import annotations
 
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Iterable
+from typing import Any
 
 from mcap.reader import make_reader
 from rosbags.highlevel import AnyReader

@@ -7,8 +7,8 @@ and the nodes' parameter descriptors.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Mapping
 
 BAR = 1.0e5
 """Pa per bar."""

@@ -11,9 +11,9 @@ from __future__ import annotations
 
 import copy
 import re
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Mapping
 
 import yaml
 
@@ -108,7 +108,7 @@ class Scenario:
     control: dict = field(default_factory=dict)
 
     @classmethod
-    def from_dict(cls, data: Mapping) -> "Scenario":
+    def from_dict(cls, data: Mapping) -> Scenario:
         """Validate a nested mapping (the parsed YAML); missing keys take their defaults."""
         if data is None:
             data = {}
@@ -132,7 +132,7 @@ class Scenario:
         out["control"] = copy.deepcopy(self.control)
         return out
 
-    def replace(self, **changes) -> "Scenario":
+    def replace(self, **changes) -> Scenario:
         """A copy with whole sections or single keys changed, e.g. ``replace(run={'v0': 10})``."""
         data = self.to_dict()
         for name, value in changes.items():
@@ -147,7 +147,7 @@ class Scenario:
         return _flatten(self.to_dict())
 
     @classmethod
-    def from_flat(cls, flat: Mapping) -> "Scenario":
+    def from_flat(cls, flat: Mapping) -> Scenario:
         """Inverse of :meth:`flat`; keys are validated like a scenario file's."""
         return cls.from_dict(_unflatten(flat))
 

@@ -63,7 +63,7 @@ class TribologyGrid:
         rise = np.diff(v, axis=-2, append=v[..., -1:, :])
         return np.stack([v, rise], axis=-2).reshape(-1, 2, v.shape[-1])
 
-    def run(self, k: int) -> "TribologyGrid":
+    def run(self, k: int) -> TribologyGrid:
         """The single-run field of batch row ``k``."""
         return TribologyGrid(self.x0, self.dx, self.names, self.values[k], self.patches)
 

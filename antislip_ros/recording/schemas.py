@@ -68,12 +68,12 @@ def _dependencies(text: str, package: str) -> list[str]:
     return sorted(found)
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _msg_text(type_name: str) -> str:
     return interface_file(type_name, ".msg").read_text(encoding="utf-8")
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def message_definition(type_name: str) -> str:
     """The rosbag2 ``ros2msg`` schema text of ``type_name`` with every dependency appended."""
     seen: set[str] = set()
@@ -93,7 +93,7 @@ def message_definition(type_name: str) -> str:
     return append(type_name, 50)
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def type_hash(type_name: str) -> str:
     """The ``RIHS01_...`` type description hash of ``type_name`` from its installed ``.json``."""
     package, name = split_type(type_name)
