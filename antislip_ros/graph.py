@@ -94,7 +94,8 @@ class GraphRun:
         """SIGINT, then SIGTERM, then SIGKILL to the process groups of the children in
         ``names``."""
         targets = [c for c in self.children if names is None or c.name in names]
-        for sig, grace in zip((signal.SIGINT, signal.SIGTERM, signal.SIGKILL), STOP_GRACE_S):
+        for sig, grace in zip((signal.SIGINT, signal.SIGTERM, signal.SIGKILL), STOP_GRACE_S,
+                               strict=True):
             running = [c for c in targets if c.proc.poll() is None]
             if not running:
                 break

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 AXLES = (1, 2, 3, 4)
 AXLE_NAMES = tuple(f"axle{n}" for n in AXLES)
-"""``name`` entries of the per-axle vectors, in this order; ``header.frame_id`` of axle commands."""
+"""``name`` entries of the per-axle vectors in this order; ``header.frame_id`` of axle commands."""
 
 PLANT = "plant"
 TRACK = "track_tribology"
@@ -27,8 +27,8 @@ RECORDER = "mcap_recorder"
 END_REASONS = ("standstill", "max_time", "aborted")
 """Why a run ended (``reason`` in the end-of-run message)."""
 
-REJECT_REASONS = ("not_finite", "negative", "over_range", "wrong_axle", "stale", "future", "off_grid",
-                  "unreadable")
+REJECT_REASONS = ("not_finite", "negative", "over_range", "wrong_axle", "stale", "future",
+                  "off_grid", "unreadable")
 """Why the plant rejects a cylinder-pressure command; counted per axle and reason."""
 
 
@@ -100,7 +100,7 @@ class QoS:
 STEP_QOS = QoS("reliable", "volatile", "keep_last", 200)
 """Per-step topics: reliable; 200 samples cover a subscriber lagging 200 steps (recorder)."""
 PH_QOS = QoS("reliable", "transient_local", "keep_last", 200)
-"""Distributor pressure: as STEP_QOS, and a late joiner gets p_h(t_0) (subscribe transient_local)."""
+"""Distributor pressure: as STEP_QOS; a late joiner gets p_h(t_0) (subscribe transient_local)."""
 STATE_QOS = QoS("reliable", "transient_local", "keep_last", 200)
 """The state of a step: as STEP_QOS, and kept for a subscriber that matches late (subscribe
 transient_local), so that a controller whose subscription matches only after the plant has sent
@@ -310,14 +310,15 @@ STEP_RULE = (
     "stamp that is not a whole multiple of dt_ns is off the grid. A command stamped for a later "
     "step than the plant's current one is future; in lock-step one for an earlier step is stale, "
     "in real time one not newer than the axle's last accepted command (a late command is held). "
-    "Such commands are rejected and counted; a controller ignores a state it has already answered.")
+    "Such commands are rejected and counted; "
+    "a controller ignores a state it has already answered.")
 
 HANDSHAKE = (
     "Before step 0 the plant waits until every expected participant is matched (the controllers' "
     "command publishers, the subscribers of its state and demand topics, each of its step "
-    "publishers and command subscriptions matched with every peer it has discovered) and it holds the tribology "
-    "grid, the patches and p_h(t_0). When it expects a recorder, it also waits for "
-    "/recorder/ready and for the recorder's subscription on each of its step topics.",
+    "publishers and command subscriptions matched with every peer it has discovered) and it "
+    "holds the tribology grid, the patches and p_h(t_0). When it expects a recorder, it also "
+    "waits for /recorder/ready and for the recorder's subscription on each of its step topics.",
     "Step k, lock-step: the plant, once it holds p_h(t_k), publishes /wheelsets/slip, "
     "/wheelsets/joint_states (both with p_h(t_k) as effort) and /wheelsets/adhesion_peak stamped "
     "t_k (a topic only the recorder reads after the outputs of step k-1).",
@@ -329,15 +330,17 @@ HANDSHAKE = (
     "The plant, once it holds a valid command stamped t_k from every axle not in fail-safe, "
     "publishes /brake_demand stamped t_k and advances to t_{k+1}; /clock, "
     "/axleN/cylinder_pressure and /plant/diagnostics stamped t_k follow while it waits for the "
-    "commands of step k+1 (at the end, before /run/end). An axle whose command has not come within the "
-    "wall-time timeout brakes at p_h (fail-safe) until a valid command from its controller "
-    "arrives again.",
+    "commands of step k+1 (at the end, before /run/end). An axle whose command has not come "
+    "within the wall-time timeout brakes at p_h (fail-safe) until a valid command from its "
+    "controller arrives again.",
     "The distributor valve, on /brake_demand stamped t_k, publishes p_h(t_{k+1}) stamped t_{k+1} "
     "(while the plant advances).",
     "Real-time: the plant steps on a wall-clock timer at the control period, takes the latest "
-    "p_h it holds, publishes /brake_demand right after the state, applies the latest valid command of each axle (zero-order hold) and measures "
-    "each command's age; an axle silent for longer than the timeout goes fail-safe the same way.",
-    "At standstill or max time the plant publishes /run/end and exits; the other nodes exit on it.",
+    "p_h it holds, publishes /brake_demand right after the state, applies the latest valid "
+    "command of each axle (zero-order hold) and measures each command's age; an axle silent for "
+    "longer than the timeout goes fail-safe the same way.",
+    "At standstill or max time the plant publishes /run/end and exits; "
+    "the other nodes exit on it.",
 )
 
 

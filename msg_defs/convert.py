@@ -184,4 +184,5 @@ def patches_from_msg(msg) -> tuple[dict, ...]:
             f"patches: columns {columns} or size {data.size} do not match m={m}, C={c}")
     if not np.all(np.isfinite(data)):
         raise ValueError("patches: values must be finite")
-    return tuple({k: float(v) for k, v in zip(columns, row)} for row in data.reshape(m, c))
+    return tuple({k: float(v) for k, v in zip(columns, row, strict=True)}
+                 for row in data.reshape(m, c))

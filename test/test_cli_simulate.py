@@ -1,4 +1,4 @@
-"""``antislip simulate``: the JSON rows, every strategy on one realisation, the default oil-spot stop.
+"""``antislip simulate``: the JSON rows, every strategy on one realisation, default oil-spot stop.
 
 The default scenario has to make the oil spot matter (issue 2, section 3): without the device a
 wheel locks and the stop is longer than on clean rail; with the square-root controller, measuring
@@ -24,7 +24,7 @@ ROW_KEYS = {"strategy", "seed", "stopped", "stopping_distance_m", "braking_time_
             "clean_rail_stopping_distance_m", "stopping_distance_extension_m", "axles"}
 AXLE_KEYS = {"axle", "locked_time_s", "max_abs_creepage", "air_consumption_l"}
 MEASURABLY_LONGER_M = 0.5
-"""Stop extension [m] that counts as measurable: about ten integration substeps of travel at 80 km/h."""
+"""Stop extension [m] that counts as measurable: about ten substeps of travel at 80 km/h."""
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 SHORT = "run: {max_time: 1.0}\npatches: [{name: oil spot, start_m: 5.0, length_m: 4.7}]\n"
 
@@ -61,7 +61,8 @@ def test_json_rows_have_the_documented_fields(every_strategy):
         assert ROW_KEYS <= set(row), name
         assert row["stopped"] is True, name
         for key in ("stopping_distance_m", "braking_time_s", "clean_rail_stopping_distance_m"):
-            assert isinstance(row[key], float) and math.isfinite(row[key]) and row[key] > 0, (name, key)
+            assert (isinstance(row[key], float) and math.isfinite(row[key])
+                    and row[key] > 0), (name, key)
         assert row["stopping_distance_extension_m"] == pytest.approx(
             row["stopping_distance_m"] - row["clean_rail_stopping_distance_m"], abs=1e-9)
         assert [a["axle"] for a in row["axles"]] == [1, 2, 3, 4], name
@@ -69,7 +70,8 @@ def test_json_rows_have_the_documented_fields(every_strategy):
             assert AXLE_KEYS <= set(axle), name
             assert 0.0 <= axle["locked_time_s"] <= row["braking_time_s"], name
             assert axle["max_abs_creepage"] >= 0.0 and axle["air_consumption_l"] >= 0.0, name
-        assert row["air_consumption_l"] == pytest.approx(sum(a["air_consumption_l"] for a in row["axles"]))
+        assert row["air_consumption_l"] == pytest.approx(
+            sum(a["air_consumption_l"] for a in row["axles"]))
 
 
 def test_all_strategies_share_one_realisation(every_strategy):
@@ -88,7 +90,8 @@ def test_strategy_rows_do_not_depend_on_the_batch(every_strategy):
 def test_without_the_device_the_oil_spot_locks_a_wheel_and_lengthens_the_stop(every_strategy):
     none = every_strategy["none"]
     assert max(a["locked_time_s"] for a in none["axles"]) > 0.0
-    assert none["stopping_distance_m"] > none["clean_rail_stopping_distance_m"] + MEASURABLY_LONGER_M
+    assert (none["stopping_distance_m"]
+            > none["clean_rail_stopping_distance_m"] + MEASURABLY_LONGER_M)
     assert none["air_consumption_l"] == 0.0
 
 
@@ -138,8 +141,8 @@ def test_json_with_plots_and_runs_keeps_stdout_json(tmp_path):
     scenario = tmp_path / "short.yaml"
     scenario.write_text(SHORT)
     out = tmp_path / "nested" / "plots"
-    rows = json_rows(antislip(scenario, "--strategy", "root", "--runs", "2", "--seed", "7", "--json",
-                              "--plot", out))
+    rows = json_rows(antislip(scenario, "--strategy", "root", "--runs", "2", "--seed", "7",
+                              "--json", "--plot", out))
     assert [(r["strategy"], r["seed"]) for r in rows] == [("root", 7), ("root", 8)]
     for name in PLOTS:
         png_size(out / name)

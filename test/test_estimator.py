@@ -80,7 +80,7 @@ def test_speeds_are_quantised_to_the_sensor_resolution():
         centre = np.round(v[k] / res) * res
         a = est.step(centre / R)
         b = twin.step((centre + jitter) / R)
-        for x, y in zip(a, b):
+        for x, y in zip(a, b, strict=True):
             np.testing.assert_array_equal(x, y)
         creepage, ang_acc, v_ref = a
         measured = est.measure(centre / R) / res
@@ -139,7 +139,7 @@ def test_batch_equals_runs_one_by_one_bit_for_bit():
         got = batch.step(omega[k])
         for r in range(runs):
             one = singles[r].step(omega[k, r])
-            for x, y in zip(got, one):
+            for x, y in zip(got, one, strict=True):
                 assert x[r].tobytes() == np.asarray(y).tobytes(), (k, r)
 
 

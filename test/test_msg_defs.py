@@ -134,7 +134,7 @@ def test_diagnostics_roundtrip():
 
 
 def _grid_msg(dims, offset, data):
-    return NS(layout=NS(dim=[NS(label=l, size=s, stride=st) for l, s, st in dims],
+    return NS(layout=NS(dim=[NS(label=label, size=s, stride=st) for label, s, st in dims],
                         data_offset=offset), data=list(data))
 
 

@@ -70,7 +70,8 @@ def peer(ros_env):
 
 
 def _start(module, env, *ros_args):
-    return subprocess.Popen([sys.executable, "-m", f"antislip_ros.nodes.{module}", "--ros-args", *ros_args],
+    return subprocess.Popen([sys.executable, "-m", f"antislip_ros.nodes.{module}",
+                             "--ros-args", *ros_args],
                             env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
 
 
@@ -109,13 +110,15 @@ def test_controller_answers_each_state_once_with_the_p_h_it_carries(peer, ros_en
         assert peer.spin_until(lambda: slip_pub.get_subscription_count() > 0), proc.stderr
         peer.spin_for(0.3)
         reference = make_controller(load_scenario(None), (1,))
-        creepage = [[-0.001, -0.002, -0.06, 0.0], [-0.001, -0.002, -0.08, 0.0], [0.0, 0.0, -0.01, 0.0]]
+        creepage = [[-0.001, -0.002, -0.06, 0.0], [-0.001, -0.002, -0.08, 0.0],
+                    [0.0, 0.0, -0.01, 0.0]]
         ang_acc = [[-2.0, -2.0, -25.0, -2.0], [-2.0, -2.0, -1.0, -2.0], [0.0, 0.0, 0.0, 0.0]]
         p_h = [3.0e5, math.nan, 3.2e5]  # the state of step 1 comes without p_h: full pressure
 
         slip_pub.publish(_slip(0, creepage[0], ang_acc[0], p_h[0]))
         assert peer.spin_until(lambda: len(commands) == 1)
-        slip_pub.publish(_slip(0, creepage[0], ang_acc[0], p_h[0]))  # a repeated state: no second answer
+        # a repeated state: no second answer
+        slip_pub.publish(_slip(0, creepage[0], ang_acc[0], p_h[0]))
         slip_pub.publish(_slip(DT_NS, creepage[1], ang_acc[1]))
         assert peer.spin_until(lambda: len(commands) == 2)
         slip_pub.publish(_slip(2 * DT_NS, creepage[2], ang_acc[2], p_h[2]))
@@ -123,7 +126,8 @@ def test_controller_answers_each_state_once_with_the_p_h_it_carries(peer, ros_en
         peer.spin_for(0.2)
         assert len(commands) == 3
         for k, msg in enumerate(commands):
-            expected = reference.step(np.array([creepage[k][2]]), np.array([ang_acc[k][2]]), np.array([p_h[k]]))
+            expected = reference.step(np.array([creepage[k][2]]), np.array([ang_acc[k][2]]),
+                                      np.array([p_h[k]]))
             assert convert.stamp_to_ns(msg.header.stamp) == k * DT_NS
             assert msg.header.frame_id == "axle3"
             assert msg.fluid_pressure == expected[0]
@@ -195,7 +199,8 @@ def test_parameters_are_declared_with_ranges_from_the_specs(ros_env):
         assert "m/s" in d.description
         assert plant.scenario.run["v0"] == 9.5
         seed = plant.describe_parameter("run.seed")
-        assert seed.type == ParameterType.PARAMETER_INTEGER and seed.integer_range[0].to_value == 2**31 - 1
+        assert (seed.type == ParameterType.PARAMETER_INTEGER
+                and seed.integer_range[0].to_value == 2**31 - 1)
         assert "one of" in plant.describe_parameter("control.strategy").additional_constraints
         assert plant.describe_parameter("timing_mode").read_only
         plant.destroy_node()
@@ -204,9 +209,9 @@ def test_parameters_are_declared_with_ranges_from_the_specs(ros_env):
 
 
 def test_out_of_range_parameter_stops_the_node_with_a_clear_error(ros_env):
-    done = subprocess.run([sys.executable, "-m", "antislip_ros.nodes.distributor_valve", "--ros-args",
-                           "-p", "distributor.filling_time:=99.0"], env=ros_env, capture_output=True,
-                          text=True, timeout=60)
+    done = subprocess.run([sys.executable, "-m", "antislip_ros.nodes.distributor_valve",
+                           "--ros-args", "-p", "distributor.filling_time:=99.0"],
+                          env=ros_env, capture_output=True, text=True, timeout=60)
     assert done.returncode != 0
     assert "distributor.filling_time" in done.stderr
 
@@ -234,7 +239,7 @@ def test_a_node_whose_teardown_hangs_still_exits_with_its_code(ros_env):
     code = ("import time\nfrom antislip_ros.nodes import common\ncommon.TEARDOWN_TIMEOUT_S = 0.2\n"
             "common.exit_after_teardown_timeout(7)\ntime.sleep(30)\n")
     start = time.monotonic()
-    done = subprocess.run([sys.executable, "-c", code], env=ros_env, capture_output=True, text=True,
-                          timeout=20)
+    done = subprocess.run([sys.executable, "-c", code], env=ros_env, capture_output=True,
+                          text=True, timeout=20)
     assert done.returncode == 7 and time.monotonic() - start < 15
     assert "ROS teardown took longer than 0.2 s" in done.stderr

@@ -57,7 +57,7 @@ def test_read_vector_equals_rclpy(n_names):
         t_ns = int(RNG.integers(0, 10**12))
         got = cdr.read_vector(serialize_message(_joint_state(names, t_ns, *fields)))
         assert got.stamp_ns == t_ns and got.name == tuple(names)
-        for field, want in zip(("position", "velocity", "effort"), fields):
+        for field, want in zip(("position", "velocity", "effort"), fields, strict=True):
             np.testing.assert_array_equal(getattr(got, field), want)
 
 
@@ -94,7 +94,8 @@ def test_templates_publish_what_rclpy_would():
 
         pressure.set_stamp(t_ns)
         pressure.view("fluid_pressure")[0] = values[0]
-        assert deserialize_message(pressure.data(), FluidPressure) == _pressure("axle2", t_ns, values[0])
+        assert (deserialize_message(pressure.data(), FluidPressure)
+                == _pressure("axle2", t_ns, values[0]))
         clock.set_stamp(t_ns)
         c = deserialize_message(clock.data(), Clock).clock
         assert c.sec * 10**9 + c.nanosec == t_ns

@@ -12,12 +12,15 @@ from rclpy.qos import DurabilityPolicy, QoSProfile
 from sensor_msgs.msg import FluidPressure
 from std_msgs.msg import Float64, String
 
+import test_nodes
 from msg_defs import contract
-from test_nodes import peer  # noqa: F401  (fixture)
 from test_recording_helpers import start_recorder, wait_for_line
 
+peer = test_nodes.peer  # fixture
 
-def test_recorder_is_ready_only_when_every_topic_has_matched_its_publisher(peer, ros_env, tmp_path):
+
+def test_recorder_is_ready_only_when_every_topic_has_matched_its_publisher(
+        peer, ros_env, tmp_path):
     ready = peer.listen(contract.RECORDER_READY)
     rec = start_recorder(tmp_path, "bag", ros_env)
     try:
@@ -46,8 +49,10 @@ def test_recorder_fails_when_it_holds_fewer_messages_than_the_plant_sent(peer, r
                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     try:
         wait_for_line(rec, "recording")
-        assert peer.spin_until(lambda: end.get_subscription_count() > 0 and slip.get_subscription_count() > 0)
-        end.publish(String(data=json.dumps({"reason": "standstill", "published": {contract.SLIP.name: 5},
+        assert peer.spin_until(lambda: end.get_subscription_count() > 0
+                               and slip.get_subscription_count() > 0)
+        end.publish(String(data=json.dumps({"reason": "standstill",
+                                            "published": {contract.SLIP.name: 5},
                                             "received": {contract.COMMAND.for_axle(2): 1}})))
         peer.spin_for(2.0)
     finally:

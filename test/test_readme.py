@@ -10,7 +10,8 @@ def test_readme_handshake_section_is_the_contracts():
     text = README.read_text(encoding="utf-8")
     begin, end = "<!-- handshake:begin -->", "<!-- handshake:end -->"
     assert begin in text and end in text
-    assert text.split(begin, 1)[1].split(end, 1)[0].strip() == contract.markdown_handshake().strip()
+    assert (text.split(begin, 1)[1].split(end, 1)[0].strip()
+            == contract.markdown_handshake().strip())
 
 
 def test_readme_is_rendered_from_the_contract_with_every_section():

@@ -63,7 +63,8 @@ def record_in_process_run(bag, scenario, monkeypatch, *, with_run_info=True, dro
         def put(topic, k, msg):
             if (topic, k) == drop:
                 return
-            w.write(ch[topic], 1_000_000 * k + 17, bytes(STORE.serialize_cdr(msg, msg.__msgtype__)))
+            w.write(ch[topic], 1_000_000 * k + 17,
+                    bytes(STORE.serialize_cdr(msg, msg.__msgtype__)))
 
         put(contract.SCENARIO.name, 0, _string(yaml.safe_dump(scenario.to_dict())))
         for k in range(len(result.t)):
@@ -99,7 +100,7 @@ def _args(*argv):
 def _assert_same_kpis(mine: dict, theirs: dict):
     for key, value in theirs.items():
         if key == "axles":
-            for a, b in zip(mine["axles"], value):
+            for a, b in zip(mine["axles"], value, strict=True):
                 assert a == pytest.approx(b, rel=1e-12, abs=1e-12)
         elif isinstance(value, float):
             assert mine[key] == pytest.approx(value, rel=1e-12, abs=1e-12), key
@@ -123,7 +124,7 @@ def two_bags(tmp_path_factory):
 
 def test_report_kpis_equal_the_in_process_run(two_bags):
     bags, kpis = two_bags
-    for bag, expected in zip(bags, kpis):
+    for bag, expected in zip(bags, kpis, strict=True):
         run = report.load_run(bag)
         _assert_same_kpis(run.kpis, expected)
         assert run.kpis["bag"] == str(bag) and run.kpis["mode"] == "lockstep"

@@ -52,28 +52,38 @@ def rng(specs, key):
 BAD_FILES = {
     "unknown key in a section": ("run:\n  v00: 20\n", ["v00", "run", "allowed", "v0"]),
     "unknown section": ("runn:\n  v0: 20\n", ["runn", "allowed", "run", "vehicle"]),
-    "unknown key in a patch": ("patches:\n  - start_m: 10\n    lenght_m: 2\n", ["lenght_m", "patches[0]", "length_m"]),
+    "unknown key in a patch": ("patches:\n  - start_m: 10\n    lenght_m: 2\n",
+                               ["lenght_m", "patches[0]", "length_m"]),
     "unknown key in control": ("control:\n  stratgy: root\n", ["stratgy", "control", "strategy"]),
     "unknown key in the estimator": ("control:\n  estimator: {resolution: 0.1}\n",
                                      ["resolution", "estimator", "speed_resolution"]),
-    "unknown key in the coupler": ("coupler: {time: [0, 1], force_N: [0, 1]}\n", ["time", "coupler", "time_s"]),
+    "unknown key in the coupler": ("coupler: {time: [0, 1], force_N: [0, 1]}\n",
+                                   ["time", "coupler", "time_s"]),
     "above the range": ("run:\n  v0: 100.0\n", ["run.v0", rng(RUN_SPECS, "v0")]),
-    "below the range": ("vehicle:\n  m_body: 10.0\n", ["vehicle.m_body", rng(SECTIONS["vehicle"], "m_body")]),
-    "integer out of range": ("run:\n  substeps: 0\n", ["run.substeps", rng(RUN_SPECS, "substeps")]),
-    "not an integer": ("run:\n  substeps: 2.5\n", ["run.substeps", "integer", rng(RUN_SPECS, "substeps")]),
+    "below the range": ("vehicle:\n  m_body: 10.0\n",
+                        ["vehicle.m_body", rng(SECTIONS["vehicle"], "m_body")]),
+    "integer out of range": ("run:\n  substeps: 0\n",
+                             ["run.substeps", rng(RUN_SPECS, "substeps")]),
+    "not an integer": ("run:\n  substeps: 2.5\n",
+                       ["run.substeps", "integer", rng(RUN_SPECS, "substeps")]),
     "string": ("run:\n  v0: fast\n", ["run.v0", "str", rng(RUN_SPECS, "v0")]),
     "numeric string": ("brake:\n  pad_friction: '0.3'\n",
                        ["brake.pad_friction", "str", rng(SECTIONS["brake"], "pad_friction")]),
-    "bool": ("track:\n  sigma_mu_0: true\n", ["track.sigma_mu_0", "bool", rng(TRACK_SPECS, "sigma_mu_0")]),
-    "list": ("cylinder:\n  volume: [0.001, 0.002]\n", ["cylinder.volume", "list", rng(SECTIONS["cylinder"], "volume")]),
+    "bool": ("track:\n  sigma_mu_0: true\n",
+             ["track.sigma_mu_0", "bool", rng(TRACK_SPECS, "sigma_mu_0")]),
+    "list": ("cylinder:\n  volume: [0.001, 0.002]\n",
+             ["cylinder.volume", "list", rng(SECTIONS["cylinder"], "volume")]),
     "mapping": ("distributor:\n  filling_time: {s: 4}\n",
                 ["distributor.filling_time", rng(SECTIONS["distributor"], "filling_time")]),
     "null": ("run:\n  dt: ~\n", ["run.dt", rng(RUN_SPECS, "dt")]),
     "nan": ("run:\n  v0: .nan\n", ["run.v0", "not finite", rng(RUN_SPECS, "v0")]),
-    "inf": ("adhesion:\n  v_min: .inf\n", ["adhesion.v_min", "not finite", rng(SECTIONS["adhesion"], "v_min")]),
-    "-inf": ("track:\n  start_m: -.inf\n", ["track.start_m", "not finite", rng(TRACK_SPECS, "start_m")]),
+    "inf": ("adhesion:\n  v_min: .inf\n",
+            ["adhesion.v_min", "not finite", rng(SECTIONS["adhesion"], "v_min")]),
+    "-inf": ("track:\n  start_m: -.inf\n",
+             ["track.start_m", "not finite", rng(TRACK_SPECS, "start_m")]),
     "nan in an integer key": ("run:\n  seed: .nan\n", ["run.seed", rng(RUN_SPECS, "seed")]),
-    "inf in an integer key": ("run:\n  substeps: .inf\n", ["run.substeps", rng(RUN_SPECS, "substeps")]),
+    "inf in an integer key": ("run:\n  substeps: .inf\n",
+                              ["run.substeps", rng(RUN_SPECS, "substeps")]),
     "section not a mapping": ("run: 5\n", ["run", "mapping"]),
     "top level not a mapping": ("- run\n- vehicle\n", ["scenario", "mapping"]),
     "patches not a list": ("patches:\n  start_m: 10\n", ["patches", "list"]),
@@ -93,19 +103,26 @@ BAD_FILES = {
                              ["coupler.time_s", "increase"]),
     "coupler force out of range": ("coupler:\n  time_s: [0, 1]\n  force_N: [0, 2.0e+6]\n",
                                    ["coupler.force_N[1]", "[-1e+06, 1e+06] N"]),
-    "coupler time nan": ("coupler:\n  time_s: [0, .nan]\n  force_N: [0, 1]\n", ["coupler.time_s[1]", "not finite"]),
+    "coupler time nan": ("coupler:\n  time_s: [0, .nan]\n  force_N: [0, 1]\n",
+                         ["coupler.time_s[1]", "not finite"]),
     "unknown strategy": ("control:\n  strategy: sqrt\n",
                          ["control.strategy", "sqrt", *control.STRATEGIES]),
     "unknown measurement": ("control:\n  measurement: measured\n",
                             ["control.measurement", "measured", *MEASUREMENTS]),
-    "bad q key": ("control:\n  strategy: root\n  q: {nu0: -0.04}\n", ["nu0", "root", "nu_0", "lambda_nu"]),
-    "q key of another strategy": ("control:\n  strategy: root\n  q: {c_1: 1.0}\n", ["c_1", "root"]),
-    "q out of range": ("control:\n  strategy: root\n  q: {nu_0: 0.1}\n", ["nu_0", rng(ROOT_Q, "nu_0")]),
-    "q nan": ("control:\n  strategy: root\n  q: {eps_0: .nan}\n", ["eps_0", "not finite", rng(ROOT_Q, "eps_0")]),
-    "q wrong type": ("control:\n  strategy: root\n  q: {n: two}\n", ["n", "str", rng(ROOT_Q, "n")]),
+    "bad q key": ("control:\n  strategy: root\n  q: {nu0: -0.04}\n",
+                  ["nu0", "root", "nu_0", "lambda_nu"]),
+    "q key of another strategy": ("control:\n  strategy: root\n  q: {c_1: 1.0}\n",
+                                  ["c_1", "root"]),
+    "q out of range": ("control:\n  strategy: root\n  q: {nu_0: 0.1}\n",
+                       ["nu_0", rng(ROOT_Q, "nu_0")]),
+    "q nan": ("control:\n  strategy: root\n  q: {eps_0: .nan}\n",
+              ["eps_0", "not finite", rng(ROOT_Q, "eps_0")]),
+    "q wrong type": ("control:\n  strategy: root\n  q: {n: two}\n",
+                     ["n", "str", rng(ROOT_Q, "n")]),
     "q not a mapping": ("control:\n  strategy: root\n  q: [1, 2]\n", ["q", "mapping"]),
     "safety timer out of range": ("control:\n  safety_timer_s: 0\n",
-                                  ["control.safety_timer_s", control.CONTROLLER_SPECS["safety_timer_s"].range_text()]),
+                                  ["control.safety_timer_s",
+                                   control.CONTROLLER_SPECS["safety_timer_s"].range_text()]),
     "estimator value out of range": ("control:\n  estimator: {max_ref_decel: 9}\n",
                                      ["estimator.max_ref_decel",
                                       estimator.ESTIMATOR_SPECS["max_ref_decel"].range_text()]),
@@ -134,7 +151,7 @@ def test_missing_file(tmp_path):
 
 @pytest.mark.parametrize("section", sorted(SECTIONS))
 def test_every_bound_is_inclusive_and_enforced(section):
-    """Each key accepts lo and hi, and just outside them the message names the key and the range."""
+    """Each key accepts lo and hi; just outside them the message names the key and the range."""
     for key, spec in SECTIONS[section].items():
         step = 1 if spec.integer else max(abs(spec.hi), abs(spec.lo), 1.0) * 1e-6
         for ok in (spec.lo, spec.hi):
@@ -165,7 +182,7 @@ def test_replace_validates_and_leaves_the_original():
     assert base == load_scenario(None)
 
 
-# ---- defaults and round trips ---------------------------------------------------------------------
+# ---- defaults and round trips -------------------------------------------------------------------
 
 def test_defaults_are_valid():
     empty = Scenario.from_dict({})
@@ -190,7 +207,8 @@ def sample_scenarios():
         "control": {"strategy": "three_tact", "measurement": "estimated", "safety_timer_s": 5.0,
                     "q": {"nu_1": -0.025, "c_3": 2.0}, "estimator": {"speed_resolution": 0.02}},
     })
-    return {"builtin": builtin, "busy": busy, "none": builtin.replace(control={"strategy": "none", "q": {}}),
+    return {"builtin": builtin, "busy": busy,
+            "none": builtin.replace(control={"strategy": "none", "q": {}}),
             "clean": builtin.replace(patches=[])}
 
 
@@ -235,12 +253,12 @@ def test_specs_are_documented_and_consistent(table):
             assert float(spec.default) == int(spec.default), where
 
 
-# ---- the command line -----------------------------------------------------------------------------
+# ---- the command line ---------------------------------------------------------------------------
 
 def antislip(*args):
     env = {**os.environ, "PYTHONPATH": str(REPO)}
-    return subprocess.run([sys.executable, "-m", "antislip_ros.cli", *map(str, args)], capture_output=True,
-                          text=True, env=env, cwd=REPO, timeout=120)
+    return subprocess.run([sys.executable, "-m", "antislip_ros.cli", *map(str, args)],
+                          capture_output=True, text=True, env=env, cwd=REPO, timeout=120)
 
 
 CLI_BAD = {
@@ -272,7 +290,8 @@ def test_simulate_bad_file_exits_2_without_traceback(tmp_path, case):
     (("--runs", "0"), "--runs"),
 ])
 def test_simulate_bad_arguments_exit_2(tmp_path, args, expected):
-    proc = antislip("simulate", *[tmp_path / a if a.endswith(".yaml") else a for a in args], "--json")
+    proc = antislip("simulate", *[tmp_path / a if a.endswith(".yaml") else a for a in args],
+                    "--json")
     assert proc.returncode == 2, proc.stderr
     assert "Traceback" not in proc.stderr and proc.stdout == ""
     assert expected in proc.stderr

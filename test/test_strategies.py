@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import re
+from itertools import pairwise
 
 import numpy as np
 import pytest
@@ -106,7 +107,7 @@ def test_feedback_is_continuous_at_the_threshold_and_the_saturation(kind, x0_nam
         assert at == 0.0 and before == 0.0 and past > 0.0
         beyond.append(past)
     p_hmax = q["c"] * 3.8e5
-    assert all(a > b for a, b in zip(beyond, beyond[1:])) and beyond[-1] < 1e-3 * p_hmax
+    assert all(a > b for a, b in pairwise(beyond)) and beyond[-1] < 1e-3 * p_hmax
     x_sat = saturation_point(kind, x0_name, q)
     g = strategies.strategy(kind).g
     for h in (1e-6, 1e-9):

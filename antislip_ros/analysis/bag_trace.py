@@ -67,7 +67,8 @@ def trace_from_recording(rec: Recording) -> dict:
         missing = [name for name, source in (
             (contract.SLIP.name, slip), (contract.JOINT_STATES.name, wheels),
             (contract.ADHESION_PEAK.name, peak),
-            *((contract.CYLINDER.for_axle(a), c) for a, c in zip(contract.AXLES, cylinders)))
+            *((contract.CYLINDER.for_axle(a), c)
+              for a, c in zip(contract.AXLES, cylinders, strict=True)))
             if t_ns not in source]
         if missing:
             raise TraceError(f"{rec.path}: step t = {t_ns / 1e9:.6f} s has no "

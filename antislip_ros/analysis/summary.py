@@ -63,7 +63,7 @@ def _text(cells: list[list[str]], *, rule: bool, first_left: bool = False) -> st
 
     def line(row):
         return "  ".join(c.ljust(w) if first_left and i == 0 else c.rjust(w)
-                         for i, (c, w) in enumerate(zip(row, widths)))
+                         for i, (c, w) in enumerate(zip(row, widths, strict=True)))
     lines = [line(r) for r in cells]
     if rule:
         lines.insert(1, "  ".join("-" * w for w in widths))

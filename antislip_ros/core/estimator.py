@@ -1,4 +1,4 @@
-"""What a real wheel-slide protection device measures: creepage against an estimated reference speed.
+"""What real wheel-slide protection devices measure: creepage against an estimated reference speed.
 
 The device knows no true vehicle speed. It reads the four wheel angular speeds through its speed
 sensors (quantised to their resolution), takes as the vehicle reference speed the largest wheel
@@ -18,19 +18,21 @@ ESTIMATOR_SPECS = {
     "wheel_radius": q_specs("adaptive")["wheel_radius"],
     "speed_resolution": Spec(
         "m/s", 0.01, 0.0, 1.0,
-        "typical, no primary source: a phonic wheel of 90 teeth (80 to 100 usual) on a 0.46 m wheel "
-        "has a 32 mm pitch; timing the teeth that pass in one 10 ms period with a 1 MHz counter "
-        "resolves 1e-4 of the speed (0.003 m/s at 100 km/h), tooth-pitch tolerance of about 0.1 % "
-        "adds more; 0.01 m/s taken. 0 turns quantisation off",
+        "typical, no primary source: a phonic wheel of 90 teeth (80 to 100 usual) on a 0.46 m "
+        "wheel has a 32 mm pitch; timing the teeth that pass in one 10 ms period with a 1 MHz "
+        "counter resolves 1e-4 of the speed (0.003 m/s at 100 km/h), tooth-pitch tolerance of "
+        "about 0.1 % adds more; 0.01 m/s taken. 0 turns quantisation off",
         "quantum of the measured wheel peripheral speed"),
     "max_ref_decel": Spec(
         "m/s^2", 1.8, 0.5, 5.0,
-        "above the coach's largest braking deceleration (service 1.0 to 1.2 m/s^2, emergency about "
-        "1.5 m/s^2 without magnetic track brake, typical) so that a rolling wheel never falls below "
-        "the reference; when all wheels slide the reference errs by at most (1.8 - a) m/s^2",
+        "above the coach's largest braking deceleration (service 1.0 to 1.2 m/s^2, emergency "
+        "about 1.5 m/s^2 without magnetic track brake, typical) so that a rolling wheel never "
+        "falls below the reference; when all wheels slide the reference errs by at most "
+        "(1.8 - a) m/s^2",
         "fastest fall of the reference speed"),
     "min_speed": Spec("m/s", 0.5, 0.0, 5.0,
-                      "typical: devices stop acting near standstill, where creepage is ill-defined",
+                      "typical: devices stop acting near standstill, "
+                      "where creepage is ill-defined",
                       "reference speed below which creepage and angular acceleration read 0"),
     "acc_filter_time": Spec(
         "s", 0.02, 0.0, 1.0,
@@ -41,7 +43,7 @@ ESTIMATOR_SPECS = {
 
 
 class ReferenceSpeedEstimator:
-    """Per-axle creepage and angular acceleration from wheel speeds shaped ``shape = (..., axles)``."""
+    """Per-axle creepage and angular acceleration from wheel speeds of ``shape = (..., axles)``."""
 
     def __init__(self, wheel_radius: float, dt: float, shape,
                  speed_resolution: float = ESTIMATOR_SPECS["speed_resolution"].default,
@@ -49,7 +51,8 @@ class ReferenceSpeedEstimator:
                  min_speed: float = ESTIMATOR_SPECS["min_speed"].default,
                  acc_filter_time: float = ESTIMATOR_SPECS["acc_filter_time"].default):
         given = dict(wheel_radius=wheel_radius, speed_resolution=speed_resolution,
-                     max_ref_decel=max_ref_decel, min_speed=min_speed, acc_filter_time=acc_filter_time)
+                     max_ref_decel=max_ref_decel, min_speed=min_speed,
+                     acc_filter_time=acc_filter_time)
         for name, value in given.items():
             setattr(self, name, check(f"estimator.{name}", value, ESTIMATOR_SPECS[name]))
         self.dt = check("estimator.dt", dt, CONTROLLER_SPECS["dt"])
@@ -78,13 +81,15 @@ class ReferenceSpeedEstimator:
 
         A non-finite wheel speed gives NaN creepage and angular acceleration for that axle (the
         controller treats it as fail-safe), is left out of the reference, and restarts that axle's
-        filter at its next valid sample. With no valid wheel the reference falls at ``max_ref_decel``.
+        filter at its next valid sample. With no valid wheel the reference falls at
+        ``max_ref_decel``.
         """
         speed = self.measure(omega)
         valid = np.isfinite(speed)
         omega_q = speed / self.wheel_radius
         fastest = np.where(valid, speed, -np.inf).max(axis=-1)
-        self.v_ref = np.maximum(np.maximum(fastest, self.v_ref - self.max_ref_decel * self.dt), 0.0)
+        self.v_ref = np.maximum(np.maximum(fastest, self.v_ref - self.max_ref_decel * self.dt),
+                                0.0)
 
         known = valid & np.isfinite(self._omega)
         raw = np.where(known, omega_q - np.where(known, self._omega, 0.0), 0.0) / self.dt
@@ -95,4 +100,5 @@ class ReferenceSpeedEstimator:
         v_ref = np.where(moving, self.v_ref[..., None], 1.0)
         creepage = np.where(moving, (np.where(valid, speed, 0.0) - v_ref) / v_ref, 0.0)
         ang_acc = np.where(moving, self._acc, 0.0)
-        return (np.where(valid, creepage, np.nan), np.where(valid, ang_acc, np.nan), self.v_ref.copy())
+        return (np.where(valid, creepage, np.nan), np.where(valid, ang_acc, np.nan),
+                self.v_ref.copy())

@@ -40,8 +40,8 @@ class Spec:
 def check(name: str, value: object, spec: Spec) -> float:
     """Return ``value`` as float (or int) if it is a finite number inside ``spec``'s range."""
     if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ParameterError(
-            f"{name}: expected a number in {spec.range_text()}, got {type(value).__name__} {value!r}")
+        raise ParameterError(f"{name}: expected a number in {spec.range_text()}, "
+                             f"got {type(value).__name__} {value!r}")
     x = float(value)
     if not math.isfinite(x):
         raise ParameterError(f"{name}: {value!r} is not finite; allowed {spec.range_text()}")
@@ -53,7 +53,7 @@ def check(name: str, value: object, spec: Spec) -> float:
 
 
 def check_all(section: str, values: Mapping[str, object], specs: Mapping[str, Spec]) -> dict:
-    """Validate a mapping against ``specs``; unknown keys are errors. Missing keys take defaults."""
+    """Validate a mapping against ``specs``: unknown keys are errors, missing keys get defaults."""
     unknown = sorted(set(values) - set(specs))
     if unknown:
         raise ParameterError(

@@ -13,6 +13,7 @@ import copy
 import re
 from collections.abc import Mapping
 from dataclasses import dataclass, field
+from itertools import pairwise
 from pathlib import Path
 
 import yaml
@@ -28,47 +29,62 @@ DEFAULT_SCENARIO = Path(__file__).resolve().parent.parent / "scenarios" / "oil_s
 RUN_SPECS = {
     "v0": Spec("m/s", 22.22, 1.0, 70.0, "80 km/h; see the default scenario file for the choice",
                "speed when braking starts"),
-    "dt": Spec("s", 0.01, 1e-3, 0.1, "10 ms, a common WSP control period (typical)", "control period"),
+    "dt": Spec("s", 0.01, 1e-3, 0.1, "10 ms, a common WSP control period (typical)",
+               "control period"),
     "substeps": Spec("1", 2, 1, 50,
-                     "5 ms integration step: h*omega = 0.4 for the 13 Hz guidance mode (stable below 2); "
-                     "on the default stop every strategy's stopping distance agrees with 16 substeps "
-                     "to 0.1 m", "integration substeps per control period", integer=True),
+                     "5 ms integration step: h*omega = 0.4 for the 13 Hz guidance mode "
+                     "(stable below 2); on the default stop every strategy's stopping distance "
+                     "agrees with 16 substeps to 0.1 m", "integration substeps per control period",
+                     integer=True),
     "max_time": Spec("s", 120.0, 1.0, 1200.0, "far beyond any service stop from 250 km/h",
                      "simulated time after which a run ends without standstill"),
-    "seed": Spec("1", 1, 0, 2**31 - 1, "any", "seed of the tribology field and wheel-load fluctuation",
-                 integer=True),
+    "seed": Spec("1", 1, 0, 2**31 - 1, "any",
+                 "seed of the tribology field and wheel-load fluctuation", integer=True),
     "demand_pressure": Spec("Pa", 3.8 * BAR, 0.0, 6.0 * BAR, "full service braking, UIC 3.8 bar",
                             "brake demand as cylinder pressure"),
-    "demand_start": Spec("s", 0.0, 0.0, 60.0, "braking starts at once", "time of the brake demand step"),
+    "demand_start": Spec("s", 0.0, 0.0, 60.0, "braking starts at once",
+                         "time of the brake demand step"),
 }
 
 TRACK_SPECS = {
-    "start_m": Spec("m", -40.0, -1000.0, 0.0, "behind the rearmost axle at the start", "first grid point"),
-    "end_m": Spec("m", 800.0, 10.0, 20000.0, "beyond the longest expected stop", "last grid point"),
+    "start_m": Spec("m", -40.0, -1000.0, 0.0, "behind the rearmost axle at the start",
+                    "first grid point"),
+    "end_m": Spec("m", 800.0, 10.0, 20000.0, "beyond the longest expected stop",
+                  "last grid point"),
     "grid_step_m": Spec("m", 0.5, 0.01, 5.0,
-                        "a twentieth of the correlation length (patches are exact, not on the grid)",
+                        "a twentieth of the correlation length "
+                        "(patches are exact, not on the grid)",
                         "grid spacing of the random field and of the wheel-load fluctuation"),
     "correlation_length_m": Spec("m", 10.0, 0.1, 1000.0,
-                                 "typical: adhesion varies over tens of metres on nominally clean rail",
+                                 "typical: adhesion varies over tens of metres "
+                                 "on nominally clean rail",
                                  "correlation length of the random variation"),
     **{f"base_{k}": s for k, s in P_SPECS.items()},
-    "sigma_mu_0": Spec("1", 0.08, 0.0, 1.0, "typical scatter of dry-rail peak adhesion", "log-std of mu_0"),
+    "sigma_mu_0": Spec("1", 0.08, 0.0, 1.0, "typical scatter of dry-rail peak adhesion",
+                       "log-std of mu_0"),
     "sigma_k_A": Spec("1", 0.10, 0.0, 1.0, "typical", "log-std of k_A"),
     "sigma_k_S": Spec("1", 0.10, 0.0, 1.0, "typical", "log-std of k_S"),
     "sigma_A": Spec("1", 0.0, 0.0, 1.0, "held at the base value", "log-std of A"),
     "sigma_B": Spec("1", 0.0, 0.0, 1.0, "held at the base value", "log-std of B"),
 }
 
-_OIL = "no published oily set: Polach's wet shape with mu_0 lowered to give peak adhesion about 0.055"
+_OIL = ("no published oily set: Polach's wet shape with mu_0 lowered to give peak adhesion "
+        "about 0.055")
+_WET = "Polach (2005) wet set"
 PATCH_SPECS = {
-    "start_m": Spec("m", 100.0, -1000.0, 20000.0, "see the scenario file", "where the patch begins"),
+    "start_m": Spec("m", 100.0, -1000.0, 20000.0, "see the scenario file",
+                    "where the patch begins"),
     "length_m": Spec("m", 4.7, 0.01, 1000.0, "paper section 5: a 4.7 m oil spot", "patch length"),
-    "edge_m": Spec("m", 0.1, 0.0, 10.0, "typical smeared edge", "width of the linear transition at each end"),
-    "mu_0": Spec("1", 0.06, P_SPECS["mu_0"].lo, P_SPECS["mu_0"].hi, _OIL, P_SPECS["mu_0"].description),
-    "k_A": Spec("1", 0.30, P_SPECS["k_A"].lo, P_SPECS["k_A"].hi, "Polach (2005) wet set", P_SPECS["k_A"].description),
-    "k_S": Spec("1", 0.10, P_SPECS["k_S"].lo, P_SPECS["k_S"].hi, "Polach (2005) wet set", P_SPECS["k_S"].description),
-    "A": Spec("1", 0.40, P_SPECS["A"].lo, P_SPECS["A"].hi, "Polach (2005) wet set", P_SPECS["A"].description),
-    "B": Spec("s/m", 0.20, P_SPECS["B"].lo, P_SPECS["B"].hi, "Polach (2005) wet set", P_SPECS["B"].description),
+    "edge_m": Spec("m", 0.1, 0.0, 10.0, "typical smeared edge",
+                   "width of the linear transition at each end"),
+    "mu_0": Spec("1", 0.06, P_SPECS["mu_0"].lo, P_SPECS["mu_0"].hi, _OIL,
+                 P_SPECS["mu_0"].description),
+    "k_A": Spec("1", 0.30, P_SPECS["k_A"].lo, P_SPECS["k_A"].hi, _WET,
+                P_SPECS["k_A"].description),
+    "k_S": Spec("1", 0.10, P_SPECS["k_S"].lo, P_SPECS["k_S"].hi, _WET,
+                P_SPECS["k_S"].description),
+    "A": Spec("1", 0.40, P_SPECS["A"].lo, P_SPECS["A"].hi, _WET, P_SPECS["A"].description),
+    "B": Spec("s/m", 0.20, P_SPECS["B"].lo, P_SPECS["B"].hi, _WET, P_SPECS["B"].description),
 }
 
 SECTIONS = {
@@ -113,7 +129,8 @@ class Scenario:
         if data is None:
             data = {}
         if not isinstance(data, Mapping):
-            raise ParameterError(f"scenario: expected a mapping of sections, got {type(data).__name__}")
+            raise ParameterError(
+                f"scenario: expected a mapping of sections, got {type(data).__name__}")
         allowed = set(SECTIONS) | {"patches", "coupler", "control"}
         unknown = sorted(set(data) - allowed)
         if unknown:
@@ -205,7 +222,8 @@ def _patches(items) -> tuple:
         item = dict(_mapping(f"patches[{i}]", item))
         name = item.pop("name", f"patch {i}")
         if not isinstance(name, str):
-            raise ParameterError(f"patches[{i}].name: expected a string, got {type(name).__name__} {name!r}")
+            raise ParameterError(f"patches[{i}].name: expected a string, "
+                                 f"got {type(name).__name__} {name!r}")
         patch = check_all(f"patches[{i}]", item, PATCH_SPECS)
         out.append({"name": name, **patch})
     return tuple(out)
@@ -215,13 +233,14 @@ def _coupler(value) -> dict:
     value = dict(_mapping("coupler", value))
     unknown = sorted(set(value) - {"time_s", "force_N"})
     if unknown:
-        raise ParameterError(f"coupler: unknown key(s) {', '.join(unknown)}; allowed: force_N, time_s")
+        raise ParameterError(
+            f"coupler: unknown key(s) {', '.join(unknown)}; allowed: force_N, time_s")
     times, forces = value.get("time_s", []), value.get("force_N", [])
     if not isinstance(times, list) or not isinstance(forces, list) or len(times) != len(forces):
         raise ParameterError("coupler: time_s and force_N must be lists of equal length")
     times = [check(f"coupler.time_s[{i}]", t, _COUPLER_TIME) for i, t in enumerate(times)]
     forces = [check(f"coupler.force_N[{i}]", f, _COUPLER_FORCE) for i, f in enumerate(forces)]
-    if any(b <= a for a, b in zip(times, times[1:])):
+    if any(b <= a for a, b in pairwise(times)):
         raise ParameterError("coupler.time_s: must increase strictly")
     return {"time_s": times, "force_N": forces}
 

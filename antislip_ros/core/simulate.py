@@ -81,7 +81,7 @@ def kpi_rows(acc: KpiAccumulator, scenario: Scenario, seeds, clean_distance=None
     """The KPIs of ``acc`` labelled with strategy, measurement and seed."""
     rows = acc.result({"strategy": scenario.strategy,
                        "measurement": scenario.control["measurement"]}, clean_distance)
-    for row, seed in zip(rows, seeds):
+    for row, seed in zip(rows, seeds, strict=True):
         row["seed"] = seed
     return rows
 

@@ -166,4 +166,4 @@ class CommandGate:
         return {n: ({"n": len(lat), "median": float(1e3 * np.median(lat)),
                      "p99": float(1e3 * np.percentile(lat, 99)), "max": float(1e3 * np.max(lat))}
                     if lat else {"n": 0})
-                for n, lat in zip(contract.AXLE_NAMES, self.latency)}
+                for n, lat in zip(contract.AXLE_NAMES, self.latency, strict=True)}

@@ -100,7 +100,8 @@ class Realtime(Lockstep):
         out["period_jitter_p99_ms"] = float(1e3 * np.percentile(np.abs(period - self.dt), 99))
         out["start_lateness_p99_ms"] = float(1e3 * np.percentile(starts - ticks, 99))
         out["tick_lateness_p99_ms"] = float(1e3 * np.percentile(tick_late, 99))
-        out["missed_deadlines"] = {n: int(m) for n, m in zip(contract.AXLE_NAMES, gate.missed)}
+        out["missed_deadlines"] = {n: int(m) for n, m in zip(contract.AXLE_NAMES, gate.missed,
+                                                              strict=True)}
         out["latency_ms"] = gate.latency_report()
         return out
 

@@ -42,7 +42,7 @@ class PlantTopics:
         self.clock = StepOutput(node, contract.CLOCK, message_class(contract.CLOCK)())
         self.demand = StepOutput(node, contract.BRAKE_DEMAND, _pressure())
         self.cylinders = [StepOutput(node, contract.CYLINDER, _pressure(n), a)
-                          for a, n in zip(contract.AXLES, names)]
+                          for a, n in zip(contract.AXLES, names, strict=True)]
         self.diagnostics = StepOutput(node, contract.DIAGNOSTICS,
                                       _vector(contract.diagnostic_channels(), ("position",)))
         self.outputs = [self.slip, self.joint, self.peak, self.clock, self.demand,
@@ -62,7 +62,7 @@ class PlantTopics:
                                      (obs.creepage[0], obs.ang_acc[0], p_h)),
                                     (self.joint, ("velocity", "effort"), (obs.omega[0], p_h))):
             out.set_stamp(t_ns)
-            for field, value in zip(fields, values):
+            for field, value in zip(fields, values, strict=True):
                 out.view(field)[:] = value
         self.slip.send()
         self._late = []
