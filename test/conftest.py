@@ -1,29 +1,20 @@
 """Shared fixtures: every test that talks DDS gets a ROS domain of its own, on loopback only."""
 from __future__ import annotations
 
-import itertools
-import os
-from pathlib import Path
-
 import pytest
 
-REPO = Path(__file__).resolve().parents[1]
-_counter = itertools.count()
+from ros_domain import REPO, NoFreeDomain, ros_environment
 
-
-def next_domain_id() -> int:
-    """A domain id in 1..100, different for successive tests of this process and, very likely,
-    from tests of other processes (derived from the pid)."""
-    return 1 + (os.getpid() * 31 + next(_counter)) % 100
+__all__ = ["REPO", "ros_env"]
 
 
 @pytest.fixture
-def ros_env(monkeypatch) -> dict:
-    """The environment of a test's ROS processes (also set in this process for in-process rclpy):
-    its own ROS_DOMAIN_ID, ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST, this checkout importable."""
-    monkeypatch.setenv("ROS_DOMAIN_ID", str(next_domain_id()))
-    monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-    monkeypatch.delenv("ROS_STATIC_PEERS", raising=False)
-    monkeypatch.setenv("PYTHONPATH", os.pathsep.join(filter(None, [str(REPO), os.environ.get("PYTHONPATH")])))
-    monkeypatch.setenv("PYTHONUNBUFFERED", "1")
-    return dict(os.environ)
+def ros_env() -> dict:
+    """The environment of a test's ROS processes, also set in this process for in-process rclpy:
+    a ROS_DOMAIN_ID held under a machine-wide lock for the test (see ros_domain.py),
+    ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST, no ROS_STATIC_PEERS, this checkout importable."""
+    try:
+        with ros_environment() as env:
+            yield env
+    except NoFreeDomain as exc:
+        pytest.fail(str(exc), pytrace=False)

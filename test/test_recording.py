@@ -25,8 +25,7 @@ from rosbags.typesys import Stores, get_typestore
 from antislip_ros.recording import BagWriter, RecordingError, decode_run_info, run_info, schemas
 from antislip_ros.recording.recover import recover
 from antislip_ros.recording.metadata import qos_entry
-from test_recording_helpers import (REPO, go, ros_env, start_publisher, start_recorder,
-                                    wait_for_line)
+from test_recording_helpers import REPO, go, start_publisher, start_recorder, wait_for_line
 
 
 QOS = {"history": "keep_last", "depth": 10, "reliability": "reliable", "durability": "volatile"}
@@ -211,9 +210,9 @@ FILL_DISK = textwrap.dedent("""
 """).replace("{QOS!r}", repr(QOS))
 
 
-def test_full_disk_stops_the_recording_at_once(tmp_path):
+def test_full_disk_stops_the_recording_at_once(ros_env, tmp_path):
     bag = tmp_path / "full"
-    proc = subprocess.run([sys.executable, "-c", FILL_DISK, str(bag)], env=ros_env(),
+    proc = subprocess.run([sys.executable, "-c", FILL_DISK, str(bag)], env=ros_env,
                           cwd=REPO, capture_output=True, text=True, timeout=60)
     assert proc.returncode == 3, proc.stdout + proc.stderr
     assert "File too large" in proc.stdout and "recording stops here" in proc.stdout
@@ -225,10 +224,9 @@ def test_full_disk_stops_the_recording_at_once(tmp_path):
     assert 0 < len(found) <= written
 
 
-def test_recorder_node_records_every_message_published(tmp_path):
-    env = ros_env()
-    rec = start_recorder(tmp_path, "node", env)
-    pub = start_publisher(200, 0.002, env)
+def test_recorder_node_records_every_message_published(ros_env, tmp_path):
+    rec = start_recorder(tmp_path, "node", ros_env)
+    pub = start_publisher(200, 0.002, ros_env)
     try:
         wait_for_line(rec, "matched the publishers")
         wait_for_line(pub, "matched")
@@ -263,10 +261,9 @@ def _file_size_limit():
     resource.setrlimit(resource.RLIMIT_FSIZE, (300_000, 300_000))
 
 
-def test_recorder_exits_at_once_when_the_disk_fills(tmp_path):
-    env = ros_env()
-    rec = start_recorder(tmp_path, "full", env, preexec_fn=_file_size_limit)
-    pub = start_publisher(5000, 0.0005, env)
+def test_recorder_exits_at_once_when_the_disk_fills(ros_env, tmp_path):
+    rec = start_recorder(tmp_path, "full", ros_env, preexec_fn=_file_size_limit)
+    pub = start_publisher(5000, 0.0005, ros_env)
     try:
         wait_for_line(rec, "matched the publishers")
         wait_for_line(pub, "matched")
@@ -282,19 +279,18 @@ def test_recorder_exits_at_once_when_the_disk_fills(tmp_path):
     assert took < 2.5  # 5000 messages take 2.5 s to publish: it stopped while they came in
 
 
-def test_recorder_refuses_an_unwritable_path(tmp_path):
+def test_recorder_refuses_an_unwritable_path(ros_env, tmp_path):
     blocker = tmp_path / "a_file"
     blocker.write_text("x")
-    rec = start_recorder(blocker, "bag", ros_env())
+    rec = start_recorder(blocker, "bag", ros_env)
     log, _ = rec.communicate(timeout=60)
     assert rec.returncode == 1
     assert f"cannot record into {blocker / 'bag'}" in log
 
 
-def test_sigkill_loses_at_most_the_last_second_and_recover_repairs(tmp_path):
-    env = ros_env()
-    rec = start_recorder(tmp_path, "killed", env)
-    pub = start_publisher(3000, 0.001, env)
+def test_sigkill_loses_at_most_the_last_second_and_recover_repairs(ros_env, tmp_path):
+    rec = start_recorder(tmp_path, "killed", ros_env)
+    pub = start_publisher(3000, 0.001, ros_env)
     try:
         wait_for_line(rec, "matched the publishers")
         wait_for_line(pub, "matched")
@@ -360,8 +356,8 @@ def test_recover_a_file_cut_mid_chunk(tmp_path):
             [float(i) for i in range(n)]
 
 
-def test_sigterm_finishes_the_bag(tmp_path):
-    rec = start_recorder(tmp_path, "term", ros_env())
+def test_sigterm_finishes_the_bag(ros_env, tmp_path):
+    rec = start_recorder(tmp_path, "term", ros_env)
     wait_for_line(rec, "recording 3 topics")
     rec.send_signal(signal.SIGTERM)
     log, _ = rec.communicate(timeout=30)

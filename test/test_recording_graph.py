@@ -2,7 +2,6 @@
 gives the KPIs of the same run computed in process."""
 from __future__ import annotations
 
-import os
 import tempfile
 from pathlib import Path
 
@@ -12,7 +11,7 @@ from antislip_ros.core.scenario import load_scenario
 from antislip_ros.core.simulate import simulate
 from antislip_ros.graph import start_graph, wait_graph
 from msg_defs import contract
-from test_recording_helpers import ros_env
+from ros_domain import ros_environment
 
 SCENARIO = load_scenario(None).replace(run={"max_time": 18.0})  # all four axles over the oil spot
 
@@ -20,19 +19,10 @@ SCENARIO = load_scenario(None).replace(run={"max_time": 18.0})  # all four axles
 @pytest.fixture(scope="module")
 def recorded_run(tmp_path_factory):
     out = tmp_path_factory.mktemp("graph")
-    env = ros_env()
-    saved = {k: os.environ.get(k) for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")}
-    os.environ.update({k: env[k] for k in saved})
-    try:
-        with tempfile.TemporaryDirectory() as work, open(out / "graph.log", "w") as log:
-            run = start_graph(SCENARIO, Path(work), record_dir=str(out), output=log)
-            plant_report = wait_graph(run)
-    finally:
-        for k, v in saved.items():
-            if v is None:
-                os.environ.pop(k, None)
-            else:
-                os.environ[k] = v
+    with ros_environment(), tempfile.TemporaryDirectory() as work, \
+            open(out / "graph.log", "w") as log:
+        run = start_graph(SCENARIO, Path(work), record_dir=str(out), output=log)
+        plant_report = wait_graph(run)
     assert plant_report is not None, (out / "graph.log").read_text()[-3000:]
     bags = [p for p in out.iterdir() if p.is_dir()]
     assert len(bags) == 1, (out / "graph.log").read_text()[-3000:]

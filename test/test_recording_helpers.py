@@ -1,11 +1,9 @@
 """Processes for the recording tests: a small rclpy publisher and the recorder on chosen topics.
 
-Each test gets its own ROS_DOMAIN_ID and stays on localhost.
+Each test gets its own ROS_DOMAIN_ID and stays on localhost: the ``ros_env`` fixture (conftest).
 """
 from __future__ import annotations
 
-import itertools
-import os
 import subprocess
 import sys
 import textwrap
@@ -13,17 +11,6 @@ import threading
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
-_domains = itertools.count()
-
-
-def ros_env() -> dict:
-    """Environment of one test's processes: a domain of its own, loopback discovery only."""
-    env = dict(os.environ)
-    env["ROS_DOMAIN_ID"] = str(120 + (os.getpid() * 13 + next(_domains)) % 100)
-    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-    env["PYTHONPATH"] = os.pathsep.join(filter(None, [str(REPO), env.get("PYTHONPATH", "")]))
-    env["PYTHONUNBUFFERED"] = "1"
-    return env
 
 
 # Topics of the test publisher: name, type, QoS keyword arguments.

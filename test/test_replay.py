@@ -11,7 +11,7 @@ from rosbags.typesys import Stores, get_typestore
 
 from antislip_ros.analysis.replay import schedule
 from antislip_ros.recording import BagWriter
-from test_recording_helpers import REPO, ros_env, wait_for_line
+from test_recording_helpers import REPO, wait_for_line
 
 STORE = get_typestore(Stores.ROS2_KILTED)
 T = STORE.types
@@ -100,8 +100,7 @@ REPLAY = textwrap.dedent("""
 """)
 
 
-def _replay(bag, *options):
-    env = ros_env()
+def _replay(bag, env, *options):
     listener = subprocess.Popen([sys.executable, "-c", LISTENER, str(N)], env=env, cwd=REPO,
                                 stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     try:
@@ -126,8 +125,8 @@ def _interval(got) -> float:
     return (times[-1] - times[0]) / (len(times) - 1)
 
 
-def test_replay_in_log_timing_republishes_values_and_clock(bag):
-    got, out = _replay(bag, "--rate", "2")
+def test_replay_in_log_timing_republishes_values_and_clock(bag, ros_env):
+    got, out = _replay(bag, ros_env, "--rate", "2")
     assert [v for v, _ in got["/a"]] == [1.5 * i for i in range(N)]
     assert got["/clock"] == [5_000_000_000 + i * SIM_STEP_NS for i in range(N)]
     assert got["/latched"] == ["field"]
@@ -137,15 +136,15 @@ def test_replay_in_log_timing_republishes_values_and_clock(bag):
     assert "replayed 201 messages of 3 topics" in out
 
 
-def test_replay_in_sim_timing_paces_by_the_recorded_clock(bag):
-    got, _ = _replay(bag, "--timing", "sim", "--rate", "4", "--topics", "/a")
+def test_replay_in_sim_timing_paces_by_the_recorded_clock(bag, ros_env):
+    got, _ = _replay(bag, ros_env, "--timing", "sim", "--rate", "4", "--topics", "/a")
     assert [v for v, _ in got["/a"]] == [1.5 * i for i in range(N)]
     assert got["/clock"] == []  # only the named topics are published
     expected = SIM_STEP_NS / 1e9 / 4
     assert abs(_interval(got) - expected) < 0.25 * expected
 
 
-def test_replay_of_an_unknown_topic_is_refused(bag):
+def test_replay_of_an_unknown_topic_is_refused(bag, ros_env):
     proc = subprocess.run([sys.executable, "-c", REPLAY, str(bag), "--topics", "/nope"],
-                          env=ros_env(), cwd=REPO, capture_output=True, text=True, timeout=60)
+                          env=ros_env, cwd=REPO, capture_output=True, text=True, timeout=60)
     assert proc.returncode == 1 and "not in" in proc.stdout and "/nope" in proc.stdout
