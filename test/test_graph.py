@@ -13,12 +13,14 @@ import numpy as np
 import pytest
 import yaml
 
+import timeouts
 from antislip_ros import graph
 from antislip_ros.core.scenario import load_scenario
 from antislip_ros.core.simulate import simulate
 from test_graph_helpers import (BAD_COMMANDS, EXAMPLE, EXPECTED_REJECTS, alive, descendants,
-                                short_scenario)
+                                short_scenario, wait_graph_within)
 
+DISCOVERY = ("--discovery-timeout", str(timeouts.MATCH))
 COMPARED = ("x", "v", "omega", "creepage", "ang_acc", "p_cyl", "locked", "p_cmd", "p_h")
 
 
@@ -36,8 +38,8 @@ def _run(tmp_path, scenario, log_name="graph.log", **options):
     work.mkdir()
     with open(tmp_path / log_name, "w") as log:
         run = graph.start_graph(scenario, work, params_files=extra, output=log,
-                                discovery_timeout=60.0, **options)
-        report = graph.wait_graph(run)
+                                discovery_timeout=timeouts.MATCH, **options)
+        report = wait_graph_within(run, timeouts.RUN, tmp_path / log_name)
     text = (tmp_path / log_name).read_text()
     assert report is not None, text[-3000:]
     return report, dict(np.load(trace)), text
@@ -59,14 +61,14 @@ def _assert_close(a, b, where="kpi"):
         assert a == b, where
 
 
-def _cli(*args, env, timeout=240):
-    return subprocess.run([sys.executable, "-m", "antislip_ros.cli", *args], env=env, timeout=timeout,
-                          capture_output=True, text=True)
+def _cli(*args, env, timeout=timeouts.RUN):
+    return subprocess.run([sys.executable, "-m", "antislip_ros.cli", *args], env=env,
+                          timeout=timeout, capture_output=True, text=True)
 
 
 def test_lockstep_equals_the_core_and_repeats(ros_env, tmp_path):
     path = short_scenario(tmp_path)
-    done = _cli("run", str(path), "--json", "--no-record", env=ros_env)
+    done = _cli("run", str(path), "--json", "--no-record", *DISCOVERY, env=ros_env)
     assert done.returncode == 0, done.stderr[-3000:]
     graph_kpi = json.loads(done.stdout.strip().splitlines()[-1])
     core_kpi = json.loads(_cli("simulate", str(path), "--json", env=ros_env).stdout.strip().splitlines()[-1])
@@ -122,13 +124,13 @@ def test_killed_controller_goes_failsafe_and_the_run_completes(ros_env, tmp_path
                                     params_files=[_plant_params(tmp_path, trace_file=str(trace_file),
                                                                 settle_time=2.0)])
             victim = next(c for c in run.children if c.name == "axle_controller_3")
-            deadline = time.monotonic() + 90
+            deadline = time.monotonic() + timeouts.RUN
             while latest[0] < 1.5e9 and time.monotonic() < deadline:
                 executor.spin_once(timeout_sec=0.05)
             assert latest[0] >= 1.5e9, (latest, node.count_publishers(contract.COMMAND.for_axle(3)),
                                         (tmp_path / "graph.log").read_text()[-3000:])
             victim.proc.kill()
-            report = graph.wait_graph(run)
+            report = wait_graph_within(run, timeouts.RUN, tmp_path / "graph.log")
     finally:
         node.destroy_node()
         rclpy.shutdown()
@@ -225,7 +227,7 @@ def test_external_example_controller_serves_axle_2(ros_env, tmp_path, mode):
                                env=ros_env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     try:
         report, trace, _ = _run(tmp_path, scenario, mode=mode, external=(2,))
-        assert outside.wait(timeout=20) == 0  # it exits on /run/end
+        assert outside.wait(timeout=timeouts.EXIT) == 0  # it exits on /run/end
     finally:
         outside.kill()
     assert report["failsafe_events"] == []
@@ -254,7 +256,7 @@ def test_stopping_antislip_run_leaves_no_process(ros_env, tmp_path, sig):
                              "--no-record"], env=ros_env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             text=True)
     try:
-        deadline = time.monotonic() + 60
+        deadline = time.monotonic() + timeouts.MATCH
         kids = set()
         while time.monotonic() < deadline and len(kids) < 7:
             time.sleep(0.5)
@@ -262,8 +264,8 @@ def test_stopping_antislip_run_leaves_no_process(ros_env, tmp_path, sig):
         assert len(kids) >= 7, f"only {len(kids)} processes started"
         time.sleep(3.0)
         proc.send_signal(sig)
-        proc.wait(timeout=30)
-        deadline = time.monotonic() + 20
+        proc.wait(timeout=timeouts.EXIT)
+        deadline = time.monotonic() + timeouts.EXIT
         while time.monotonic() < deadline and any(alive(p) for p in kids):
             time.sleep(0.2)
         assert not [p for p in kids if alive(p)]

@@ -8,6 +8,7 @@ from __future__ import annotations
 import math
 import os
 import sys
+import time
 from pathlib import Path
 
 import yaml
@@ -40,6 +41,28 @@ def short_scenario(directory: Path, **run) -> Path:
     path = directory / "short.yaml"
     path.write_text(yaml.safe_dump(data))
     return path
+
+
+def wait_graph_within(run, timeout: float, log: Path | None = None) -> dict | None:
+    """:func:`antislip_ros.graph.wait_graph`, but once the run has taken ``timeout`` seconds of
+    wall time it is stopped and the test fails, naming the processes still running and quoting
+    the end of ``log``: a hung run fails its test instead of hanging it."""
+    from antislip_ros import graph
+
+    deadline = time.monotonic() + timeout
+    hung = []
+
+    def too_late() -> bool:
+        if time.monotonic() <= deadline:
+            return False
+        hung.extend(c.name for c in run.children if c.proc.poll() is None)
+        return True
+
+    report = graph.wait_graph(run, stop_requested=too_late)
+    if hung:
+        raise AssertionError(f"the graph run took longer than {timeout:g} s; still running: "
+                             f"{', '.join(hung)}\n" + (log.read_text()[-3000:] if log else ""))
+    return report
 
 
 def descendants(pid: int) -> set[int]:

@@ -14,6 +14,8 @@ from pathlib import Path
 
 import pytest
 
+import timeouts
+
 pytest.importorskip("colcon_core", reason="colcon is not installed")
 pytest.importorskip("colcon_ros", reason="colcon-ros (ament_python builds) is not installed")
 
@@ -64,7 +66,8 @@ def prefix(tmp_path_factory) -> Path:
     cmd = [sys.executable, "-c", COLCON, "--log-base", str(ws / "log"), "build",
            "--base-paths", str(ws / "src"), "--build-base", str(ws / "build"),
            "--install-base", str(ws / "install")]
-    done = subprocess.run(cmd, cwd=ws, env=env, capture_output=True, text=True, timeout=600)
+    done = subprocess.run(cmd, cwd=ws, env=env, capture_output=True, text=True,
+                          timeout=timeouts.BUILD)
     assert done.returncode == 0, f"colcon build failed:\n{done.stdout}\n{done.stderr}"
     return ws / "install" / PACKAGE
 
@@ -137,10 +140,11 @@ def test_installed_antislip_command_starts(ament_env):
         p for p in (str(site), os.environ.get("PYTHONPATH", "")) if p))
     where = subprocess.run(
         [sys.executable, "-c", "import antislip_ros; print(antislip_ros.__file__)"],
-        cwd=ament_env, env=env, capture_output=True, text=True, timeout=60)
+        cwd=ament_env, env=env, capture_output=True, text=True, timeout=timeouts.COMMAND)
     assert where.returncode == 0, where.stderr
     assert Path(where.stdout.strip()).is_relative_to(ament_env)
     done = subprocess.run([str(ros2run_executable(PACKAGE, "antislip")), "--help"],
-                          cwd=ament_env, env=env, capture_output=True, text=True, timeout=60)
+                          cwd=ament_env, env=env, capture_output=True, text=True,
+                          timeout=timeouts.COMMAND)
     assert done.returncode == 0, done.stderr
     assert "usage" in done.stdout.lower()

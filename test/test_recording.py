@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import timeouts
 import yaml
 from mcap.exceptions import EndOfFile
 from mcap.reader import make_reader
@@ -213,7 +214,7 @@ FILL_DISK = textwrap.dedent("""
 def test_full_disk_stops_the_recording_at_once(ros_env, tmp_path):
     bag = tmp_path / "full"
     proc = subprocess.run([sys.executable, "-c", FILL_DISK, str(bag)], env=ros_env,
-                          cwd=REPO, capture_output=True, text=True, timeout=60)
+                          cwd=REPO, capture_output=True, text=True, timeout=timeouts.COMMAND)
     assert proc.returncode == 3, proc.stdout + proc.stderr
     assert "File too large" in proc.stdout and "recording stops here" in proc.stdout
     written = int(proc.stdout.split()[2])
@@ -231,11 +232,11 @@ def test_recorder_node_records_every_message_published(ros_env, tmp_path):
         wait_for_line(rec, "matched the publishers")
         wait_for_line(pub, "matched")
         go(pub)
-        out, _ = pub.communicate(timeout=60)
+        out, _ = pub.communicate(timeout=timeouts.RUN)
         assert pub.returncode == 0, out
     finally:
         rec.send_signal(signal.SIGINT)
-        log, _ = rec.communicate(timeout=30)
+        log, _ = rec.communicate(timeout=timeouts.EXIT)
     assert rec.returncode == 0, log
     bag = tmp_path / "node"
     with Reader(bag) as r:
@@ -269,7 +270,7 @@ def test_recorder_exits_at_once_when_the_disk_fills(ros_env, tmp_path):
         wait_for_line(pub, "matched")
         go(pub)
         started = time.monotonic()
-        log, _ = rec.communicate(timeout=30)
+        log, _ = rec.communicate(timeout=timeouts.RUN)
         took = time.monotonic() - started
     finally:
         pub.kill()
@@ -283,7 +284,7 @@ def test_recorder_refuses_an_unwritable_path(ros_env, tmp_path):
     blocker = tmp_path / "a_file"
     blocker.write_text("x")
     rec = start_recorder(blocker, "bag", ros_env)
-    log, _ = rec.communicate(timeout=60)
+    log, _ = rec.communicate(timeout=timeouts.COMMAND)
     assert rec.returncode == 1
     assert f"cannot record into {blocker / 'bag'}" in log
 
@@ -295,10 +296,10 @@ def test_sigkill_loses_at_most_the_last_second_and_recover_repairs(ros_env, tmp_
         wait_for_line(rec, "matched the publishers")
         wait_for_line(pub, "matched")
         go(pub)
-        lines = wait_for_line(pub, "published 1500", timeout=60)
+        lines = wait_for_line(pub, "published 1500", timeout=timeouts.RUN)
         killed_ns = time.time_ns()
         rec.send_signal(signal.SIGKILL)
-        rec.wait(timeout=10)
+        rec.wait(timeout=timeouts.EXIT)
     finally:
         pub.kill()
         pub.communicate()
@@ -360,7 +361,7 @@ def test_sigterm_finishes_the_bag(ros_env, tmp_path):
     rec = start_recorder(tmp_path, "term", ros_env)
     wait_for_line(rec, "recording 3 topics")
     rec.send_signal(signal.SIGTERM)
-    log, _ = rec.communicate(timeout=30)
+    log, _ = rec.communicate(timeout=timeouts.EXIT)
     assert rec.returncode == 0, log
     with Reader(tmp_path / "term") as r:
         assert sorted(c.topic for c in r.connections) == ["/a", "/latched", "/p"]

@@ -6,12 +6,14 @@ import tempfile
 from pathlib import Path
 
 import pytest
+import timeouts
 from antislip_ros.analysis import bag_reader, report
 from antislip_ros.core.scenario import load_scenario
 from antislip_ros.core.simulate import simulate
-from antislip_ros.graph import start_graph, wait_graph
+from antislip_ros.graph import start_graph
 from msg_defs import contract
 from ros_domain import ros_environment
+from test_graph_helpers import wait_graph_within
 
 SCENARIO = load_scenario(None).replace(run={"max_time": 18.0})  # all four axles over the oil spot
 
@@ -21,8 +23,9 @@ def recorded_run(tmp_path_factory):
     out = tmp_path_factory.mktemp("graph")
     with ros_environment(), tempfile.TemporaryDirectory() as work, \
             open(out / "graph.log", "w") as log:
-        run = start_graph(SCENARIO, Path(work), record_dir=str(out), output=log)
-        plant_report = wait_graph(run)
+        run = start_graph(SCENARIO, Path(work), record_dir=str(out), output=log,
+                          discovery_timeout=timeouts.MATCH)
+        plant_report = wait_graph_within(run, timeouts.RUN, out / "graph.log")
     assert plant_report is not None, (out / "graph.log").read_text()[-3000:]
     bags = [p for p in out.iterdir() if p.is_dir()]
     assert len(bags) == 1, (out / "graph.log").read_text()[-3000:]

@@ -10,6 +10,8 @@ import textwrap
 import threading
 from pathlib import Path
 
+import timeouts
+
 REPO = Path(__file__).resolve().parents[1]
 
 
@@ -47,7 +49,7 @@ PUBLISHER = textwrap.dedent("""
     latched.publish(String(data="scenario-42"))
     pub_a = node.create_publisher(Float64, "/a", QoSProfile(depth=50))
     pub_p = node.create_publisher(FluidPressure, "/p", QoSProfile(depth=50))
-    deadline = time.monotonic() + 20
+    deadline = time.monotonic() + {match_s}
     while pub_a.get_subscription_count() < 1 or pub_p.get_subscription_count() < 1:
         if time.monotonic() > deadline:
             sys.exit("no subscriber")
@@ -86,12 +88,14 @@ def start_recorder(out_dir: Path, bag_name: str, env: dict, *params: str,
 
 def start_publisher(n: int, period: float, env: dict) -> subprocess.Popen:
     """Publishes ``n`` messages on /a and /p every ``period`` s after a line on its stdin."""
-    return subprocess.Popen([sys.executable, "-c", PUBLISHER, str(n), str(period)],
+    script = PUBLISHER.replace("{match_s}", repr(timeouts.MATCH))
+    return subprocess.Popen([sys.executable, "-c", script, str(n), str(period)],
                             env=env, cwd=REPO, stdin=subprocess.PIPE, stdout=subprocess.PIPE,
                             stderr=subprocess.STDOUT, text=True)
 
 
-def wait_for_line(proc: subprocess.Popen, text: str, timeout: float = 30.0) -> list[str]:
+def wait_for_line(proc: subprocess.Popen, text: str,
+                  timeout: float = timeouts.MATCH) -> list[str]:
     """Read ``proc``'s output until a line containing ``text``; the lines read."""
     lines: list[str] = []
     done = threading.Event()

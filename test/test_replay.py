@@ -7,6 +7,7 @@ import sys
 import textwrap
 
 import pytest
+import timeouts
 from rosbags.typesys import Stores, get_typestore
 
 from antislip_ros.analysis.replay import schedule
@@ -72,8 +73,11 @@ LISTENER = textwrap.dedent("""
     rclpy.init()
     node = rclpy.create_node("listener")
     got = {"/a": [], "/clock": [], "/latched": [], "/rosout_replayed": []}
+    # the time the player wrote the message (its DDS source timestamp), not when this process,
+    # which a loaded machine may hold up, took it
     node.create_subscription(Float64, "/a",
-        lambda m: got["/a"].append((m.data, time.monotonic())), QoSProfile(depth=100))
+        lambda m, info: got["/a"].append((m.data, info["source_timestamp"] * 1e-9)),
+        QoSProfile(depth=100))
     node.create_subscription(Clock, "/clock",
         lambda m: got["/clock"].append(m.clock.sec * 10**9 + m.clock.nanosec), QoSProfile(depth=100))
     node.create_subscription(String, "/latched", lambda m: got["/latched"].append(m.data),
@@ -82,7 +86,7 @@ LISTENER = textwrap.dedent("""
         lambda m: got["/rosout_replayed"].append(m.msg) if m.name == "n" else None,
         QoSProfile(depth=100))
     print("listening", flush=True)
-    end = time.monotonic() + 30
+    end = time.monotonic() + float(sys.argv[2])
     while len(got["/a"]) < n and time.monotonic() < end:
         rclpy.spin_once(node, timeout_sec=0.05)
     t_end = time.monotonic() + 0.3
@@ -101,14 +105,15 @@ REPLAY = textwrap.dedent("""
 
 
 def _replay(bag, env, *options):
-    listener = subprocess.Popen([sys.executable, "-c", LISTENER, str(N)], env=env, cwd=REPO,
+    listener = subprocess.Popen([sys.executable, "-c", LISTENER, str(N), str(timeouts.RUN)],
+                                env=env, cwd=REPO,
                                 stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     try:
         wait_for_line(listener, "listening")
         player = subprocess.run([sys.executable, "-c", REPLAY, str(bag), "--delay", "1.0",
-                                 "--wait-subscribers", "30", *options], env=env, cwd=REPO, capture_output=True, text=True,
-                                timeout=60)
-        out, _ = listener.communicate(timeout=60)
+                                 "--wait-subscribers", str(timeouts.MATCH), *options], env=env,
+                                cwd=REPO, capture_output=True, text=True, timeout=timeouts.RUN)
+        out, _ = listener.communicate(timeout=timeouts.RUN)
     finally:
         listener.kill()
     assert player.returncode == 0, player.stdout + player.stderr
@@ -120,7 +125,7 @@ SKIP = 10  # the first messages may arrive in a burst while discovery completes
 
 
 def _interval(got) -> float:
-    """Mean spacing of the received /a messages after the first ``SKIP`` [s]."""
+    """Mean spacing of the sending of the /a messages after the first ``SKIP`` [s]."""
     times = [t for _, t in got["/a"]][SKIP:]
     return (times[-1] - times[0]) / (len(times) - 1)
 
@@ -146,5 +151,6 @@ def test_replay_in_sim_timing_paces_by_the_recorded_clock(bag, ros_env):
 
 def test_replay_of_an_unknown_topic_is_refused(bag, ros_env):
     proc = subprocess.run([sys.executable, "-c", REPLAY, str(bag), "--topics", "/nope"],
-                          env=ros_env, cwd=REPO, capture_output=True, text=True, timeout=60)
+                          env=ros_env, cwd=REPO, capture_output=True, text=True,
+                          timeout=timeouts.COMMAND)
     assert proc.returncode == 1 and "not in" in proc.stdout and "/nope" in proc.stdout

@@ -7,6 +7,8 @@ import sys
 
 import pytest
 
+import timeouts
+
 from antislip_ros.analysis.report import load_run
 from antislip_ros.core.scenario import load_scenario
 from antislip_ros.core.simulate import simulate
@@ -15,15 +17,16 @@ from test_graph_helpers import short_scenario
 PNG = b"\x89PNG\r\n\x1a\n"
 
 
-def _antislip(*args, env, timeout=240):
-    return subprocess.run([sys.executable, "-m", "antislip_ros.cli", *args], env=env, capture_output=True,
-                          text=True, timeout=timeout)
+def _antislip(*args, env, timeout=timeouts.RUN):
+    return subprocess.run([sys.executable, "-m", "antislip_ros.cli", *args], env=env,
+                          capture_output=True, text=True, timeout=timeout)
 
 
 def test_run_records_and_writes_the_report_beside_the_recording(ros_env, tmp_path):
     scenario = short_scenario(tmp_path)
     out = tmp_path / "runs"
-    done = _antislip("run", str(scenario), "--output", str(out), "--bag-name", "stop", "--json", env=ros_env)
+    done = _antislip("run", str(scenario), "--output", str(out), "--bag-name", "stop", "--json",
+                     "--discovery-timeout", str(timeouts.MATCH), env=ros_env)
     assert done.returncode == 0, done.stderr[-3000:]
     kpi = json.loads(done.stdout.strip().splitlines()[-1])
     bag = out / "stop"
@@ -37,7 +40,8 @@ def test_run_records_and_writes_the_report_beside_the_recording(ros_env, tmp_pat
     # the recording alone reproduces the run: its scenario is inside
     assert load_run(bag).scenario == load_scenario(scenario)
     # a second run into the same bag name is refused before anything starts
-    again = _antislip("run", str(scenario), "--output", str(out), "--bag-name", "stop", env=ros_env, timeout=60)
+    again = _antislip("run", str(scenario), "--output", str(out), "--bag-name", "stop",
+                      env=ros_env, timeout=timeouts.COMMAND)
     assert again.returncode == 2 and "not an empty directory" in again.stderr
     assert "Traceback" not in again.stderr
 
@@ -45,7 +49,8 @@ def test_run_records_and_writes_the_report_beside_the_recording(ros_env, tmp_pat
 def test_run_refuses_an_output_it_cannot_write_before_starting(ros_env, tmp_path):
     blocker = tmp_path / "a_file"
     blocker.write_text("not a directory")
-    done = _antislip("run", "--output", str(blocker / "runs"), env=ros_env, timeout=60)
+    done = _antislip("run", "--output", str(blocker / "runs"), env=ros_env,
+                    timeout=timeouts.COMMAND)
     assert done.returncode == 2
     assert "cannot record into" in done.stderr and "Traceback" not in done.stderr
     assert "[plant]" not in done.stderr  # no node was started

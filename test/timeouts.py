@@ -3,7 +3,7 @@ test, they do not measure speed, and a loaded machine (parallel test runs on two
 trip them. ``ANTISLIP_TEST_TIMEOUT_SCALE`` (default 1) multiplies every one.
 
 A timeout that is the subject of a test (the plant's ``command_timeout`` in a fail-safe test,
-a "stopped within 2.5 s") is not here: it stays where it is tested.
+"the recorder stopped within 2.5 s") is not here: it stays in the test that checks it.
 """
 from __future__ import annotations
 
@@ -13,3 +13,14 @@ SCALE = float(os.environ.get("ANTISLIP_TEST_TIMEOUT_SCALE", "1"))
 
 DOMAIN_WAIT = 600.0 * SCALE
 """For a free ROS domain while every one is held by other runs."""
+MATCH = 120.0 * SCALE
+"""For DDS discovery and matching (also the plant's ``discovery_timeout`` in the tests), and for
+a line a process prints once it is up."""
+COMMAND = 120.0 * SCALE
+"""For a short command that starts Python and ROS and ends by itself (a refusal, ``--help``)."""
+EXIT = 60.0 * SCALE
+"""For a process to exit once it is told to (signal, end of run, end of its input)."""
+RUN = 600.0 * SCALE
+"""For a whole run of the node graph, or a test publisher's or listener's whole run."""
+BUILD = 1200.0 * SCALE
+"""For ``colcon build`` of the package."""
