@@ -147,38 +147,56 @@ def test_killed_controller_goes_failsafe_and_the_run_completes(ros_env, tmp_path
 
 def test_silent_controller_goes_failsafe_and_is_controlled_again(ros_env, tmp_path):
     """Axle 2's controller skips step 30: after the timeout that step brakes at p_h, the next
-    answer restores the axle."""
+    answer restores the axle. The plant's command_timeout (1 s) is what is tested here."""
     import rclpy
     from rclpy.experimental import EventsExecutor
     from sensor_msgs.msg import FluidPressure, JointState
+    from std_msgs.msg import String
 
     from msg_defs import contract, convert
 
-    skipped = 30
+    skipped, dt_ns = 30, 10_000_000
     scenario = load_scenario(short_scenario(tmp_path, max_time=1.0))
     rclpy.init()
     node = rclpy.create_node("silent_controller")
-    pub = node.create_publisher(FluidPressure, contract.COMMAND.for_axle(2), contract.COMMAND.qos.profile())
+    pub = node.create_publisher(FluidPressure, contract.COMMAND.for_axle(2),
+                                contract.COMMAND.qos.profile())
+    saw_skipped = threading.Event()  # the helper holds the state it leaves unanswered
+    ended = threading.Event()  # /run/end has reached the helper
+    stop = threading.Event()  # the test is over, whatever happened
+    sent = {}  # step -> the command the helper sent for it
 
     def answer(state):
-        t_ns = convert.stamp_to_ns(state.header.stamp)
-        if t_ns != skipped * 10_000_000:
+        step = convert.stamp_to_ns(state.header.stamp) // dt_ns
+        if step == skipped:
+            saw_skipped.set()
+        elif step not in sent:
             command = FluidPressure(header=state.header, fluid_pressure=0.5 * state.effort[1])
             command.header.frame_id = "axle2"
             pub.publish(command)
+            sent[step] = command.fluid_pressure
+
     node.create_subscription(JointState, contract.SLIP.name, answer, contract.SLIP.qos.profile())
+    node.create_subscription(String, contract.END_OF_RUN.name, lambda _: ended.set(),
+                             contract.END_OF_RUN.qos.profile())
     executor = EventsExecutor()
     executor.add_node(node)
-    stop = threading.Event()
-    spinner = threading.Thread(target=lambda: [executor.spin_once(timeout_sec=0.05) for _ in iter(stop.is_set, True)])
+
+    def spin():
+        while not (ended.is_set() or stop.is_set()):
+            executor.spin_once(timeout_sec=0.05)
+
+    spinner = threading.Thread(target=spin, daemon=True)
     spinner.start()
     try:
         report, trace, log = _run(tmp_path, scenario, external=(2,), command_timeout=1.0)
+        assert ended.wait(timeouts.EXIT), "the helper never got /run/end"
     finally:
         stop.set()
-        spinner.join()
+        spinner.join(timeouts.EXIT)
         node.destroy_node()
         rclpy.shutdown()
+    assert saw_skipped.is_set(), "the state of the skipped step never reached the helper"
     assert report["reason"] == "max_time"
     events = report["failsafe_events"]
     assert [(e["axle"], e["event"]) for e in events] == [(2, "failsafe"), (2, "controlled")], events
@@ -199,6 +217,10 @@ def test_silent_controller_goes_failsafe_and_is_controlled_again(ros_env, tmp_pa
     assert np.all(late | (p_cmd[between] == 0.5 * p_h[between]))
     assert np.count_nonzero(late) == stale
     assert f"axle 2: controlled at t = {events[1]['t_s']:.3f} s" in log
+    # the helper answered every other state of the run, with half the p_h the plant applied
+    answered = sorted(sent)
+    assert answered == [k for k in range(p_h.size) if k != skipped]
+    np.testing.assert_array_equal([sent[k] for k in answered], 0.5 * p_h[answered])
 
 
 def test_invalid_commands_are_rejected_counted_and_never_applied(ros_env, tmp_path):
