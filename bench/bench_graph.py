@@ -8,7 +8,11 @@ CPU time is the scheduler's account of every thread of a process (/proc/PID/task
 sampled every 0.1 s; the lock-step stretch is the longest run of samples in which the controller
 of axle 1 is busy, so start-up and shutdown are left out.
 
-Every process runs in a ROS domain of its own (ROS_DOMAIN_ID, default 97) on loopback.
+Last, real time with the outside controller of examples/ serving axle 2: the share of steps
+whose command reached the plant, the real-time factor and the command latency.
+
+Every process runs on loopback in a free ROS domain, held under the tests' file lock
+(test/ros_domain.py) for the bench's time.
 """
 from __future__ import annotations
 
@@ -24,9 +28,11 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
-os.environ.setdefault("ROS_DOMAIN_ID", "97")
-os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-os.environ["PYTHONPATH"] = os.pathsep.join(filter(None, [str(ROOT), os.environ.get("PYTHONPATH")]))
+sys.path.insert(0, str(ROOT / "test"))
+from ros_domain import ros_environment  # noqa: E402
+from timeouts import EXIT  # noqa: E402
+
+EXAMPLE = ROOT / "examples" / "external_controller.py"
 
 PONG = """
 import rclpy
@@ -148,6 +154,19 @@ def graph_run(scenario, **options) -> tuple[dict, dict]:
     return report, sampler.per_step(report["timing"]["ms_per_step"])
 
 
+def external_realtime(scenario, executor: str) -> dict:
+    """The plant's timing report of a real-time run with the example controller on axle 2."""
+    outside = subprocess.Popen([sys.executable, str(EXAMPLE), "--ros-args", "-p", "axle:=2"],
+                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        report = graph_run(scenario, mode="realtime", external=(2,), executor=executor)[0]
+        outside.wait(timeout=EXIT)
+    finally:
+        outside.kill()
+        outside.wait()
+    return report["timing"]
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--executor", choices=("events", "single"), default="events")
@@ -184,6 +203,15 @@ def main() -> None:
           f"after its tick, "
           f"missed deadlines {sum(rt['missed_deadlines'].values())}, command latency median/p99 [ms]: {lat}")
 
+    ext = external_realtime(scenario.replace(run={"max_time": args.realtime_s}), args.executor)
+    a2 = ext["latency_ms"]["axle2"]
+    print(f"real-time graph, axle 2 served by {EXAMPLE.relative_to(ROOT)} for "
+          f"{args.realtime_s:g} s: commands received for {a2['n']} of {ext['steps']} steps "
+          f"({100 * a2['n'] / ext['steps']:.0f} %), real-time factor "
+          f"{ext['real_time_factor']:.3f}, command latency median/p99 "
+          f"{a2['median']:.2f}/{a2['p99']:.2f} ms")
+
 
 if __name__ == "__main__":
-    main()
+    with ros_environment():
+        main()

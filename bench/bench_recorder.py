@@ -7,6 +7,9 @@ count. The rate doubles until messages are lost. Printed beside it: the graph's 
 a 1 ms control period (messages per control step from the wire contract, times 1000).
 
     python bench/bench_recorder.py [--seconds 3] [--max-rate 64000]
+
+Every process runs on loopback in a free ROS domain, held under the tests' file lock
+(test/ros_domain.py) for the bench's time.
 """
 from __future__ import annotations
 
@@ -23,6 +26,9 @@ from pathlib import Path
 import yaml
 
 REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO / "test"))
+from ros_domain import ros_environment  # noqa: E402
+from timeouts import EXIT  # noqa: E402
 TOPICS = [f"/bench/axle{i}/pressure" for i in range(8)]
 
 RECORDER = textwrap.dedent("""
@@ -67,11 +73,8 @@ PUBLISHER = textwrap.dedent("""
 
 
 def _env() -> dict:
-    env = dict(os.environ)
-    env.setdefault("ROS_DOMAIN_ID", str(200 + os.getpid() % 30))
-    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-    env["PYTHONPATH"] = os.pathsep.join(filter(None, [str(REPO), env.get("PYTHONPATH", "")]))
-    return env
+    """The environment of the bench's processes: main() holds their ROS domain (ros_domain)."""
+    return dict(os.environ)
 
 
 def _cpu_seconds(pid: int) -> float:
@@ -94,9 +97,9 @@ def trial(rate: float, seconds: float, out_dir: Path) -> dict:
     sent, elapsed = pub.stdout.readline().split()
     time.sleep(0.2)
     cpu = _cpu_seconds(rec.pid) - cpu0
-    pub.wait(timeout=60)
+    pub.wait(timeout=EXIT)
     rec.send_signal(signal.SIGINT)
-    rec.wait(timeout=60)
+    rec.wait(timeout=EXIT)
     info = yaml.safe_load((out_dir / name / "metadata.yaml").read_text())
     recorded = info["rosbag2_bagfile_information"]["message_count"]
     return {"rate": rate, "sent": int(sent), "achieved": int(sent) / float(elapsed),
@@ -107,7 +110,7 @@ def graph_rate_at_1ms() -> str:
     """Messages per second of the graph at a 1 ms control period: one message per step on every
     topic of the contract that is not latched (/clock counted on every step, its upper bound)."""
     sys.path.insert(0, str(REPO))
-    from msg_defs import contract  # noqa: PLC0415
+    from msg_defs import contract
 
     per_step = sum(len(t.names()) for t in contract.TOPICS if t.qos != contract.LATCHED_QOS)
     return f"{per_step * 1000} messages/s ({per_step} per control step)"
@@ -141,4 +144,5 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    with ros_environment():
+        main()

@@ -15,12 +15,16 @@ import yaml
 
 import timeouts
 from antislip_ros import graph
+from antislip_ros.analysis import bag_reader
 from antislip_ros.core.scenario import load_scenario
 from antislip_ros.core.simulate import simulate
+from msg_defs import contract, convert
 from test_graph_helpers import (BAD_COMMANDS, EXAMPLE, EXPECTED_REJECTS, alive, descendants,
-                                short_scenario, wait_graph_within)
+                                held_sources, short_scenario, wait_graph_within)
 
-DISCOVERY = ("--discovery-timeout", str(timeouts.MATCH))
+# the plant's wall-time limits where they are not what a test checks
+RUN_OPTIONS = ("--discovery-timeout", str(timeouts.MATCH),
+               "--command-timeout", str(timeouts.SILENCE))
 COMPARED = ("x", "v", "omega", "creepage", "ang_acc", "p_cyl", "locked", "p_cmd", "p_h")
 
 
@@ -31,11 +35,13 @@ def _plant_params(tmp_path, **values):
 
 
 def _run(tmp_path, scenario, log_name="graph.log", **options):
-    """One graph run with a trace; (report, trace arrays, log text)."""
+    """One graph run with a trace; (report, trace arrays, log text). The plant's command_timeout
+    is generous unless given."""
     trace = tmp_path / f"{log_name}.npz"
     extra = [_plant_params(tmp_path, trace_file=str(trace))]
     work = tmp_path / f"{log_name}.d"
     work.mkdir()
+    options.setdefault("command_timeout", timeouts.SILENCE)
     with open(tmp_path / log_name, "w") as log:
         run = graph.start_graph(scenario, work, params_files=extra, output=log,
                                 discovery_timeout=timeouts.MATCH, **options)
@@ -68,7 +74,7 @@ def _cli(*args, env, timeout=timeouts.RUN):
 
 def test_lockstep_equals_the_core_and_repeats(ros_env, tmp_path):
     path = short_scenario(tmp_path)
-    done = _cli("run", str(path), "--json", "--no-record", *DISCOVERY, env=ros_env)
+    done = _cli("run", str(path), "--json", "--no-record", *RUN_OPTIONS, env=ros_env)
     assert done.returncode == 0, done.stderr[-3000:]
     graph_kpi = json.loads(done.stdout.strip().splitlines()[-1])
     core_kpi = json.loads(_cli("simulate", str(path), "--json", env=ros_env).stdout.strip().splitlines()[-1])
@@ -104,7 +110,6 @@ def test_killed_controller_goes_failsafe_and_the_run_completes(ros_env, tmp_path
     from rclpy.experimental import EventsExecutor
     from sensor_msgs.msg import FluidPressure
 
-    from msg_defs import contract, convert
 
     scenario = load_scenario(short_scenario(tmp_path))
     trace_file = tmp_path / "kill.npz"
@@ -153,7 +158,6 @@ def test_silent_controller_goes_failsafe_and_is_controlled_again(ros_env, tmp_pa
     from sensor_msgs.msg import FluidPressure, JointState
     from std_msgs.msg import String
 
-    from msg_defs import contract, convert
 
     skipped, dt_ns = 30, 10_000_000
     scenario = load_scenario(short_scenario(tmp_path, max_time=1.0))
@@ -244,31 +248,64 @@ def test_invalid_commands_are_rejected_counted_and_never_applied(ros_env, tmp_pa
 
 @pytest.mark.parametrize("mode", ["lockstep", "realtime"])
 def test_external_example_controller_serves_axle_2(ros_env, tmp_path, mode):
-    scenario = load_scenario(short_scenario(tmp_path, max_time=2.5 if mode == "realtime" else 120.0))
-    outside = subprocess.Popen([sys.executable, str(EXAMPLE), "--ros-args", "-p", "axle:=2"],
-                               env=ros_env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    """Lock-step: the example's commands are the core's. Real time: the run completes, the
+    command latency is reported and each step applies a command the example sent for that step
+    or an earlier one (zero-order hold); speed figures are bench/bench_graph.py's."""
+    realtime = mode == "realtime"
+    scenario = load_scenario(short_scenario(tmp_path, max_time=2.5 if realtime else 120.0))
+    # in real time, a law whose every command is below p_h and changes with each step tells the
+    # example's commands apart from one another and from the plant's own p_h
+    law = ["-p", "nu_0:=0.1", "-p", "lambda_nu:=1.0e5"] if realtime else []
+    outside = subprocess.Popen([sys.executable, str(EXAMPLE), "--ros-args", "-p", "axle:=2", *law],
+                               env=ros_env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                               text=True)
+    record = tmp_path / "rec"
     try:
-        report, trace, _ = _run(tmp_path, scenario, mode=mode, external=(2,))
+        report, trace, _ = _run(tmp_path, scenario, mode=mode, external=(2,),
+                                **({"record_dir": str(record)} if realtime else {}))
         assert outside.wait(timeout=timeouts.EXIT) == 0  # it exits on /run/end
     finally:
         outside.kill()
     assert report["failsafe_events"] == []
     assert all(not c for c in report["rejected"].values())
-    core = simulate(scenario, record=True, clean_rail=False)
-    steps = trace["t"].size
-    if mode == "lockstep":
+    p_cmd, p_h = trace["p_cmd"][0, :, 1], trace["p_h"][0]
+    if not realtime:
+        core = simulate(scenario, record=True, clean_rail=False)
         assert report["reason"] == "standstill"
-        np.testing.assert_allclose(trace["p_cmd"][0, :, 1], core.trace["p_cmd"][0, :steps, 1],
+        np.testing.assert_allclose(p_cmd, core.trace["p_cmd"][0, :p_cmd.size, 1],
                                    rtol=1e-9, atol=1e-6)
         assert report["kpi"]["stopping_distance_m"] == pytest.approx(
             simulate(scenario).kpis[0]["stopping_distance_m"], rel=1e-9)
-    else:
-        timing = report["timing"]
-        assert report["reason"] == "max_time" and timing["mode"] == "realtime"
-        assert timing["latency_ms"]["axle2"]["n"] > 0.9 * steps
-        assert timing["real_time_factor"] == pytest.approx(1.0, rel=0.1)
-        # zero-order hold: every applied command is one the outside controller sent
-        assert np.all(trace["p_cmd"][0, :, 1] <= trace["p_h"][0].max() + 1e-9)
+        return
+    timing = report["timing"]
+    assert report["reason"] == "max_time" and timing["mode"] == "realtime"
+    assert report["steps"] == p_cmd.size == round(2.5 / 0.01) + 1
+    latency = timing["latency_ms"]["axle2"]
+    assert latency["n"] > 0 and 0.0 < latency["median"] <= latency["p99"]
+    (bag,) = [d for d in record.iterdir() if d.is_dir()]
+    sent = {}  # step -> the command the example sent for it, as recorded
+    for msg in bag_reader.read(bag, [contract.COMMAND.for_axle(2)]).topic(
+            contract.COMMAND.for_axle(2)):
+        step, rest = divmod(convert.stamp_to_ns(msg.header.stamp), 10_000_000)
+        assert rest == 0 and step not in sent and msg.header.frame_id == "axle2"
+        sent[step] = msg.fluid_pressure
+    assert set(sent) == set(range(p_cmd.size))  # it answered every state
+    assert sum(sent[k] < p_h[k] for k in sent) > p_cmd.size // 2  # the law reduced
+    source = held_sources(p_cmd, p_h, sent)
+    assert source[-1] >= 0  # the example's commands were applied
+
+
+def test_hold_check_accepts_only_commands_sent_for_that_step_or_earlier_in_order():
+    p_h = [0.0, 1.0, 2.0, 3.0, 4.0, 5.0]
+    sent = {0: 10.0, 1: 11.0, 2: 12.0, 3: 13.0, 4: 14.0, 5: 15.0}
+    assert held_sources([0.0, 10.0, 10.0, 12.0, 14.0, 15.0], p_h, sent) == [-1, 0, 0, 2, 4, 5]
+    for wrong in ([0.0, 10.0, 11.0, 10.0, 14.0, 15.0],  # an older command after a newer one
+                  [0.0, 10.0, 13.0, 13.0, 14.0, 15.0],  # the command of a later step
+                  [0.0, 10.0, 2.0, 3.0, 4.0, 5.0],  # p_h once commands are in
+                  [10.0, 11.0, 12.0, 13.0, 14.0, 16.0]):  # a value never sent
+        with pytest.raises(AssertionError, match="not a command sent"):
+            held_sources(wrong, p_h, sent)
+    assert held_sources(p_h, p_h, sent) == [-1] * 6  # never a command: the test's last check
 
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGKILL])

@@ -65,6 +65,24 @@ def wait_graph_within(run, timeout: float, log: Path | None = None) -> dict | No
     return report
 
 
+def held_sources(applied, p_h, sent: dict) -> list[int]:
+    """For each step k, the step j <= k whose command ``sent[j]`` the plant applied at k (zero-order
+    hold), the earliest one that keeps the sources from going backwards; -1 while no command
+    was held yet, when the plant brakes at p_h. Fails when a step applied anything else: a
+    value never sent, sent only for a later step, or older than what an earlier step applied."""
+    sources, j = [], -1
+    for k, value in enumerate(applied):
+        nxt = next((i for i in range(max(j, 0), k + 1) if sent.get(i) == value), None)
+        if nxt is None and j < 0 and value == p_h[k]:
+            sources.append(-1)  # nothing held yet: p_h
+            continue
+        assert nxt is not None, (
+            f"step {k} applied {value!r} Pa: not a command sent for a step {max(j, 0)}..{k} "
+            f"(sent: {[sent.get(i) for i in range(max(j, 0), k + 1)]})")
+        sources.append(j := nxt)
+    return sources
+
+
 def descendants(pid: int) -> set[int]:
     """Every living process below ``pid`` (from /proc)."""
     children: dict[int, list[int]] = {}

@@ -26,7 +26,8 @@ def test_run_records_and_writes_the_report_beside_the_recording(ros_env, tmp_pat
     scenario = short_scenario(tmp_path)
     out = tmp_path / "runs"
     done = _antislip("run", str(scenario), "--output", str(out), "--bag-name", "stop", "--json",
-                     "--discovery-timeout", str(timeouts.MATCH), env=ros_env)
+                     "--discovery-timeout", str(timeouts.MATCH), "--command-timeout",
+                     str(timeouts.SILENCE), env=ros_env)
     assert done.returncode == 0, done.stderr[-3000:]
     kpi = json.loads(done.stdout.strip().splitlines()[-1])
     bag = out / "stop"

@@ -20,6 +20,9 @@ COMMAND = 120.0 * SCALE
 """For a short command that starts Python and ROS and ends by itself (a refusal, ``--help``)."""
 EXIT = 60.0 * SCALE
 """For a process to exit once it is told to (signal, end of run, end of its input)."""
+SILENCE = 60.0 * SCALE
+"""The plant's ``command_timeout`` where it is not what a test checks: a loaded machine may keep
+a controller from answering a step for seconds, which must not send its axle fail-safe."""
 RUN = 600.0 * SCALE
 """For a whole run of the node graph, or a test publisher's or listener's whole run."""
 BUILD = 1200.0 * SCALE
