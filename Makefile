@@ -15,7 +15,7 @@ PYTEST_ARGS ?=
 
 ROS_WHEELS := "ros-rclpy>=9.1,<10" ros-std-msgs ros-sensor-msgs ros-rosgraph-msgs \
               ros-rmw-fastrtps-cpp ros-ament-index-python
-PY_DEPS    := numpy pyyaml mcap mcap-ros2-support rosbags matplotlib pytest \
+PY_DEPS    := numpy pyyaml mcap mcap-ros2-support rosbags matplotlib pytest ruff \
               colcon-common-extensions colcon-ros
 
 # DDS traffic stays on this machine unless the caller says otherwise.
@@ -54,7 +54,7 @@ $(STAMP): $(BIN)/python setup.py setup.cfg package.xml Makefile $(wildcard */__i
 	touch $@
 
 clean:
-	rm -rf build install log .pytest_cache *.egg-info
+	rm -rf build install log .pytest_cache .ruff_cache *.egg-info
 	find . -path ./$(VENV) -prune -o -name __pycache__ -type d -prune -exec rm -rf {} +
 
 distclean: clean

@@ -81,19 +81,27 @@ def naive_baseline(scenario, periods: int, runs: int) -> float:
             for _ in range(sub):
                 nu = (R * omega - v) / max(v, 0.1)
                 force = -0.3 * np.tanh(nu / 0.005) * load
-                torque = R * force - moment_per_pa * np.maximum(p - scenario.brake["return_pressure"], 0.0)
+                pressure = np.maximum(p - scenario.brake["return_pressure"], 0.0)
+                torque = R * force - moment_per_pa * pressure
                 omega = np.maximum(omega + h * torque / J, 0.0)
                 v = max(v - h * force.sum() / mass, 0.0)
     return runs / (time.perf_counter() - start)
 
 
+def _met(ok: bool) -> str:
+    return "met" if ok else "NOT met"
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--sizes", type=int, nargs="+", default=[1, 100, 1000], help="batch sizes N")
+    parser.add_argument("--sizes", type=int, nargs="+", default=[1, 100, 1000],
+                        help="batch sizes N")
     parser.add_argument("--workers", type=int, default=2, help="processes of the split batch")
-    parser.add_argument("--baseline-runs", type=int, default=10, help="runs of the naive loop timed")
+    parser.add_argument("--baseline-runs", type=int, default=10,
+                        help="runs of the naive loop timed")
     parser.add_argument("--repeat", type=int, default=2,
-                        help="time each batch this often and keep the fastest (the machine is shared)")
+                        help="time each batch this often and keep the fastest "
+                             "(the machine is shared)")
     args = parser.parse_args(argv)
     scenario = load_scenario(None)
     log(f"default stop: strategy {scenario.strategy}, v0 {scenario.run['v0']} m/s, "
@@ -114,29 +122,31 @@ def main(argv=None) -> int:
     log(f"naive baseline, {args.baseline_runs} runs of {periods} periods ...")
     baseline = naive_baseline(scenario, periods, args.baseline_runs)
 
-    print(f"default oil-spot stop ({scenario.strategy}, seed {scenario.run['seed']}): {periods} control "
-          f"periods of {1e3 * scenario.run['dt']:g} ms; batches without the clean-rail stop")
+    print(f"default oil-spot stop ({scenario.strategy}, seed {scenario.run['seed']}): "
+          f"{periods} control periods of {1e3 * scenario.run['dt']:g} ms; batches without the "
+          "clean-rail stop")
     print(f"fastest of {args.repeat} trials per batch")
     print(f"baseline: naive one-run-at-a-time loop of a crude coach: {baseline:.2f} runs/s")
     print()
-    header = f"{'N':>5}  {'workers':>7}  {'wall [s]':>9}  {'runs/s':>9}  {'x naive':>8}  {'x N=1':>7}  goal"
+    header = (f"{'N':>5}  {'workers':>7}  {'wall [s]':>9}  {'runs/s':>9}  {'x naive':>8}  "
+              f"{'x N=1':>7}  goal")
     print(header)
     print("-" * len(header))
     for (n, workers), r in single.items():
         vs_n1 = f"{r['rate'] / n1['rate']:7.1f}" if n1 else f"{'-':>7}"
-        goal = f">= {GOAL_RUNS_PER_S:g} runs/s: {'met' if r['rate'] >= GOAL_RUNS_PER_S else 'NOT met'}" \
-            if n == 1000 else ""
-        print(f"{n:>5}  {workers:>7}  {r['wall']:9.2f}  {r['rate']:9.2f}  {r['rate'] / baseline:8.2f}  "
-              f"{vs_n1}  {goal}")
+        goal = (f">= {GOAL_RUNS_PER_S:g} runs/s: {_met(r['rate'] >= GOAL_RUNS_PER_S)}"
+                if n == 1000 else "")
+        print(f"{n:>5}  {workers:>7}  {r['wall']:9.2f}  {r['rate']:9.2f}  "
+              f"{r['rate'] / baseline:8.2f}  {vs_n1}  {goal}")
     if n1:
         per_10ms = 1e3 * n1["wall"] / n1["periods"] * 0.01 / scenario.run["dt"]
         print()
         print(f"N=1 wall time per 10 ms simulated: {per_10ms:.3f} ms whole run "
-              f"(goal <= {GOAL_MS_PER_10MS} ms: {'met' if per_10ms <= GOAL_MS_PER_10MS else 'NOT met'})")
+              f"(goal <= {GOAL_MS_PER_10MS} ms: {_met(per_10ms <= GOAL_MS_PER_10MS)})")
         if n1["loop_per_period"] is not None:
             loop = 1e3 * n1["loop_per_period"] * 0.01 / scenario.run["dt"]
             print(f"N=1 wall time per 10 ms simulated: {loop:.3f} ms stepping loop alone "
-                  f"(goal <= {GOAL_MS_PER_10MS} ms: {'met' if loop <= GOAL_MS_PER_10MS else 'NOT met'})")
+                  f"(goal <= {GOAL_MS_PER_10MS} ms: {_met(loop <= GOAL_MS_PER_10MS)})")
     return 0
 
 

@@ -117,7 +117,8 @@ class CpuSampler(threading.Thread):
 
     def run(self) -> None:
         while not self.done.wait(self.period):
-            self.samples.append((time.monotonic(), {c.name: cpu_seconds(c.proc.pid) for c in self.children}))
+            cpu = {c.name: cpu_seconds(c.proc.pid) for c in self.children}
+            self.samples.append((time.monotonic(), cpu))
 
     def per_step(self, ms_per_step: float, busy: str = "axle_controller_1") -> dict[str, float]:
         """CPU time [us] per step of each process over the longest busy stretch of ``busy``."""
@@ -125,7 +126,8 @@ class CpuSampler(threading.Thread):
         x = [s[1].get(busy) for s in self.samples]
         stretch, best = [], []
         for i in range(1, len(t)):
-            if x[i] is not None and x[i - 1] is not None and x[i] - x[i - 1] > 0.02 * (t[i] - t[i - 1]):
+            known = x[i] is not None and x[i - 1] is not None
+            if known and x[i] - x[i - 1] > 0.02 * (t[i] - t[i - 1]):
                 stretch.append(i)
                 best = max(best, stretch, key=len)
             else:
@@ -171,7 +173,8 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--executor", choices=("events", "single"), default="events")
     parser.add_argument("--record", action="store_true", help="also record (mcap_recorder)")
-    parser.add_argument("--realtime-s", type=float, default=10.0, help="simulated seconds in real time")
+    parser.add_argument("--realtime-s", type=float, default=10.0,
+                        help="simulated seconds in real time")
     args = parser.parse_args()
     from antislip_ros.core.scenario import load_scenario
 
@@ -181,27 +184,31 @@ def main() -> None:
 
     scenario = load_scenario(None)
     with tempfile.TemporaryDirectory() as rec:
-        report, cpu = graph_run(scenario, executor=args.executor, record_dir=rec if args.record else None)
+        report, cpu = graph_run(scenario, executor=args.executor,
+                                record_dir=rec if args.record else None)
     t = report["timing"]
     kpi = report["kpi"]
     dt_ms = 1e3 * scenario.run["dt"]
-    print(f"lock-step graph, default stop ({kpi['stopping_distance_m']:.2f} m, {t['steps']} steps of "
-          f"{dt_ms:g} ms, executor {t['executor']}{', recording' if args.record else ''}): "
-          f"{t['ms_per_step']:.3f} ms per step = {t['ms_per_step'] / mean:.1f} ping-pong round trips, "
-          f"real-time factor {t['real_time_factor']:.2f} (goal >= 10)")
+    print(f"lock-step graph, default stop ({kpi['stopping_distance_m']:.2f} m, {t['steps']} "
+          f"steps of {dt_ms:g} ms, executor {t['executor']}"
+          f"{', recording' if args.record else ''}): {t['ms_per_step']:.3f} ms per step = "
+          f"{t['ms_per_step'] / mean:.1f} ping-pong round trips, real-time factor "
+          f"{t['real_time_factor']:.2f} (goal >= 10)")
     if cpu:
         total = sum(cpu.values())
-        print(f"CPU time per lock-step step [us]: total {total:.0f} (= {1e-3 * total / (os.cpu_count() or 1):.3f} "
-              f"ms on {os.cpu_count()} cores); " + ", ".join(f"{n} {v:.0f}" for n, v in cpu.items()))
+        cores = os.cpu_count() or 1
+        print(f"CPU time per lock-step step [us]: total {total:.0f} (= {1e-3 * total / cores:.3f} "
+              f"ms on {cores} cores); " + ", ".join(f"{n} {v:.0f}" for n, v in cpu.items()))
 
     rt = graph_run(scenario.replace(run={"max_time": args.realtime_s}), mode="realtime",
                    executor=args.executor)[0]["timing"]
-    lat = ", ".join(f"{a} {v['median']:.2f}/{v['p99']:.2f}" for a, v in rt["latency_ms"].items() if v["n"])
+    lat = ", ".join(f"{a} {v['median']:.2f}/{v['p99']:.2f}"
+                    for a, v in rt["latency_ms"].items() if v["n"])
     print(f"real-time graph at {1e3 / dt_ms:g} Hz for {args.realtime_s:g} s: period jitter p99 "
-          f"{rt['period_jitter_p99_ms']:.3f} ms (the state's publication; the tick itself: lateness p99 "
-          f"{rt['tick_lateness_p99_ms']:.3f} ms), state published p99 {rt['start_lateness_p99_ms']:.3f} ms "
-          f"after its tick, "
-          f"missed deadlines {sum(rt['missed_deadlines'].values())}, command latency median/p99 [ms]: {lat}")
+          f"{rt['period_jitter_p99_ms']:.3f} ms (the state's publication; the tick itself: "
+          f"lateness p99 {rt['tick_lateness_p99_ms']:.3f} ms), state published p99 "
+          f"{rt['start_lateness_p99_ms']:.3f} ms after its tick, missed deadlines "
+          f"{sum(rt['missed_deadlines'].values())}, command latency median/p99 [ms]: {lat}")
 
     ext = external_realtime(scenario.replace(run={"max_time": args.realtime_s}), args.executor)
     a2 = ext["latency_ms"]["axle2"]

@@ -29,6 +29,7 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO / "test"))
 from ros_domain import ros_environment  # noqa: E402
 from timeouts import EXIT  # noqa: E402
+
 TOPICS = [f"/bench/axle{i}/pressure" for i in range(8)]
 
 RECORDER = textwrap.dedent("""
@@ -128,9 +129,9 @@ def main() -> None:
         while rate <= args.max_rate:
             r = trial(rate, args.seconds, Path(tmp))
             lost = r["sent"] - r["recorded"]
-            print(f"target {r['rate']:8.0f}/s  achieved {r['achieved']:8.0f}/s  sent {r['sent']:7d}"
-                  f"  recorded {r['recorded']:7d}  lost {lost:6d}  recorder CPU "
-                  f"{100 * r['recorder_cpu_s'] / r['seconds']:4.0f} % "
+            print(f"target {r['rate']:8.0f}/s  achieved {r['achieved']:8.0f}/s  "
+                  f"sent {r['sent']:7d}  recorded {r['recorded']:7d}  lost {lost:6d}  "
+                  f"recorder CPU {100 * r['recorder_cpu_s'] / r['seconds']:4.0f} % "
                   f"({1e6 * r['recorder_cpu_s'] / max(r['sent'], 1):4.1f} us/message)", flush=True)
             if lost:
                 break

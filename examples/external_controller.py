@@ -32,6 +32,8 @@ from sensor_msgs.msg import FluidPressure, JointState
 from std_msgs.msg import String
 
 P_FULL = 3.8e5  # Pa, full-service cylinder pressure (gauge)
+LAMBDA_NU = P_FULL / math.sqrt(0.02)  # Pa: full reduction 0.02 below the creepage threshold
+LAMBDA_EPS = P_FULL / math.sqrt(5.0)  # Pa/(rad/s^2)^0.5: full reduction 5 rad/s^2 below eps_0
 
 # The interface (README, "Interface"): topics, their types and the QoS this node uses on them.
 STATE_TOPIC = "/wheelsets/slip"  # sensor_msgs/msg/JointState, one per control step
@@ -55,8 +57,8 @@ def stamp_ns(stamp):
 class SquareRootLaw:
     """The square-root strategy with the graph's default parameters."""
 
-    def __init__(self, nu_0=-0.04, eps_0=-10.0, lambda_nu=P_FULL / math.sqrt(0.02),
-                 lambda_eps=P_FULL / math.sqrt(5.0), c=1.0):
+    def __init__(self, nu_0=-0.04, eps_0=-10.0, lambda_nu=LAMBDA_NU, lambda_eps=LAMBDA_EPS,
+                 c=1.0):
         self.nu_0 = nu_0            # creepage threshold [1]
         self.eps_0 = eps_0          # angular-acceleration threshold [rad/s^2]
         self.l_nu = lambda_nu       # Pa

@@ -19,8 +19,17 @@ from antislip_ros.analysis import bag_reader
 from antislip_ros.core.scenario import load_scenario
 from antislip_ros.core.simulate import simulate
 from msg_defs import contract, convert
-from test_graph_helpers import (BAD_COMMANDS, EXAMPLE, EXPECTED_REJECTS, alive, descendants,
-                                held_sources, short_scenario, wait_graph_within)
+from test_graph_helpers import (
+    BAD_COMMANDS,
+    EXAMPLE,
+    EXPECTED_REJECTS,
+    HELPERS,
+    alive,
+    descendants,
+    held_sources,
+    short_scenario,
+    wait_graph_within,
+)
 
 # the plant's wall-time limits where they are not what a test checks
 RUN_OPTIONS = ("--discovery-timeout", str(timeouts.MATCH),
@@ -59,7 +68,7 @@ def _assert_close(a, b, where="kpi"):
             _assert_close(a[k], b[k], f"{where}.{k}")
     elif isinstance(a, list):
         assert len(a) == len(b), where
-        for i, (x, y) in enumerate(zip(a, b)):
+        for i, (x, y) in enumerate(zip(a, b, strict=True)):
             _assert_close(x, y, f"{where}[{i}]")
     elif isinstance(a, float) and not isinstance(b, bool):
         assert a == pytest.approx(b, rel=1e-9, abs=1e-12), where
@@ -77,8 +86,10 @@ def test_lockstep_equals_the_core_and_repeats(ros_env, tmp_path):
     done = _cli("run", str(path), "--json", "--no-record", *RUN_OPTIONS, env=ros_env)
     assert done.returncode == 0, done.stderr[-3000:]
     graph_kpi = json.loads(done.stdout.strip().splitlines()[-1])
-    core_kpi = json.loads(_cli("simulate", str(path), "--json", env=ros_env).stdout.strip().splitlines()[-1])
-    assert graph_kpi["stopping_distance_m"] == pytest.approx(core_kpi["stopping_distance_m"], rel=1e-9)
+    core = _cli("simulate", str(path), "--json", env=ros_env)
+    core_kpi = json.loads(core.stdout.strip().splitlines()[-1])
+    assert graph_kpi["stopping_distance_m"] == pytest.approx(core_kpi["stopping_distance_m"],
+                                                             rel=1e-9)
     _assert_close(graph_kpi, core_kpi)
     assert core_kpi["air_consumption_l"] > 0.0  # the device acted on the spot
 
@@ -90,11 +101,13 @@ def test_lockstep_equals_the_core_and_repeats(ros_env, tmp_path):
     core = simulate(scenario, record=True, clean_rail=False)
     np.testing.assert_allclose(trace["t"], core.t, rtol=1e-12)
     for field in COMPARED:
-        np.testing.assert_allclose(trace[field], core.trace[field], rtol=1e-9, atol=1e-12, err_msg=field)
+        np.testing.assert_allclose(trace[field], core.trace[field], rtol=1e-9, atol=1e-12,
+                                   err_msg=field)
 
 
 def test_lockstep_adaptive_on_estimated_speeds_equals_the_core(ros_env, tmp_path):
-    """Controllers fed /wheelsets/joint_states (own reference speed) and /wheelsets/adhesion_peak."""
+    """Controllers fed /wheelsets/joint_states (own reference speed) and
+    /wheelsets/adhesion_peak."""
     scenario = load_scenario(short_scenario(tmp_path)).replace(
         control={"strategy": "adaptive", "q": {}, "measurement": "estimated"})
     report, trace, _ = _run(tmp_path, scenario)
@@ -102,7 +115,8 @@ def test_lockstep_adaptive_on_estimated_speeds_equals_the_core(ros_env, tmp_path
     _assert_close(report["kpi"], core.kpis[0])
     assert core.kpis[0]["air_consumption_l"] > 0.0
     for field in COMPARED:
-        np.testing.assert_allclose(trace[field], core.trace[field], rtol=1e-9, atol=1e-12, err_msg=field)
+        np.testing.assert_allclose(trace[field], core.trace[field], rtol=1e-9, atol=1e-12,
+                                   err_msg=field)
 
 
 def test_killed_controller_goes_failsafe_and_the_run_completes(ros_env, tmp_path):
@@ -125,15 +139,16 @@ def test_killed_controller_goes_failsafe_and_the_run_completes(ros_env, tmp_path
     executor.add_node(node)
     try:
         with open(tmp_path / "graph.log", "w") as log:
+            extra = _plant_params(tmp_path, trace_file=str(trace_file), settle_time=2.0)
             run = graph.start_graph(scenario, work, output=log, command_timeout=0.3,
-                                    params_files=[_plant_params(tmp_path, trace_file=str(trace_file),
-                                                                settle_time=2.0)])
+                                    discovery_timeout=timeouts.MATCH, params_files=[extra])
             victim = next(c for c in run.children if c.name == "axle_controller_3")
             deadline = time.monotonic() + timeouts.RUN
             while latest[0] < 1.5e9 and time.monotonic() < deadline:
                 executor.spin_once(timeout_sec=0.05)
-            assert latest[0] >= 1.5e9, (latest, node.count_publishers(contract.COMMAND.for_axle(3)),
-                                        (tmp_path / "graph.log").read_text()[-3000:])
+            assert latest[0] >= 1.5e9, (
+                latest, node.count_publishers(contract.COMMAND.for_axle(3)),
+                (tmp_path / "graph.log").read_text()[-3000:])
             victim.proc.kill()
             report = wait_graph_within(run, timeouts.RUN, tmp_path / "graph.log")
     finally:
@@ -203,7 +218,8 @@ def test_silent_controller_goes_failsafe_and_is_controlled_again(ros_env, tmp_pa
     assert saw_skipped.is_set(), "the state of the skipped step never reached the helper"
     assert report["reason"] == "max_time"
     events = report["failsafe_events"]
-    assert [(e["axle"], e["event"]) for e in events] == [(2, "failsafe"), (2, "controlled")], events
+    assert [(e["axle"], e["event"]) for e in events] == [(2, "failsafe"), (2, "controlled")], \
+        events
     assert events[0]["t_s"] == pytest.approx(0.30)
     # a fail-safe axle is not waited for: an answer that comes after the other axles' is stale,
     # brakes its step at p_h and restores the axle for the next step; one in time is applied
@@ -229,8 +245,8 @@ def test_silent_controller_goes_failsafe_and_is_controlled_again(ros_env, tmp_pa
 
 def test_invalid_commands_are_rejected_counted_and_never_applied(ros_env, tmp_path):
     scenario = load_scenario(short_scenario(tmp_path, max_time=1.0))
-    helper = subprocess.Popen([sys.executable, str(EXAMPLE.parent.parent / "test" / "test_graph_helpers.py"),
-                               "--ros-args", "-p", "axle:=2"], env=ros_env,
+    helper = subprocess.Popen([sys.executable, str(HELPERS), "--ros-args", "-p", "axle:=2"],
+                              env=ros_env,
                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     try:
         report, trace, log = _run(tmp_path, scenario, external=(2,))
@@ -311,9 +327,9 @@ def test_hold_check_accepts_only_commands_sent_for_that_step_or_earlier_in_order
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGKILL])
 def test_stopping_antislip_run_leaves_no_process(ros_env, tmp_path, sig):
     path = short_scenario(tmp_path, max_time=60.0)
-    proc = subprocess.Popen([sys.executable, "-m", "antislip_ros.cli", "run", str(path), "--mode", "realtime",
-                             "--no-record"], env=ros_env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True)
+    proc = subprocess.Popen([sys.executable, "-m", "antislip_ros.cli", "run", str(path),
+                             "--mode", "realtime", "--no-record"], env=ros_env,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         deadline = time.monotonic() + timeouts.MATCH
         kids = set()

@@ -15,6 +15,7 @@ import yaml
 
 HERE = Path(__file__).resolve().parent
 EXAMPLE = HERE.parent / "examples" / "external_controller.py"
+HELPERS = Path(__file__).resolve()  # run as a script: the misbehaving controller
 
 # step -> (fluid_pressure, frame_id or None for the right one, stamp offset in ns)
 DT_NS = 10_000_000
@@ -66,9 +67,9 @@ def wait_graph_within(run, timeout: float, log: Path | None = None) -> dict | No
 
 
 def held_sources(applied, p_h, sent: dict) -> list[int]:
-    """For each step k, the step j <= k whose command ``sent[j]`` the plant applied at k (zero-order
-    hold), the earliest one that keeps the sources from going backwards; -1 while no command
-    was held yet, when the plant brakes at p_h. Fails when a step applied anything else: a
+    """For each step k, the step j <= k whose command ``sent[j]`` the plant applied at k
+    (zero-order hold), the earliest one that keeps the sources from going backwards; -1 while no
+    command was held yet, when the plant brakes at p_h. Fails when a step applied anything else: a
     value never sent, sent only for a later step, or older than what an earlier step applied."""
     sources, j = [], -1
     for k, value in enumerate(applied):
@@ -124,7 +125,8 @@ def bad_controller() -> int:
     rclpy.init()
     node = Node("bad_controller")
     axle = node.declare_parameter("axle", 2).value
-    pub = node.create_publisher(FluidPressure, contract.COMMAND.for_axle(axle), contract.COMMAND.qos.profile())
+    pub = node.create_publisher(FluidPressure, contract.COMMAND.for_axle(axle),
+                                contract.COMMAND.qos.profile())
     state = {"t": None, "p_h": {}, "done": False}
 
     def send(t_ns, value, frame):

@@ -1,7 +1,8 @@
 """``colcon build`` installs the package so that the ament index and ``ros2 run`` find it.
 
-The package is built into a temporary workspace; the checks then resolve it exactly as ros2pkg and
-ros2run do: ``get_package_prefix(PKG)``, then an executable file named EXE under ``<prefix>/lib/PKG/``.
+The package is built into a temporary workspace; the checks then resolve it exactly as ros2pkg
+and ros2run do: ``get_package_prefix(PKG)``, then an executable file named EXE under
+``<prefix>/lib/PKG/``.
 """
 from __future__ import annotations
 

@@ -12,22 +12,21 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-import timeouts
 import yaml
 from mcap.exceptions import EndOfFile
 from mcap.reader import make_reader
-from mcap.stream_reader import StreamReader
 from mcap.records import Message
+from mcap.stream_reader import StreamReader
 from mcap_ros2.decoder import DecoderFactory
 from rosbags.highlevel import AnyReader
 from rosbags.rosbag2 import Reader, ReaderError
 from rosbags.typesys import Stores, get_typestore
 
+import timeouts
 from antislip_ros.recording import BagWriter, RecordingError, decode_run_info, run_info, schemas
-from antislip_ros.recording.recover import recover
 from antislip_ros.recording.metadata import qos_entry
+from antislip_ros.recording.recover import recover
 from test_recording_helpers import REPO, go, start_publisher, start_recorder, wait_for_line
-
 
 QOS = {"history": "keep_last", "depth": 10, "reliability": "reliable", "durability": "volatile"}
 
@@ -116,7 +115,7 @@ def test_bag_reads_back_with_rosbags_and_mcap_ros2(tmp_path):
     with AnyReader([bag]) as r:  # decodes with the definitions stored in the bag
         got = [(c.topic, t, r.deserialize(raw, c.msgtype)) for c, t, raw in r.messages()]
     assert [(tp, t) for tp, t, _ in got] == [(tp, t) for tp, t, _ in sent]
-    for (_, _, mine), (_, _, theirs) in zip(sent, got):
+    for (_, _, mine), (_, _, theirs) in zip(sent, got, strict=True):
         if mine.__msgtype__ == "std_msgs/msg/Float64":
             assert theirs.data == mine.data
         else:
@@ -246,7 +245,7 @@ def test_recorder_node_records_every_message_published(ros_env, tmp_path):
     assert qos["/latched"].durability.name == "TRANSIENT_LOCAL"
     with AnyReader([bag]) as r:
         values = {}
-        for c, t, raw in r.messages():
+        for c, _, raw in r.messages():
             values.setdefault(c.topic, []).append(r.deserialize(raw, c.msgtype))
     assert [m.data for m in values["/a"]] == [0.25 * i for i in range(200)]
     assert [m.fluid_pressure for m in values["/p"]] == [1.0e5 + i for i in range(200)]

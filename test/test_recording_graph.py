@@ -6,6 +6,7 @@ import tempfile
 from pathlib import Path
 
 import pytest
+
 import timeouts
 from antislip_ros.analysis import bag_reader, report
 from antislip_ros.core.scenario import load_scenario
@@ -68,5 +69,5 @@ def test_report_from_the_recording_equals_the_run_in_process(recorded_run):
         assert from_bag["stopping_distance_m"] == pytest.approx(
             kpis["stopping_distance_m"], rel=1e-9)
         assert from_bag["braking_time_s"] == pytest.approx(kpis["braking_time_s"], rel=1e-9)
-        for mine, theirs in zip(from_bag["axles"], kpis["axles"]):
+        for mine, theirs in zip(from_bag["axles"], kpis["axles"], strict=True):
             assert mine == pytest.approx(theirs, rel=1e-9, abs=1e-12)

@@ -7,9 +7,9 @@ import sys
 import textwrap
 
 import pytest
-import timeouts
 from rosbags.typesys import Stores, get_typestore
 
+import timeouts
 from antislip_ros.analysis.replay import schedule
 from antislip_ros.recording import BagWriter
 from test_recording_helpers import REPO, wait_for_line
@@ -55,7 +55,8 @@ def bag(tmp_path_factory):
 
 def test_schedule_follows_log_or_sim_time():
     msgs = [("/clock", 100, _cdr(_clock(7_000_000_000))), ("/a", 100 + 10**9, b"x"),
-            ("/clock", 100 + 2 * 10**9, _cdr(_clock(7_500_000_000))), ("/a", 100 + 3 * 10**9, b"y")]
+            ("/clock", 100 + 2 * 10**9, _cdr(_clock(7_500_000_000))),
+            ("/a", 100 + 3 * 10**9, b"y")]
     log = [(round(t, 9), tp) for t, tp, _ in schedule(msgs, 2.0, "log", STORE)]
     assert log == [(0.0, "/clock"), (0.5, "/a"), (1.0, "/clock"), (1.5, "/a")]
     sim = [(round(t, 9), tp) for t, tp, _ in schedule(msgs, 1.0, "sim", STORE)]
@@ -79,7 +80,8 @@ LISTENER = textwrap.dedent("""
         lambda m, info: got["/a"].append((m.data, info["source_timestamp"] * 1e-9)),
         QoSProfile(depth=100))
     node.create_subscription(Clock, "/clock",
-        lambda m: got["/clock"].append(m.clock.sec * 10**9 + m.clock.nanosec), QoSProfile(depth=100))
+        lambda m: got["/clock"].append(m.clock.sec * 10**9 + m.clock.nanosec),
+        QoSProfile(depth=100))
     node.create_subscription(String, "/latched", lambda m: got["/latched"].append(m.data),
         QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL))
     node.create_subscription(Log, "/rosout",

@@ -8,7 +8,6 @@ import sys
 import pytest
 
 import timeouts
-
 from antislip_ros.analysis.report import load_run
 from antislip_ros.core.scenario import load_scenario
 from antislip_ros.core.simulate import simulate
