@@ -13,12 +13,27 @@ import numpy as np
 import pytest
 import yaml
 
+import timeouts
 from antislip_ros import graph
+from antislip_ros.analysis import bag_reader
 from antislip_ros.core.scenario import load_scenario
 from antislip_ros.core.simulate import simulate
-from test_graph_helpers import (BAD_COMMANDS, EXAMPLE, EXPECTED_REJECTS, alive, descendants,
-                                short_scenario)
+from msg_defs import contract, convert
+from test_graph_helpers import (
+    BAD_COMMANDS,
+    EXAMPLE,
+    EXPECTED_REJECTS,
+    HELPERS,
+    alive,
+    descendants,
+    held_sources,
+    short_scenario,
+    wait_graph_within,
+)
 
+# the plant's wall-time limits where they are not what a test checks
+RUN_OPTIONS = ("--discovery-timeout", str(timeouts.MATCH),
+               "--command-timeout", str(timeouts.SILENCE))
 COMPARED = ("x", "v", "omega", "creepage", "ang_acc", "p_cyl", "locked", "p_cmd", "p_h")
 
 
@@ -29,15 +44,17 @@ def _plant_params(tmp_path, **values):
 
 
 def _run(tmp_path, scenario, log_name="graph.log", **options):
-    """One graph run with a trace; (report, trace arrays, log text)."""
+    """One graph run with a trace; (report, trace arrays, log text). The plant's command_timeout
+    is generous unless given."""
     trace = tmp_path / f"{log_name}.npz"
     extra = [_plant_params(tmp_path, trace_file=str(trace))]
     work = tmp_path / f"{log_name}.d"
     work.mkdir()
+    options.setdefault("command_timeout", timeouts.SILENCE)
     with open(tmp_path / log_name, "w") as log:
         run = graph.start_graph(scenario, work, params_files=extra, output=log,
-                                discovery_timeout=60.0, **options)
-        report = graph.wait_graph(run)
+                                discovery_timeout=timeouts.MATCH, **options)
+        report = wait_graph_within(run, timeouts.RUN, tmp_path / log_name)
     text = (tmp_path / log_name).read_text()
     assert report is not None, text[-3000:]
     return report, dict(np.load(trace)), text
@@ -51,7 +68,7 @@ def _assert_close(a, b, where="kpi"):
             _assert_close(a[k], b[k], f"{where}.{k}")
     elif isinstance(a, list):
         assert len(a) == len(b), where
-        for i, (x, y) in enumerate(zip(a, b)):
+        for i, (x, y) in enumerate(zip(a, b, strict=True)):
             _assert_close(x, y, f"{where}[{i}]")
     elif isinstance(a, float) and not isinstance(b, bool):
         assert a == pytest.approx(b, rel=1e-9, abs=1e-12), where
@@ -59,18 +76,20 @@ def _assert_close(a, b, where="kpi"):
         assert a == b, where
 
 
-def _cli(*args, env, timeout=240):
-    return subprocess.run([sys.executable, "-m", "antislip_ros.cli", *args], env=env, timeout=timeout,
-                          capture_output=True, text=True)
+def _cli(*args, env, timeout=timeouts.RUN):
+    return subprocess.run([sys.executable, "-m", "antislip_ros.cli", *args], env=env,
+                          timeout=timeout, capture_output=True, text=True)
 
 
 def test_lockstep_equals_the_core_and_repeats(ros_env, tmp_path):
     path = short_scenario(tmp_path)
-    done = _cli("run", str(path), "--json", "--no-record", env=ros_env)
+    done = _cli("run", str(path), "--json", "--no-record", *RUN_OPTIONS, env=ros_env)
     assert done.returncode == 0, done.stderr[-3000:]
     graph_kpi = json.loads(done.stdout.strip().splitlines()[-1])
-    core_kpi = json.loads(_cli("simulate", str(path), "--json", env=ros_env).stdout.strip().splitlines()[-1])
-    assert graph_kpi["stopping_distance_m"] == pytest.approx(core_kpi["stopping_distance_m"], rel=1e-9)
+    core = _cli("simulate", str(path), "--json", env=ros_env)
+    core_kpi = json.loads(core.stdout.strip().splitlines()[-1])
+    assert graph_kpi["stopping_distance_m"] == pytest.approx(core_kpi["stopping_distance_m"],
+                                                             rel=1e-9)
     _assert_close(graph_kpi, core_kpi)
     assert core_kpi["air_consumption_l"] > 0.0  # the device acted on the spot
 
@@ -82,11 +101,13 @@ def test_lockstep_equals_the_core_and_repeats(ros_env, tmp_path):
     core = simulate(scenario, record=True, clean_rail=False)
     np.testing.assert_allclose(trace["t"], core.t, rtol=1e-12)
     for field in COMPARED:
-        np.testing.assert_allclose(trace[field], core.trace[field], rtol=1e-9, atol=1e-12, err_msg=field)
+        np.testing.assert_allclose(trace[field], core.trace[field], rtol=1e-9, atol=1e-12,
+                                   err_msg=field)
 
 
 def test_lockstep_adaptive_on_estimated_speeds_equals_the_core(ros_env, tmp_path):
-    """Controllers fed /wheelsets/joint_states (own reference speed) and /wheelsets/adhesion_peak."""
+    """Controllers fed /wheelsets/joint_states (own reference speed) and
+    /wheelsets/adhesion_peak."""
     scenario = load_scenario(short_scenario(tmp_path)).replace(
         control={"strategy": "adaptive", "q": {}, "measurement": "estimated"})
     report, trace, _ = _run(tmp_path, scenario)
@@ -94,7 +115,8 @@ def test_lockstep_adaptive_on_estimated_speeds_equals_the_core(ros_env, tmp_path
     _assert_close(report["kpi"], core.kpis[0])
     assert core.kpis[0]["air_consumption_l"] > 0.0
     for field in COMPARED:
-        np.testing.assert_allclose(trace[field], core.trace[field], rtol=1e-9, atol=1e-12, err_msg=field)
+        np.testing.assert_allclose(trace[field], core.trace[field], rtol=1e-9, atol=1e-12,
+                                   err_msg=field)
 
 
 def test_killed_controller_goes_failsafe_and_the_run_completes(ros_env, tmp_path):
@@ -102,7 +124,6 @@ def test_killed_controller_goes_failsafe_and_the_run_completes(ros_env, tmp_path
     from rclpy.experimental import EventsExecutor
     from sensor_msgs.msg import FluidPressure
 
-    from msg_defs import contract, convert
 
     scenario = load_scenario(short_scenario(tmp_path))
     trace_file = tmp_path / "kill.npz"
@@ -118,17 +139,18 @@ def test_killed_controller_goes_failsafe_and_the_run_completes(ros_env, tmp_path
     executor.add_node(node)
     try:
         with open(tmp_path / "graph.log", "w") as log:
+            extra = _plant_params(tmp_path, trace_file=str(trace_file), settle_time=2.0)
             run = graph.start_graph(scenario, work, output=log, command_timeout=0.3,
-                                    params_files=[_plant_params(tmp_path, trace_file=str(trace_file),
-                                                                settle_time=2.0)])
+                                    discovery_timeout=timeouts.MATCH, params_files=[extra])
             victim = next(c for c in run.children if c.name == "axle_controller_3")
-            deadline = time.monotonic() + 90
+            deadline = time.monotonic() + timeouts.RUN
             while latest[0] < 1.5e9 and time.monotonic() < deadline:
                 executor.spin_once(timeout_sec=0.05)
-            assert latest[0] >= 1.5e9, (latest, node.count_publishers(contract.COMMAND.for_axle(3)),
-                                        (tmp_path / "graph.log").read_text()[-3000:])
+            assert latest[0] >= 1.5e9, (
+                latest, node.count_publishers(contract.COMMAND.for_axle(3)),
+                (tmp_path / "graph.log").read_text()[-3000:])
             victim.proc.kill()
-            report = graph.wait_graph(run)
+            report = wait_graph_within(run, timeouts.RUN, tmp_path / "graph.log")
     finally:
         node.destroy_node()
         rclpy.shutdown()
@@ -145,41 +167,59 @@ def test_killed_controller_goes_failsafe_and_the_run_completes(ros_env, tmp_path
 
 def test_silent_controller_goes_failsafe_and_is_controlled_again(ros_env, tmp_path):
     """Axle 2's controller skips step 30: after the timeout that step brakes at p_h, the next
-    answer restores the axle."""
+    answer restores the axle. The plant's command_timeout (1 s) is what is tested here."""
     import rclpy
     from rclpy.experimental import EventsExecutor
     from sensor_msgs.msg import FluidPressure, JointState
+    from std_msgs.msg import String
 
-    from msg_defs import contract, convert
 
-    skipped = 30
+    skipped, dt_ns = 30, 10_000_000
     scenario = load_scenario(short_scenario(tmp_path, max_time=1.0))
     rclpy.init()
     node = rclpy.create_node("silent_controller")
-    pub = node.create_publisher(FluidPressure, contract.COMMAND.for_axle(2), contract.COMMAND.qos.profile())
+    pub = node.create_publisher(FluidPressure, contract.COMMAND.for_axle(2),
+                                contract.COMMAND.qos.profile())
+    saw_skipped = threading.Event()  # the helper holds the state it leaves unanswered
+    ended = threading.Event()  # /run/end has reached the helper
+    stop = threading.Event()  # the test is over, whatever happened
+    sent = {}  # step -> the command the helper sent for it
 
     def answer(state):
-        t_ns = convert.stamp_to_ns(state.header.stamp)
-        if t_ns != skipped * 10_000_000:
+        step = convert.stamp_to_ns(state.header.stamp) // dt_ns
+        if step == skipped:
+            saw_skipped.set()
+        elif step not in sent:
             command = FluidPressure(header=state.header, fluid_pressure=0.5 * state.effort[1])
             command.header.frame_id = "axle2"
             pub.publish(command)
+            sent[step] = command.fluid_pressure
+
     node.create_subscription(JointState, contract.SLIP.name, answer, contract.SLIP.qos.profile())
+    node.create_subscription(String, contract.END_OF_RUN.name, lambda _: ended.set(),
+                             contract.END_OF_RUN.qos.profile())
     executor = EventsExecutor()
     executor.add_node(node)
-    stop = threading.Event()
-    spinner = threading.Thread(target=lambda: [executor.spin_once(timeout_sec=0.05) for _ in iter(stop.is_set, True)])
+
+    def spin():
+        while not (ended.is_set() or stop.is_set()):
+            executor.spin_once(timeout_sec=0.05)
+
+    spinner = threading.Thread(target=spin, daemon=True)
     spinner.start()
     try:
         report, trace, log = _run(tmp_path, scenario, external=(2,), command_timeout=1.0)
+        assert ended.wait(timeouts.EXIT), "the helper never got /run/end"
     finally:
         stop.set()
-        spinner.join()
+        spinner.join(timeouts.EXIT)
         node.destroy_node()
         rclpy.shutdown()
+    assert saw_skipped.is_set(), "the state of the skipped step never reached the helper"
     assert report["reason"] == "max_time"
     events = report["failsafe_events"]
-    assert [(e["axle"], e["event"]) for e in events] == [(2, "failsafe"), (2, "controlled")], events
+    assert [(e["axle"], e["event"]) for e in events] == [(2, "failsafe"), (2, "controlled")], \
+        events
     assert events[0]["t_s"] == pytest.approx(0.30)
     # a fail-safe axle is not waited for: an answer that comes after the other axles' is stale,
     # brakes its step at p_h and restores the axle for the next step; one in time is applied
@@ -197,12 +237,16 @@ def test_silent_controller_goes_failsafe_and_is_controlled_again(ros_env, tmp_pa
     assert np.all(late | (p_cmd[between] == 0.5 * p_h[between]))
     assert np.count_nonzero(late) == stale
     assert f"axle 2: controlled at t = {events[1]['t_s']:.3f} s" in log
+    # the helper answered every other state of the run, with half the p_h the plant applied
+    answered = sorted(sent)
+    assert answered == [k for k in range(p_h.size) if k != skipped]
+    np.testing.assert_array_equal([sent[k] for k in answered], 0.5 * p_h[answered])
 
 
 def test_invalid_commands_are_rejected_counted_and_never_applied(ros_env, tmp_path):
     scenario = load_scenario(short_scenario(tmp_path, max_time=1.0))
-    helper = subprocess.Popen([sys.executable, str(EXAMPLE.parent.parent / "test" / "test_graph_helpers.py"),
-                               "--ros-args", "-p", "axle:=2"], env=ros_env,
+    helper = subprocess.Popen([sys.executable, str(HELPERS), "--ros-args", "-p", "axle:=2"],
+                              env=ros_env,
                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     try:
         report, trace, log = _run(tmp_path, scenario, external=(2,))
@@ -220,41 +264,75 @@ def test_invalid_commands_are_rejected_counted_and_never_applied(ros_env, tmp_pa
 
 @pytest.mark.parametrize("mode", ["lockstep", "realtime"])
 def test_external_example_controller_serves_axle_2(ros_env, tmp_path, mode):
-    scenario = load_scenario(short_scenario(tmp_path, max_time=2.5 if mode == "realtime" else 120.0))
-    outside = subprocess.Popen([sys.executable, str(EXAMPLE), "--ros-args", "-p", "axle:=2"],
-                               env=ros_env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    """Lock-step: the example's commands are the core's. Real time: the run completes, the
+    command latency is reported and each step applies a command the example sent for that step
+    or an earlier one (zero-order hold); speed figures are bench/bench_graph.py's."""
+    realtime = mode == "realtime"
+    scenario = load_scenario(short_scenario(tmp_path, max_time=2.5 if realtime else 120.0))
+    # in real time, a law whose every command is below p_h and changes with each step tells the
+    # example's commands apart from one another and from the plant's own p_h
+    law = ["-p", "nu_0:=0.1", "-p", "lambda_nu:=1.0e5"] if realtime else []
+    outside = subprocess.Popen([sys.executable, str(EXAMPLE), "--ros-args", "-p", "axle:=2", *law],
+                               env=ros_env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                               text=True)
+    record = tmp_path / "rec"
     try:
-        report, trace, _ = _run(tmp_path, scenario, mode=mode, external=(2,))
-        assert outside.wait(timeout=20) == 0  # it exits on /run/end
+        report, trace, _ = _run(tmp_path, scenario, mode=mode, external=(2,),
+                                **({"record_dir": str(record)} if realtime else {}))
+        assert outside.wait(timeout=timeouts.EXIT) == 0  # it exits on /run/end
     finally:
         outside.kill()
     assert report["failsafe_events"] == []
     assert all(not c for c in report["rejected"].values())
-    core = simulate(scenario, record=True, clean_rail=False)
-    steps = trace["t"].size
-    if mode == "lockstep":
+    p_cmd, p_h = trace["p_cmd"][0, :, 1], trace["p_h"][0]
+    if not realtime:
+        core = simulate(scenario, record=True, clean_rail=False)
         assert report["reason"] == "standstill"
-        np.testing.assert_allclose(trace["p_cmd"][0, :, 1], core.trace["p_cmd"][0, :steps, 1],
+        np.testing.assert_allclose(p_cmd, core.trace["p_cmd"][0, :p_cmd.size, 1],
                                    rtol=1e-9, atol=1e-6)
         assert report["kpi"]["stopping_distance_m"] == pytest.approx(
             simulate(scenario).kpis[0]["stopping_distance_m"], rel=1e-9)
-    else:
-        timing = report["timing"]
-        assert report["reason"] == "max_time" and timing["mode"] == "realtime"
-        assert timing["latency_ms"]["axle2"]["n"] > 0.9 * steps
-        assert timing["real_time_factor"] == pytest.approx(1.0, rel=0.1)
-        # zero-order hold: every applied command is one the outside controller sent
-        assert np.all(trace["p_cmd"][0, :, 1] <= trace["p_h"][0].max() + 1e-9)
+        return
+    timing = report["timing"]
+    assert report["reason"] == "max_time" and timing["mode"] == "realtime"
+    assert report["steps"] == p_cmd.size == round(2.5 / 0.01) + 1
+    latency = timing["latency_ms"]["axle2"]
+    assert latency["n"] > 0 and 0.0 < latency["median"] <= latency["p99"]
+    (bag,) = [d for d in record.iterdir() if d.is_dir()]
+    sent = {}  # step -> the command the example sent for it, as recorded
+    for msg in bag_reader.read(bag, [contract.COMMAND.for_axle(2)]).topic(
+            contract.COMMAND.for_axle(2)):
+        step, rest = divmod(convert.stamp_to_ns(msg.header.stamp), 10_000_000)
+        assert rest == 0 and step not in sent and msg.header.frame_id == "axle2"
+        sent[step] = msg.fluid_pressure
+    # it answers the newest state it holds (depth 1): a loaded machine may make it skip some
+    assert sent and max(sent) < p_cmd.size
+    assert sum(sent[k] < p_h[k] for k in sent) > len(sent) // 2  # the law reduced
+    source = held_sources(p_cmd, p_h, sent)
+    assert source[-1] >= 0  # the example's commands were applied
+
+
+def test_hold_check_accepts_only_commands_sent_for_that_step_or_earlier_in_order():
+    p_h = [0.0, 1.0, 2.0, 3.0, 4.0, 5.0]
+    sent = {0: 10.0, 1: 11.0, 2: 12.0, 3: 13.0, 4: 14.0, 5: 15.0}
+    assert held_sources([0.0, 10.0, 10.0, 12.0, 14.0, 15.0], p_h, sent) == [-1, 0, 0, 2, 4, 5]
+    for wrong in ([0.0, 10.0, 11.0, 10.0, 14.0, 15.0],  # an older command after a newer one
+                  [0.0, 10.0, 13.0, 13.0, 14.0, 15.0],  # the command of a later step
+                  [0.0, 10.0, 2.0, 3.0, 4.0, 5.0],  # p_h once commands are in
+                  [10.0, 11.0, 12.0, 13.0, 14.0, 16.0]):  # a value never sent
+        with pytest.raises(AssertionError, match="not a command sent"):
+            held_sources(wrong, p_h, sent)
+    assert held_sources(p_h, p_h, sent) == [-1] * 6  # never a command: the test's last check
 
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGKILL])
 def test_stopping_antislip_run_leaves_no_process(ros_env, tmp_path, sig):
     path = short_scenario(tmp_path, max_time=60.0)
-    proc = subprocess.Popen([sys.executable, "-m", "antislip_ros.cli", "run", str(path), "--mode", "realtime",
-                             "--no-record"], env=ros_env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True)
+    proc = subprocess.Popen([sys.executable, "-m", "antislip_ros.cli", "run", str(path),
+                             "--mode", "realtime", "--no-record"], env=ros_env,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
-        deadline = time.monotonic() + 60
+        deadline = time.monotonic() + timeouts.MATCH
         kids = set()
         while time.monotonic() < deadline and len(kids) < 7:
             time.sleep(0.5)
@@ -262,8 +340,8 @@ def test_stopping_antislip_run_leaves_no_process(ros_env, tmp_path, sig):
         assert len(kids) >= 7, f"only {len(kids)} processes started"
         time.sleep(3.0)
         proc.send_signal(sig)
-        proc.wait(timeout=30)
-        deadline = time.monotonic() + 20
+        proc.wait(timeout=timeouts.EXIT)
+        deadline = time.monotonic() + timeouts.EXIT
         while time.monotonic() < deadline and any(alive(p) for p in kids):
             time.sleep(0.2)
         assert not [p for p in kids if alive(p)]

@@ -8,12 +8,14 @@ from __future__ import annotations
 import math
 import os
 import sys
+import time
 from pathlib import Path
 
 import yaml
 
 HERE = Path(__file__).resolve().parent
 EXAMPLE = HERE.parent / "examples" / "external_controller.py"
+HELPERS = Path(__file__).resolve()  # run as a script: the misbehaving controller
 
 # step -> (fluid_pressure, frame_id or None for the right one, stamp offset in ns)
 DT_NS = 10_000_000
@@ -40,6 +42,46 @@ def short_scenario(directory: Path, **run) -> Path:
     path = directory / "short.yaml"
     path.write_text(yaml.safe_dump(data))
     return path
+
+
+def wait_graph_within(run, timeout: float, log: Path | None = None) -> dict | None:
+    """:func:`antislip_ros.graph.wait_graph`, but once the run has taken ``timeout`` seconds of
+    wall time it is stopped and the test fails, naming the processes still running and quoting
+    the end of ``log``: a hung run fails its test instead of hanging it."""
+    from antislip_ros import graph
+
+    deadline = time.monotonic() + timeout
+    hung = []
+
+    def too_late() -> bool:
+        if time.monotonic() <= deadline:
+            return False
+        hung.extend(c.name for c in run.children if c.proc.poll() is None)
+        return True
+
+    report = graph.wait_graph(run, stop_requested=too_late)
+    if hung:
+        raise AssertionError(f"the graph run took longer than {timeout:g} s; still running: "
+                             f"{', '.join(hung)}\n" + (log.read_text()[-3000:] if log else ""))
+    return report
+
+
+def held_sources(applied, p_h, sent: dict) -> list[int]:
+    """For each step k, the step j <= k whose command ``sent[j]`` the plant applied at k
+    (zero-order hold), the earliest one that keeps the sources from going backwards; -1 while no
+    command was held yet, when the plant brakes at p_h. Fails when a step applied anything else: a
+    value never sent, sent only for a later step, or older than what an earlier step applied."""
+    sources, j = [], -1
+    for k, value in enumerate(applied):
+        nxt = next((i for i in range(max(j, 0), k + 1) if sent.get(i) == value), None)
+        if nxt is None and j < 0 and value == p_h[k]:
+            sources.append(-1)  # nothing held yet: p_h
+            continue
+        assert nxt is not None, (
+            f"step {k} applied {value!r} Pa: not a command sent for a step {max(j, 0)}..{k} "
+            f"(sent: {[sent.get(i) for i in range(max(j, 0), k + 1)]})")
+        sources.append(j := nxt)
+    return sources
 
 
 def descendants(pid: int) -> set[int]:
@@ -83,7 +125,8 @@ def bad_controller() -> int:
     rclpy.init()
     node = Node("bad_controller")
     axle = node.declare_parameter("axle", 2).value
-    pub = node.create_publisher(FluidPressure, contract.COMMAND.for_axle(axle), contract.COMMAND.qos.profile())
+    pub = node.create_publisher(FluidPressure, contract.COMMAND.for_axle(axle),
+                                contract.COMMAND.qos.profile())
     state = {"t": None, "p_h": {}, "done": False}
 
     def send(t_ns, value, frame):

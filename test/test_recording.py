@@ -15,18 +15,18 @@ import pytest
 import yaml
 from mcap.exceptions import EndOfFile
 from mcap.reader import make_reader
-from mcap.stream_reader import StreamReader
 from mcap.records import Message
+from mcap.stream_reader import StreamReader
 from mcap_ros2.decoder import DecoderFactory
 from rosbags.highlevel import AnyReader
 from rosbags.rosbag2 import Reader, ReaderError
 from rosbags.typesys import Stores, get_typestore
 
+import timeouts
 from antislip_ros.recording import BagWriter, RecordingError, decode_run_info, run_info, schemas
-from antislip_ros.recording.recover import recover
 from antislip_ros.recording.metadata import qos_entry
+from antislip_ros.recording.recover import recover
 from test_recording_helpers import REPO, go, start_publisher, start_recorder, wait_for_line
-
 
 QOS = {"history": "keep_last", "depth": 10, "reliability": "reliable", "durability": "volatile"}
 
@@ -115,7 +115,7 @@ def test_bag_reads_back_with_rosbags_and_mcap_ros2(tmp_path):
     with AnyReader([bag]) as r:  # decodes with the definitions stored in the bag
         got = [(c.topic, t, r.deserialize(raw, c.msgtype)) for c, t, raw in r.messages()]
     assert [(tp, t) for tp, t, _ in got] == [(tp, t) for tp, t, _ in sent]
-    for (_, _, mine), (_, _, theirs) in zip(sent, got):
+    for (_, _, mine), (_, _, theirs) in zip(sent, got, strict=True):
         if mine.__msgtype__ == "std_msgs/msg/Float64":
             assert theirs.data == mine.data
         else:
@@ -213,7 +213,7 @@ FILL_DISK = textwrap.dedent("""
 def test_full_disk_stops_the_recording_at_once(ros_env, tmp_path):
     bag = tmp_path / "full"
     proc = subprocess.run([sys.executable, "-c", FILL_DISK, str(bag)], env=ros_env,
-                          cwd=REPO, capture_output=True, text=True, timeout=60)
+                          cwd=REPO, capture_output=True, text=True, timeout=timeouts.COMMAND)
     assert proc.returncode == 3, proc.stdout + proc.stderr
     assert "File too large" in proc.stdout and "recording stops here" in proc.stdout
     written = int(proc.stdout.split()[2])
@@ -231,11 +231,11 @@ def test_recorder_node_records_every_message_published(ros_env, tmp_path):
         wait_for_line(rec, "matched the publishers")
         wait_for_line(pub, "matched")
         go(pub)
-        out, _ = pub.communicate(timeout=60)
+        out, _ = pub.communicate(timeout=timeouts.RUN)
         assert pub.returncode == 0, out
     finally:
         rec.send_signal(signal.SIGINT)
-        log, _ = rec.communicate(timeout=30)
+        log, _ = rec.communicate(timeout=timeouts.EXIT)
     assert rec.returncode == 0, log
     bag = tmp_path / "node"
     with Reader(bag) as r:
@@ -245,7 +245,7 @@ def test_recorder_node_records_every_message_published(ros_env, tmp_path):
     assert qos["/latched"].durability.name == "TRANSIENT_LOCAL"
     with AnyReader([bag]) as r:
         values = {}
-        for c, t, raw in r.messages():
+        for c, _, raw in r.messages():
             values.setdefault(c.topic, []).append(r.deserialize(raw, c.msgtype))
     assert [m.data for m in values["/a"]] == [0.25 * i for i in range(200)]
     assert [m.fluid_pressure for m in values["/p"]] == [1.0e5 + i for i in range(200)]
@@ -269,7 +269,7 @@ def test_recorder_exits_at_once_when_the_disk_fills(ros_env, tmp_path):
         wait_for_line(pub, "matched")
         go(pub)
         started = time.monotonic()
-        log, _ = rec.communicate(timeout=30)
+        log, _ = rec.communicate(timeout=timeouts.RUN)
         took = time.monotonic() - started
     finally:
         pub.kill()
@@ -283,7 +283,7 @@ def test_recorder_refuses_an_unwritable_path(ros_env, tmp_path):
     blocker = tmp_path / "a_file"
     blocker.write_text("x")
     rec = start_recorder(blocker, "bag", ros_env)
-    log, _ = rec.communicate(timeout=60)
+    log, _ = rec.communicate(timeout=timeouts.COMMAND)
     assert rec.returncode == 1
     assert f"cannot record into {blocker / 'bag'}" in log
 
@@ -295,10 +295,10 @@ def test_sigkill_loses_at_most_the_last_second_and_recover_repairs(ros_env, tmp_
         wait_for_line(rec, "matched the publishers")
         wait_for_line(pub, "matched")
         go(pub)
-        lines = wait_for_line(pub, "published 1500", timeout=60)
+        lines = wait_for_line(pub, "published 1500", timeout=timeouts.RUN)
         killed_ns = time.time_ns()
         rec.send_signal(signal.SIGKILL)
-        rec.wait(timeout=10)
+        rec.wait(timeout=timeouts.EXIT)
     finally:
         pub.kill()
         pub.communicate()
@@ -360,7 +360,7 @@ def test_sigterm_finishes_the_bag(ros_env, tmp_path):
     rec = start_recorder(tmp_path, "term", ros_env)
     wait_for_line(rec, "recording 3 topics")
     rec.send_signal(signal.SIGTERM)
-    log, _ = rec.communicate(timeout=30)
+    log, _ = rec.communicate(timeout=timeouts.EXIT)
     assert rec.returncode == 0, log
     with Reader(tmp_path / "term") as r:
         assert sorted(c.topic for c in r.connections) == ["/a", "/latched", "/p"]
