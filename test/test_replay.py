@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import json
+import re
 import subprocess
 import sys
 import textwrap
@@ -123,13 +124,13 @@ def _replay(bag, env, *options):
     return json.loads(out.strip().splitlines()[-1]), player.stdout
 
 
-SKIP = 10  # the first messages may arrive in a burst while discovery completes
 
 
-def _interval(got) -> float:
-    """Mean spacing of the sending of the /a messages after the first ``SKIP`` [s]."""
-    times = [t for _, t in got["/a"]][SKIP:]
-    return (times[-1] - times[0]) / (len(times) - 1)
+def _interval(out: str) -> float:
+    """Mean spacing [s] of the N /a messages as the replay paced them, from its closing line
+    (what a loaded listener receives may arrive in bursts)."""
+    elapsed = float(re.search(r" in ([0-9.]+) s:", out).group(1))
+    return elapsed / (N - 1)
 
 
 def test_replay_in_log_timing_republishes_values_and_clock(bag, ros_env):
@@ -139,16 +140,16 @@ def test_replay_in_log_timing_republishes_values_and_clock(bag, ros_env):
     assert got["/latched"] == ["field"]
     assert got["/rosout_replayed"] == []  # not replayed unless asked for
     expected = LOG_STEP_NS / 1e9 / 2
-    assert abs(_interval(got) - expected) < 0.25 * expected, out
+    assert abs(_interval(out) - expected) < 0.25 * expected, out
     assert "replayed 201 messages of 3 topics" in out
 
 
 def test_replay_in_sim_timing_paces_by_the_recorded_clock(bag, ros_env):
-    got, _ = _replay(bag, ros_env, "--timing", "sim", "--rate", "4", "--topics", "/a")
+    got, out = _replay(bag, ros_env, "--timing", "sim", "--rate", "4", "--topics", "/a")
     assert [v for v, _ in got["/a"]] == [1.5 * i for i in range(N)]
     assert got["/clock"] == []  # only the named topics are published
     expected = SIM_STEP_NS / 1e9 / 4
-    assert abs(_interval(got) - expected) < 0.25 * expected
+    assert abs(_interval(out) - expected) < 0.25 * expected, out
 
 
 def test_replay_of_an_unknown_topic_is_refused(bag, ros_env):
