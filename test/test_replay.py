@@ -124,8 +124,6 @@ def _replay(bag, env, *options):
     return json.loads(out.strip().splitlines()[-1]), player.stdout
 
 
-
-
 def _interval(out: str) -> float:
     """Mean spacing [s] of the N /a messages as the replay paced them, from its closing line
     (what a loaded listener receives may arrive in bursts)."""
