@@ -28,6 +28,8 @@ from ament_index_python.packages import (  # noqa: E402
 from catkin_pkg.package import parse_package  # noqa: E402
 from colcon_core.python_install_path import get_python_install_path  # noqa: E402
 
+from antislip_ros.analysis import foxglove_layout  # noqa: E402
+
 REPO = Path(__file__).resolve().parents[1]
 PACKAGE = "antislip_ros"
 EXECUTABLES = (
@@ -39,7 +41,8 @@ EXECUTABLES = (
     "mcap_recorder",
 )
 PYTHON_PACKAGES = (PACKAGE, "msg_defs")
-SOURCES = ("package.xml", "setup.py", "setup.cfg", "resource", "config") + PYTHON_PACKAGES
+SOURCES = ("package.xml", "setup.py", "setup.cfg", "resource", "config",
+           "foxglove") + PYTHON_PACKAGES
 COLCON = "import sys; from colcon_core.command import main; sys.exit(main())"
 
 
@@ -117,6 +120,12 @@ def test_config_files_are_installed(ament_env):
     share = Path(get_package_share_directory(PACKAGE))
     expected = sorted(p.name for p in (REPO / "config").glob("*.yaml"))
     assert sorted(p.name for p in (share / "config").glob("*.yaml")) == expected
+
+
+def test_foxglove_layout_is_installed_as_generated(ament_env):
+    share = Path(get_package_share_directory(PACKAGE))
+    installed = share / "foxglove" / "antislip.json"
+    assert installed.read_text(encoding="utf-8") == foxglove_layout.render()
 
 
 @pytest.mark.parametrize("executable", EXECUTABLES)
