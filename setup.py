@@ -32,6 +32,7 @@ setup(
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),
         (f"share/{PACKAGE}/config", sorted(glob("config/*.yaml"))),
+        (f"share/{PACKAGE}/launch", sorted(glob("launch/*.launch.yaml"))),
     ],
     # rclpy and the message packages come from the ROS 2 install or the ros-* wheels.
     install_requires=["setuptools", "numpy", "pyyaml", "mcap"],

@@ -2,11 +2,12 @@
 
 Starts ``track_tribology``, ``distributor_valve``, four ``axle_controller`` (less those served
 from outside, ``--external-controller N``), the ``mcap_recorder`` (unless ``--no-record``) and
-the ``plant``, each with ``--ros-args --params-file`` of a file generated from the scenario. It
-waits for the plant's end of run, prints the KPIs (the object of ``antislip simulate --json``)
-and stops every process. Each child runs in its own process group and is told to exit when this
-process dies; Ctrl-C or SIGTERM stop them all (SIGINT, then SIGTERM, then SIGKILL). The ROS
-environment (ROS_DOMAIN_ID, ...) is passed on unchanged.
+the ``plant`` (:func:`graph_nodes`), each with ``--ros-args --params-file`` of a file generated
+from the scenario and its own parameters as ``-p NAME:=VALUE``. It waits for the plant's end
+of run, prints the KPIs (the object of ``antislip simulate --json``) and stops every process.
+Each child runs in its own process group and is told to exit when this process dies; Ctrl-C or
+SIGTERM stop them all (SIGINT, then SIGTERM, then SIGKILL). The ROS environment
+(ROS_DOMAIN_ID, ...) is passed on unchanged.
 """
 from __future__ import annotations
 
@@ -130,60 +131,134 @@ def _die_with_parent() -> None:
         pass
 
 
-def write_params(workdir: Path, scenario: Scenario, *, mode: str, record: bool,
-                 command_timeout: float, discovery_timeout: float, executor: str) -> Path:
-    """The generated parameter file: the scenario for every node, the plant's run settings."""
+def write_params(workdir: Path, scenario: Scenario, *, executor: str) -> Path:
+    """The generated parameter file: the scenario (``scenario_file``) and the executor, for
+    every node under ``/**``. Nothing in it is node-specific: a node's own section in a
+    parameter file would beat ``-p`` (rclpy), and it would not match a node in a namespace."""
     scenario_file = workdir / "scenario.yaml"
     scenario_file.write_text(yaml.safe_dump(scenario.to_dict(), sort_keys=False))
-    params = {
-        "/**": {"ros__parameters": {"scenario_file": str(scenario_file), "executor": executor}},
-        f"/{contract.PLANT}": {"ros__parameters": {
-            "timing_mode": mode, "recorder": record, "report_file": str(workdir / "report.json"),
-            "command_timeout": float(command_timeout),
-            "discovery_timeout": float(discovery_timeout), "use_sim_time": False}},
-    }
+    params = {"/**": {"ros__parameters": {"scenario_file": str(scenario_file),
+                                          "executor": executor}}}
     path = workdir / "params.yaml"
     path.write_text(yaml.safe_dump(params, sort_keys=False))
     return path
+
+
+@dataclass(frozen=True)
+class NodeSpec:
+    """One node of the graph as ``ros2 run``, a launch file or ``antislip run`` starts it."""
+
+    executable: str
+    """Executable of the package (setup.py); the module ``antislip_ros.nodes.<executable>``."""
+    name: str
+    """The node's name (the node names itself so; a launch file passes it as ``name``)."""
+    namespace: str = ""
+    """Absolute namespace, '' for the root namespace."""
+    parameters: dict = field(default_factory=dict)
+    """The node's own parameters, given as ``-p NAME:=VALUE`` (after every parameter file, so
+    they win over its ``/**`` entries)."""
+    remaps: tuple = ()
+    """Remapping rules (from, to), given as ``-r FROM:=TO``."""
+    essential: bool = True
+    """The run fails when this node exits before the plant."""
+
+    def ros_arguments(self) -> list[str]:
+        """``-r`` and ``-p`` arguments of the node (after ``--ros-args``)."""
+        args = ["-r", f"__ns:={self.namespace}"] if self.namespace else []
+        for old, new in self.remaps:
+            args += ["-r", f"{old}:={new}"]
+        for name, value in self.parameters.items():
+            args += ["-p", f"{name}:={parameter_text(value)}"]
+        return args
+
+
+def parameter_text(value) -> str:
+    """``value`` as the YAML scalar of a ``-p NAME:=VALUE`` argument; a string stays a string
+    (quoted), whatever it looks like."""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, (int, float)):
+        return repr(value)
+    if isinstance(value, str):
+        return json.dumps(value)
+    raise TypeError(f"no ROS parameter text for {value!r}")
+
+
+def absolute_namespace(namespace: str) -> str:
+    """``rig1`` or ``/rig1/`` -> ``/rig1``; '' or '/' -> '' (the root namespace)."""
+    namespace = namespace.strip("/")
+    return f"/{namespace}" if namespace else ""
+
+
+def graph_nodes(*, mode: str = contract.TIMING_MODES[0], external=(),
+                record_dir: str | None = None, bag_name: str = "", namespace: str = "",
+                command_timeout: float = contract.PLANT_SETTINGS["command_timeout"].default,
+                discovery_timeout: float = contract.PLANT_SETTINGS["discovery_timeout"].default,
+                report_file: str = "", run_info_file: str = "") -> list[NodeSpec]:
+    """The nodes of the graph in start order, with their own parameters (the scenario comes
+    from a parameter file for every node, or the built-in default).
+
+    ``external``: axles whose controller is served from outside (left out; the plant still
+    expects their commands). ``record_dir``: the recorder writes its bag there (None: no
+    recorder, and the plant does not wait for one). ``launch/antislip.launch.yaml`` starts the
+    same nodes (test/test_launch_file.py checks it).
+    """
+    ns = absolute_namespace(namespace)
+    sim_time = {"use_sim_time": True}
+    nodes = [NodeSpec("track_tribology", contract.TRACK, ns, dict(sim_time)),
+             NodeSpec("distributor_valve", contract.DISTRIBUTOR, ns, dict(sim_time))]
+    nodes += [NodeSpec("axle_controller", contract.CONTROLLER.format(axle=a), ns,
+                       {**sim_time, "axle": a}, essential=False)
+              for a in contract.AXLES if a not in external]
+    if record_dir is not None:
+        recorder = {"output_dir": str(record_dir), "bag_name": bag_name or ""}
+        if run_info_file:
+            recorder["run_info_file"] = str(run_info_file)
+        nodes.append(NodeSpec("mcap_recorder", contract.RECORDER, ns, recorder))
+    plant = {"use_sim_time": False, "timing_mode": mode, "recorder": record_dir is not None,
+             "command_timeout": float(command_timeout),
+             "discovery_timeout": float(discovery_timeout)}
+    if report_file:
+        plant["report_file"] = str(report_file)
+    nodes.append(NodeSpec("plant", contract.PLANT, ns, plant))
+    return nodes
 
 
 def start_graph(scenario: Scenario, workdir: Path, *, mode: str = contract.TIMING_MODES[0],
                 external=(), record_dir: str | None = None, bag_name: str = "", params_files=(),
                 command_timeout: float = contract.PLANT_SETTINGS["command_timeout"].default,
                 discovery_timeout: float = contract.PLANT_SETTINGS["discovery_timeout"].default,
-                executor: str = "events", output=None) -> GraphRun:
-    """Start every node of the graph as a child process; ``output`` receives their output.
+                executor: str = "events", namespace: str = "", output=None) -> GraphRun:
+    """Start every node of :func:`graph_nodes` as a child process; ``output`` receives their
+    output.
 
-    With ``record_dir`` the recorder writes the bag ``record_dir/bag_name`` (a fresh name when
-    ``bag_name`` is empty); a recorder that fails ends the run.
+    Each node gets ``--ros-args``, the generated parameter file, ``params_files``, then its own
+    arguments (:meth:`NodeSpec.ros_arguments`). With ``record_dir`` the recorder writes the bag
+    ``record_dir/bag_name`` (a fresh name when ``bag_name`` is empty); a recorder that fails
+    ends the run.
     """
-    params = write_params(workdir, scenario, mode=mode, record=record_dir is not None,
-                          command_timeout=command_timeout, discovery_timeout=discovery_timeout,
-                          executor=executor)
+    params = write_params(workdir, scenario, executor=executor)
     ros_args = ["--ros-args", "--params-file", str(params)]
     for extra in params_files:
         ros_args += ["--params-file", str(extra)]
-    sim_time = ["-p", "use_sim_time:=true"]
-    nodes = [(contract.TRACK, "track_tribology", sim_time, True),
-             (contract.DISTRIBUTOR, "distributor_valve", sim_time, True)]
-    nodes += [(contract.CONTROLLER.format(axle=a), "axle_controller",
-               sim_time + ["-p", f"axle:={a}"], False)
-              for a in contract.AXLES if a not in external]
+    info = None
     if record_dir is not None:
         info = workdir / "run_info.json"
         info.write_text(json.dumps({"scenario": scenario.flat(), "strategy": scenario.strategy,
                                     "seed": scenario.run["seed"], "mode": mode}))
-        nodes.append((contract.RECORDER, contract.RECORDER,
-                      ["-p", f"output_dir:={record_dir}", "-p", f"run_info_file:={info}",
-                       *(["-p", f"bag_name:={bag_name}"] if bag_name else [])], True))
-    nodes.append((contract.PLANT, "plant", [], True))
+    nodes = graph_nodes(mode=mode, external=external, record_dir=record_dir, bag_name=bag_name,
+                        namespace=namespace, command_timeout=command_timeout,
+                        discovery_timeout=discovery_timeout,
+                        report_file=str(workdir / "report.json"),
+                        run_info_file=str(info) if info else "")
     run = GraphRun(workdir=workdir)
     stdout = output if output is not None else sys.stderr
-    for label, module, extra, essential in nodes:
-        cmd = [sys.executable, "-m", NODE_MODULE.format(module), *ros_args, *extra]
+    for node in nodes:
+        cmd = [sys.executable, "-m", NODE_MODULE.format(node.executable), *ros_args,
+               *node.ros_arguments()]
         proc = subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=stdout, stderr=stdout,
                                 start_new_session=True, preexec_fn=_die_with_parent)
-        run.children.append(Child(label, proc, essential))
+        run.children.append(Child(node.name, proc, node.essential))
     return run
 
 

@@ -1,8 +1,11 @@
 # ROS parameters of the default scenario (the paper's oil-spot stop) for every node of the graph:
 #   ros2 run antislip_ros plant --ros-args --params-file <share>/antislip_ros/config/default.yaml
 # Each value's unit, source and allowed range are in its parameter descriptor and in
-# antislip_ros/core. Written by `python -m antislip_ros.nodes.scenario_params` from the built-in
-# scenario (test/test_nodes.py checks that the two agree).
+# antislip_ros/core. Only the scenario is here, under /**: node settings (timing_mode, axle,
+# use_sim_time, ...) have their defaults in code and are given with -p NAME:=VALUE, which a
+# node's own section in a parameter file would beat. Written by
+# `python -m antislip_ros.nodes.scenario_params` from the built-in scenario (test/test_nodes.py
+# checks that the two agree).
 /**:
   ros__parameters:
     scenario_file: ''
@@ -95,33 +98,3 @@
         max_ref_decel: 1.8
         min_speed: 0.5
         acc_filter_time: 0.02
-/plant:
-  ros__parameters:
-    timing_mode: lockstep
-    command_timeout: 1.0
-    discovery_timeout: 60.0
-    settle_time: 0.5
-    clock_period: 0.1
-    controller_axles:
-    - 1
-    - 2
-    - 3
-    - 4
-/track_tribology:
-  ros__parameters:
-    use_sim_time: true
-/distributor_valve:
-  ros__parameters:
-    use_sim_time: true
-/axle_controller_1:
-  ros__parameters:
-    use_sim_time: true
-/axle_controller_2:
-  ros__parameters:
-    use_sim_time: true
-/axle_controller_3:
-  ros__parameters:
-    use_sim_time: true
-/axle_controller_4:
-  ros__parameters:
-    use_sim_time: true

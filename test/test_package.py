@@ -39,7 +39,8 @@ EXECUTABLES = (
     "mcap_recorder",
 )
 PYTHON_PACKAGES = (PACKAGE, "msg_defs")
-SOURCES = ("package.xml", "setup.py", "setup.cfg", "resource", "config") + PYTHON_PACKAGES
+SOURCES = ("package.xml", "setup.py", "setup.cfg", "resource", "config",
+           "launch") + PYTHON_PACKAGES
 COLCON = "import sys; from colcon_core.command import main; sys.exit(main())"
 
 
@@ -117,6 +118,17 @@ def test_config_files_are_installed(ament_env):
     share = Path(get_package_share_directory(PACKAGE))
     expected = sorted(p.name for p in (REPO / "config").glob("*.yaml"))
     assert sorted(p.name for p in (share / "config").glob("*.yaml")) == expected
+
+
+def test_launch_file_is_installed_where_ros2_launch_finds_it(ament_env):
+    """``ros2 launch antislip_ros antislip.launch.yaml`` looks in share/antislip_ros/ and its
+    subdirectories (launch/ by convention) for the file name."""
+    share = Path(get_package_share_directory(PACKAGE))
+    installed = share / "launch" / "antislip.launch.yaml"
+    assert installed.is_file()
+    assert installed.read_text() == (REPO / "launch" / "antislip.launch.yaml").read_text()
+    expected = sorted(p.name for p in (REPO / "launch").glob("*.launch.yaml"))
+    assert sorted(p.name for p in (share / "launch").iterdir()) == expected
 
 
 @pytest.mark.parametrize("executable", EXECUTABLES)

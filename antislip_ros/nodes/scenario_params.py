@@ -10,8 +10,6 @@ from __future__ import annotations
 
 from rcl_interfaces.msg import ParameterDescriptor, ParameterType
 
-from msg_defs import contract
-
 from ..core import control, estimator
 from ..core import scenario as scenario_mod
 from ..core.params import Spec
@@ -109,26 +107,20 @@ _HEADER = """\
 # ROS parameters of the default scenario (the paper's oil-spot stop) for every node of the graph:
 #   ros2 run antislip_ros plant --ros-args --params-file <share>/antislip_ros/config/default.yaml
 # Each value's unit, source and allowed range are in its parameter descriptor and in
-# antislip_ros/core. Written by `python -m antislip_ros.nodes.scenario_params` from the built-in
-# scenario (test/test_nodes.py checks that the two agree).
+# antislip_ros/core. Only the scenario is here, under /**: node settings (timing_mode, axle,
+# use_sim_time, ...) have their defaults in code and are given with -p NAME:=VALUE, which a
+# node's own section in a parameter file would beat. Written by
+# `python -m antislip_ros.nodes.scenario_params` from the built-in scenario (test/test_nodes.py
+# checks that the two agree).
 """
 
 
 def default_parameter_file() -> str:
-    """The text of config/default.yaml: every node's scenario parameters, the plant's run
-    settings."""
+    """The text of config/default.yaml: the scenario parameters of every node, under ``/**``."""
     import yaml
 
     scenario = {"scenario_file": "", **parameter_tree(load_scenario(None))}
-    plant = {"timing_mode": contract.TIMING_MODES[0],
-             **{name: s.default for name, s in contract.PLANT_SETTINGS.items()},
-             "controller_axles": list(contract.AXLES)}
-    doc = {"/**": {"ros__parameters": scenario},
-           f"/{contract.PLANT}": {"ros__parameters": plant}}
-    for name in (contract.TRACK, contract.DISTRIBUTOR,
-                 *(contract.CONTROLLER.format(axle=a) for a in contract.AXLES)):
-        doc[f"/{name}"] = {"ros__parameters": {"use_sim_time": True}}
-    return _HEADER + yaml.safe_dump(doc, sort_keys=False)
+    return _HEADER + yaml.safe_dump({"/**": {"ros__parameters": scenario}}, sort_keys=False)
 
 
 if __name__ == "__main__":
