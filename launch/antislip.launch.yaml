@@ -11,16 +11,9 @@ launch:
       name: strategy
       default: "root"
       description: >-
-        anti-slip control strategy of every axle controller (the scenario's control.strategy)
-      choice:
-        - value: "none"
-        - value: "piecewise_linear"
-        - value: "quadratic"
-        - value: "root"
-        - value: "exponential"
-        - value: "two_tact"
-        - value: "three_tact"
-        - value: "adaptive"
+        anti-slip control strategy of every axle controller (control.strategy), a strategy of
+        antislip_ros/core/strategies.py such as root, exponential, three_tact, adaptive or none;
+        the nodes refuse another name
   - arg:
       name: seed
       default: "1"

@@ -323,13 +323,22 @@ def test_launch_arguments_default_to_antislip_run_and_the_built_in_scenario():
         "record": "true", "output": run.output, "bag_name": run.bag_name,
         "external_controller": "0",
         **{name: repr(getattr(run, name)) for name in graph.RUN_SETTINGS}}
-    assert declared["strategy"]["choices"] == list(control.STRATEGIES)
+    assert declared["strategy"]["choices"] == []  # the nodes check it: no list to keep here
     assert declared["mode"]["choices"] == list(contract.TIMING_MODES)
     assert declared["record"]["choices"] == ["true", "false"]
     assert declared["external_controller"]["choices"] == ["0", *map(str, contract.AXLES)]
     assert all(a["description"] for a in declared.values())
     # the launch ends with the plant, as antislip run does
     assert [spec.name for spec, on_exit in started if on_exit == "shutdown"] == [contract.PLANT]
+
+
+@pytest.mark.parametrize("strategy", control.STRATEGIES)
+def test_every_strategy_reaches_every_node(strategy):
+    _, started = launch_nodes({"strategy": strategy})
+    readers = [spec for spec, _ in started if spec.executable != "mcap_recorder"]
+    assert {spec.parameters["control.strategy"] for spec in readers} == {strategy}
+    scenario = declare_scenario(_ParameterNode(readers[0].parameters))
+    assert scenario.strategy == strategy
 
 
 def test_a_bad_argument_value_is_refused():
