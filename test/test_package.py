@@ -42,7 +42,7 @@ EXECUTABLES = (
 )
 PYTHON_PACKAGES = (PACKAGE, "msg_defs")
 SOURCES = ("package.xml", "setup.py", "setup.cfg", "resource", "config",
-           "foxglove") + PYTHON_PACKAGES
+           "foxglove", "launch") + PYTHON_PACKAGES
 COLCON = "import sys; from colcon_core.command import main; sys.exit(main())"
 
 
@@ -126,6 +126,17 @@ def test_foxglove_layout_is_installed_as_generated(ament_env):
     share = Path(get_package_share_directory(PACKAGE))
     installed = share / "foxglove" / "antislip.json"
     assert installed.read_text(encoding="utf-8") == foxglove_layout.render()
+
+
+def test_launch_file_is_installed_where_ros2_launch_finds_it(ament_env):
+    """``ros2 launch antislip_ros antislip.launch.yaml`` looks in share/antislip_ros/ and its
+    subdirectories (launch/ by convention) for the file name."""
+    share = Path(get_package_share_directory(PACKAGE))
+    installed = share / "launch" / "antislip.launch.yaml"
+    assert installed.is_file()
+    assert installed.read_text() == (REPO / "launch" / "antislip.launch.yaml").read_text()
+    expected = sorted(p.name for p in (REPO / "launch").glob("*.launch.yaml"))
+    assert sorted(p.name for p in (share / "launch").iterdir()) == expected
 
 
 @pytest.mark.parametrize("executable", EXECUTABLES)
