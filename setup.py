@@ -18,6 +18,7 @@ EXECUTABLES = {
     "axle_controller": "antislip_ros.nodes.axle_controller:main",
     "distributor_valve": "antislip_ros.nodes.distributor_valve:main",
     "mcap_recorder": "antislip_ros.nodes.mcap_recorder:main",
+    "can_bridge": "antislip_ros.nodes.can_bridge:main",
 }
 
 setup(
@@ -27,7 +28,7 @@ setup(
     license="Apache-2.0",
     python_requires=">=3.10",
     packages=find_packages(include=[PACKAGE, f"{PACKAGE}.*", "msg_defs", "msg_defs.*"]),
-    package_data={"msg_defs": ["*.yaml"], PACKAGE: ["scenarios/*.yaml"]},
+    package_data={"msg_defs": ["*.yaml"], PACKAGE: ["scenarios/*.yaml", "can/*.dbc"]},
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),
@@ -35,6 +36,8 @@ setup(
     ],
     # rclpy and the message packages come from the ROS 2 install or the ros-* wheels.
     install_requires=["setuptools", "numpy", "pyyaml", "mcap"],
+    # can_bridge only: the bus (python-can) and the DBC's frames (cantools)
+    extras_require={"can": ["python-can>=4.0", "cantools>=39.0"]},
     zip_safe=False,
     entry_points={
         "console_scripts": [f"{name} = {target}" for name, target in EXECUTABLES.items()],

@@ -229,6 +229,16 @@ def test_bridge_refuses_bad_parameters(ros_env, tmp_path):
         InProcessBridge([2], virtual_channel(), path, interface="no_such_interface")
 
 
+def test_bridge_process_without_its_bus_exits_with_an_error(ros_env):
+    """As ``ros2 run antislip_ros can_bridge`` on a machine without the CAN channel."""
+    done = subprocess.run(
+        [sys.executable, "-m", "antislip_ros.nodes.can_bridge", "--ros-args", "-p", "axles:=[2,4]",
+         "-p", "interface:=socketcan", "-p", "channel:=antislip_no_such_can"],
+        env=ros_env, capture_output=True, text=True, timeout=timeouts.COMMAND)
+    assert done.returncode == 2, done.stderr[-2000:]
+    assert "cannot open CAN interface 'socketcan' channel 'antislip_no_such_can'" in done.stderr
+
+
 class FakePlant:
     """States from the plant's side and the bridge's forwarded commands, in this process."""
 

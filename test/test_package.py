@@ -37,6 +37,7 @@ EXECUTABLES = (
     "axle_controller",
     "distributor_valve",
     "mcap_recorder",
+    "can_bridge",
 )
 PYTHON_PACKAGES = (PACKAGE, "msg_defs")
 SOURCES = ("package.xml", "setup.py", "setup.cfg", "resource", "config") + PYTHON_PACKAGES
@@ -133,6 +134,14 @@ def test_every_module_is_installed(prefix):
         assert modules, f"no modules in {package}/"
         missing = [str(m) for m in modules if not (site / m).is_file()]
         assert not missing, f"not installed (a package directory without __init__.py?): {missing}"
+
+
+def test_package_data_is_installed(prefix):
+    site = Path(get_python_install_path("purelib", {"base": str(prefix)}))
+    for pattern in ("scenarios/*.yaml", "can/*.dbc"):
+        shipped = sorted(p.name for p in (REPO / PACKAGE).glob(pattern))
+        assert shipped, pattern
+        assert sorted(p.name for p in (site / PACKAGE).glob(pattern)) == shipped, pattern
 
 
 def test_installed_antislip_command_starts(ament_env):
