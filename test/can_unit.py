@@ -62,9 +62,12 @@ class UnitLaw:
 
 class EmulatedUnit:
     """A unit serving ``axle`` on the virtual bus ``channel``: it answers each valid state frame
-    of its axle with the core's law (:class:`UnitLaw`) and keeps what it received."""
+    of its axle with the core's law (:class:`UnitLaw`) and keeps what it received.
+    ``bad_steps``: StepCounter -> 'checksum', the states it answers with a frame whose checksum
+    is wrong (and with nothing else)."""
 
-    def __init__(self, channel: str, axle: int, scenario: Scenario, codec: frames.Codec):
+    def __init__(self, channel: str, axle: int, scenario: Scenario, codec: frames.Codec,
+                 bad_steps: dict | None = None):
         import can
 
         self.can = can
@@ -72,6 +75,7 @@ class EmulatedUnit:
         self.codec = codec
         self.axle = axle
         self.law = UnitLaw(scenario, codec, axle)
+        self.bad_steps = dict(bad_steps or {})
         self.state_id = codec.frame_id(frames.STATE, axle)
         self.speed_id = codec.frame_id(frames.SPEED, axle)
         self.command_id = codec.frame_id(frames.COMMAND, axle)
@@ -100,9 +104,11 @@ class EmulatedUnit:
                 if frame.arbitration_id == self.state_id:
                     state = self.codec.decode_state(self.axle, data)
                     self.states.append(state)
+                    answer = bytearray(self.law.answer(state))
+                    if self.bad_steps.get(state.counter) == "checksum":
+                        answer[-1] ^= 0xFF
                     self.bus.send(self.can.Message(arbitration_id=self.command_id,
-                                                   data=self.law.answer(state),
-                                                   is_extended_id=False))
+                                                   data=bytes(answer), is_extended_id=False))
                 elif frame.arbitration_id == self.speed_id:
                     self.speeds.append(self.codec.decode_speed(self.axle, data))
             except frames.FrameError:

@@ -325,7 +325,8 @@ def test_bad_command_frames_are_rejected_counted_and_not_forwarded(ros_env, tmp_
                          "stale_counter": 2},
             "status": {"Reducing": 1, "FailSafe": 0}}}
         line = bridge.node.summary_line()
-        assert "axle2: 1 states sent, 1 commands forwarded, 0 unanswered" in line
+        assert ("axle2: 1 states sent, 1 commands forwarded (Reducing 1, FailSafe 0), "
+                "0 unanswered") in line
         assert "checksum 1" in line and "stale_counter 2" in line
 
         # a state left unanswered is counted once the next one replaces it
@@ -357,6 +358,40 @@ def _plant_params(tmp_path, **values):
     return path
 
 
+def _stop_over_can(tmp_path, path, axles, codec, command_timeout=timeouts.SILENCE,
+                   bad_steps=None):
+    """The graph's stop of the scenario file ``path`` with ``axles`` served by the bridge in this
+    process for emulated units on a virtual bus; (plant report, trace, bridge summary, units)."""
+    scenario = load_scenario(path)
+    channel = virtual_channel()
+    trace_file = tmp_path / "trace.npz"
+    work = tmp_path / "work"
+    work.mkdir()
+    log_path = tmp_path / "graph.log"
+    units = [EmulatedUnit(channel, a, scenario, codec, bad_steps) for a in axles]
+    for unit in units:
+        unit.__enter__()
+    bridge = None
+    try:
+        bridge = InProcessBridge(axles, channel, path)
+        with open(log_path, "w") as log:
+            run = graph.start_graph(scenario, work, external=axles, output=log,
+                                    params_files=[_plant_params(tmp_path,
+                                                                trace_file=str(trace_file))],
+                                    command_timeout=command_timeout,
+                                    discovery_timeout=timeouts.MATCH)
+            report = wait_graph_within(run, timeouts.RUN, log_path)
+        assert report is not None, log_path.read_text()[-3000:]
+        assert bridge.ended(timeouts.EXIT), "the bridge did not end on /run/end"
+        summary = bridge.node.summary()
+    finally:
+        if bridge is not None:
+            bridge.close()
+        for unit in units:
+            unit.__exit__()
+    return report, dict(np.load(trace_file)), summary, units
+
+
 def test_emulated_unit_over_can_gives_the_cores_stop(ros_env, tmp_path, codec):
     """Axles 2 and 4 served by the bridge for an emulated unit (the core's square-root law on
     the decoded state frames) over the virtual bus, the rest of the graph as processes, lock-step.
@@ -373,33 +408,7 @@ def test_emulated_unit_over_can_gives_the_cores_stop(ros_env, tmp_path, codec):
     """
     path = short_scenario(tmp_path)
     scenario = load_scenario(path)
-    channel = virtual_channel()
-    trace_file = tmp_path / "trace.npz"
-    work = tmp_path / "work"
-    work.mkdir()
-    log_path = tmp_path / "graph.log"
-    units = [EmulatedUnit(channel, a, scenario, codec) for a in SERVED]
-    for unit in units:
-        unit.__enter__()
-    bridge = None
-    try:
-        bridge = InProcessBridge(SERVED, channel, path)
-        with open(log_path, "w") as log:
-            run = graph.start_graph(scenario, work, external=SERVED, output=log,
-                                    params_files=[_plant_params(tmp_path,
-                                                                trace_file=str(trace_file))],
-                                    command_timeout=timeouts.SILENCE,
-                                    discovery_timeout=timeouts.MATCH)
-            report = wait_graph_within(run, timeouts.RUN, log_path)
-        assert report is not None, log_path.read_text()[-3000:]
-        assert bridge.ended(timeouts.EXIT), "the bridge did not end on /run/end"
-        summary = bridge.node.summary()
-    finally:
-        if bridge is not None:
-            bridge.close()
-        for unit in units:
-            unit.__exit__()
-    trace = dict(np.load(trace_file))
+    report, trace, summary, units = _stop_over_can(tmp_path, path, SERVED, codec)
     steps = trace["t"].size
     assert report["reason"] == "standstill"
     assert report["failsafe_events"] == [] and all(not c for c in report["rejected"].values())
@@ -459,3 +468,33 @@ def _assert_kpis(got, want, rel: float, absolute: dict | None = None, where="kpi
             assert got == pytest.approx(want, rel=rel, abs=1e-9), where
     else:
         assert got == want, where
+
+
+def test_bad_answers_over_can_feed_the_plants_failsafe(ros_env, tmp_path, codec):
+    """The unit answers the state of step 30 only with a frame whose checksum is bad: the bridge
+    rejects and counts it and forwards nothing, the plant's command timeout (1 s, what is tested
+    here) sends axle 2 fail-safe for that step, and the unit's next valid answer restores it."""
+    skipped = 30
+    path = short_scenario(tmp_path, max_time=1.0)
+    report, trace, summary, (unit,) = _stop_over_can(
+        tmp_path, path, (2,), codec, command_timeout=1.0, bad_steps={skipped: "checksum"})
+    assert report["reason"] == "max_time"
+    events = report["failsafe_events"]
+    assert [(e["axle"], e["event"]) for e in events] == [(2, "failsafe"), (2, "controlled")]
+    assert events[0]["t_s"] == pytest.approx(skipped * 0.01)
+    back = round(events[1]["t_s"] / 0.01)
+    assert skipped < back <= skipped + 5
+    # the plant waits for no fail-safe axle: an answer after the other axles' is stale there
+    stale = report["rejected"]["axle2"].get("stale", 0)
+    assert report["rejected"]["axle2"] == ({"stale": stale} if stale else {})
+    steps = trace["t"].size
+    axle2 = summary["axles"]["axle2"]
+    # while the axle is fail-safe the plant may step on before the unit's answer is in; the
+    # bridge then holds a newer state and rejects the answer as stale
+    late = axle2["rejected"].get("stale_counter", 0)
+    assert axle2["rejected"] == {"checksum": 1, **({"stale_counter": late} if late else {})}
+    assert axle2["states_sent"] == steps and axle2["unanswered"] == 1 + late
+    assert axle2["forwarded"] == steps - 1 - late
+    p_cmd, p_h = trace["p_cmd"][0, :, 1], trace["p_h"][0]
+    assert p_cmd[skipped] == p_h[skipped]
+    assert [s.counter for s in unit.states] == list(range(steps))

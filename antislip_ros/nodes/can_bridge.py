@@ -246,8 +246,10 @@ class CanBridge(GraphNode):
         parts = []
         for name, a in s["axles"].items():
             rejected = ", ".join(f"{r} {n}" for r, n in sorted(a["rejected"].items())) or "none"
+            status = ", ".join(f"{bit} {n}" for bit, n in a["status"].items())
             parts.append(f"{name}: {a['states_sent']} states sent, {a['forwarded']} commands "
-                         f"forwarded, {a['unanswered']} unanswered, rejected: {rejected}")
+                         f"forwarded ({status}), {a['unanswered']} unanswered, "
+                         f"rejected: {rejected}")
         if s["problems"]:
             parts.append("problems: " + ", ".join(f"{w} {n}" for w, n in s["problems"].items()))
         return "; ".join(parts)
