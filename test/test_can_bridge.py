@@ -225,6 +225,8 @@ def test_bridge_refuses_bad_parameters(ros_env, tmp_path):
     for axles in ([2, 2], [5], [0, 1]):
         with pytest.raises(ValueError, match="axles"):
             InProcessBridge(axles, virtual_channel(), path)
+    with pytest.raises(ValueError, match="DBC file"):
+        InProcessBridge([2], virtual_channel(), path, dbc_file=str(tmp_path / "none.dbc"))
     with pytest.raises(ValueError, match="cannot open CAN interface"):
         InProcessBridge([2], virtual_channel(), path, interface="no_such_interface")
 

@@ -108,7 +108,10 @@ class Codec:
 
     def __init__(self, dbc_file: str | Path | None = None):
         self.path = Path(dbc_file) if dbc_file else DBC_FILE
-        self.db = cantools.database.load_file(str(self.path))
+        try:
+            self.db = cantools.database.load_file(str(self.path))
+        except (OSError, cantools.database.UnsupportedDatabaseFormatError) as exc:
+            raise ValueError(f"DBC file {self.path}: {exc}") from None
         self.messages = {}
         """(kind, axle) -> cantools message, kind one of :data:`KINDS`."""
         self.by_id = {}
