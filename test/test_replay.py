@@ -6,6 +6,7 @@ import subprocess
 import sys
 import textwrap
 
+import numpy as np
 import pytest
 from rosbags.typesys import Stores, get_typestore
 
@@ -123,13 +124,18 @@ def _replay(bag, env, *options):
     return json.loads(out.strip().splitlines()[-1]), player.stdout
 
 
-SKIP = 10  # the first messages may arrive in a burst while discovery completes
-
-
-def _interval(got) -> float:
-    """Mean spacing of the sending of the /a messages after the first ``SKIP`` [s]."""
-    times = [t for _, t in got["/a"]][SKIP:]
-    return (times[-1] - times[0]) / (len(times) - 1)
+def _interval(got, expected: float) -> float:
+    """The player's mean spacing of the /a messages [s], from their DDS source timestamps (a
+    listener that lags does not move them). A loaded machine may hold the player up; it then
+    sends what is due at once and goes on on schedule, so a late message tells nothing of the
+    pace: with e_i = t_i - i * expected, the smallest e_i of each half of the replay is a message
+    sent on time, and the spacing between these two is the pace (for any pace: with another one
+    the e_i drift and the two fall at the ends of the halves)."""
+    t = np.array([t for _, t in got["/a"]])
+    half = t.size // 2
+    e = t - np.arange(t.size) * expected
+    first, second = int(np.argmin(e[:half])), half + int(np.argmin(e[half:]))
+    return (t[second] - t[first]) / (second - first)
 
 
 def test_replay_in_log_timing_republishes_values_and_clock(bag, ros_env):
@@ -139,7 +145,7 @@ def test_replay_in_log_timing_republishes_values_and_clock(bag, ros_env):
     assert got["/latched"] == ["field"]
     assert got["/rosout_replayed"] == []  # not replayed unless asked for
     expected = LOG_STEP_NS / 1e9 / 2
-    assert abs(_interval(got) - expected) < 0.25 * expected, out
+    assert abs(_interval(got, expected) - expected) < 0.25 * expected, out
     assert "replayed 201 messages of 3 topics" in out
 
 
@@ -148,7 +154,7 @@ def test_replay_in_sim_timing_paces_by_the_recorded_clock(bag, ros_env):
     assert [v for v, _ in got["/a"]] == [1.5 * i for i in range(N)]
     assert got["/clock"] == []  # only the named topics are published
     expected = SIM_STEP_NS / 1e9 / 4
-    assert abs(_interval(got) - expected) < 0.25 * expected
+    assert abs(_interval(got, expected) - expected) < 0.25 * expected
 
 
 def test_replay_of_an_unknown_topic_is_refused(bag, ros_env):
