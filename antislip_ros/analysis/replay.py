@@ -15,6 +15,7 @@ second (a lock-step run, recorded faster or slower than real time, is replayed i
 from __future__ import annotations
 
 import argparse
+import itertools
 import time
 
 from rosbags.highlevel import AnyReader
@@ -140,8 +141,10 @@ def run_replay(args: argparse.Namespace) -> int:
             stream = ((c.topic, t, raw) for c, t, raw in reader.messages(connections=timed))
             _wait_for_subscribers(pubs, args.wait_subscribers)
             time.sleep(max(0.0, args.delay))
+            due = schedule(stream, args.rate, args.timing)
+            first = next(due, None)  # the bag is open and the first message read before the clock
             start = time.monotonic()
-            for offset, topic, raw in schedule(stream, args.rate, args.timing):
+            for offset, topic, raw in itertools.chain([first] if first else [], due):
                 wait = start + offset - time.monotonic()
                 if wait > _LEAD_S:
                     time.sleep(wait - _LEAD_S)

@@ -2,6 +2,7 @@
 executor, the run loop."""
 from __future__ import annotations
 
+import faulthandler
 import json
 import os
 import sys
@@ -132,7 +133,9 @@ def make_executor(kind: str):
 
 def exit_after_teardown_timeout(code: int) -> None:
     """From now on, exit with ``code`` if the process has not ended within
-    :data:`TEARDOWN_TIMEOUT_S`."""
+    :data:`TEARDOWN_TIMEOUT_S`; with 1 and the threads' tracebacks if even that cannot run (a
+    teardown that blocks inside the DDS library while holding Python's interpreter lock)."""
+    faulthandler.dump_traceback_later(2 * TEARDOWN_TIMEOUT_S, exit=True)
     def force():
         print(f"ROS teardown took longer than {TEARDOWN_TIMEOUT_S:g} s; exiting", file=sys.stderr)
         sys.stdout.flush()
