@@ -6,7 +6,9 @@ the ``plant``, each with ``--ros-args --params-file`` of a file generated from t
 waits for the plant's end of run, prints the KPIs (the object of ``antislip simulate --json``)
 and stops every process. Each child runs in its own process group and is told to exit when this
 process dies; Ctrl-C or SIGTERM stop them all (SIGINT, then SIGTERM, then SIGKILL). The ROS
-environment (ROS_DOMAIN_ID, ...) is passed on unchanged.
+environment (ROS_DOMAIN_ID, ...) is passed on unchanged. ``--namespace /NS`` starts every node
+under NS (``-r __ns:=/NS``): the topic names are relative, so two graphs under two namespaces run
+side by side in one ROS domain.
 """
 from __future__ import annotations
 
@@ -66,6 +68,9 @@ def add_run_arguments(parser: argparse.ArgumentParser) -> None:
                         help="name of the bag directory under --output (default: strategy, seed "
                              "and time)")
     parser.add_argument("--no-record", action="store_true", help="do not record the run")
+    parser.add_argument("--namespace", default=contract.ROOT_NAMESPACE, metavar="NS",
+                        help="start every node, the recorder included, in the ROS namespace NS "
+                             "(e.g. /rig1); the topics are NS/wheelsets/slip ... (default: /)")
     for name in RUN_SETTINGS:
         s = contract.PLANT_SETTINGS[name]
         parser.add_argument(_option(name), type=float, default=s.default, metavar="S",
@@ -130,14 +135,21 @@ def _die_with_parent() -> None:
         pass
 
 
+def node_key(namespace: str, node: str) -> str:
+    """The parameter-file section of the node ``node`` in ``namespace``: its full name."""
+    return f"{namespace.rstrip('/')}/{node}"
+
+
 def write_params(workdir: Path, scenario: Scenario, *, mode: str, record: bool,
-                 command_timeout: float, discovery_timeout: float, executor: str) -> Path:
-    """The generated parameter file: the scenario for every node, the plant's run settings."""
+                 command_timeout: float, discovery_timeout: float, executor: str,
+                 namespace: str = contract.ROOT_NAMESPACE) -> Path:
+    """The generated parameter file: the scenario for every node, the plant's run settings (in
+    the section of the plant of ``namespace``)."""
     scenario_file = workdir / "scenario.yaml"
     scenario_file.write_text(yaml.safe_dump(scenario.to_dict(), sort_keys=False))
     params = {
         "/**": {"ros__parameters": {"scenario_file": str(scenario_file), "executor": executor}},
-        f"/{contract.PLANT}": {"ros__parameters": {
+        node_key(namespace, contract.PLANT): {"ros__parameters": {
             "timing_mode": mode, "recorder": record, "report_file": str(workdir / "report.json"),
             "command_timeout": float(command_timeout),
             "discovery_timeout": float(discovery_timeout), "use_sim_time": False}},
@@ -151,16 +163,21 @@ def start_graph(scenario: Scenario, workdir: Path, *, mode: str = contract.TIMIN
                 external=(), record_dir: str | None = None, bag_name: str = "", params_files=(),
                 command_timeout: float = contract.PLANT_SETTINGS["command_timeout"].default,
                 discovery_timeout: float = contract.PLANT_SETTINGS["discovery_timeout"].default,
-                executor: str = "events", output=None) -> GraphRun:
+                executor: str = "events", output=None,
+                namespace: str = contract.ROOT_NAMESPACE) -> GraphRun:
     """Start every node of the graph as a child process; ``output`` receives their output.
 
     With ``record_dir`` the recorder writes the bag ``record_dir/bag_name`` (a fresh name when
-    ``bag_name`` is empty); a recorder that fails ends the run.
+    ``bag_name`` is empty); a recorder that fails ends the run. Every node runs in ``namespace``
+    (a ValueError if it is not valid, :func:`contract.check_namespace`).
     """
+    contract.check_namespace(namespace)
     params = write_params(workdir, scenario, mode=mode, record=record_dir is not None,
                           command_timeout=command_timeout, discovery_timeout=discovery_timeout,
-                          executor=executor)
+                          executor=executor, namespace=namespace)
     ros_args = ["--ros-args", "--params-file", str(params)]
+    if namespace != contract.ROOT_NAMESPACE:
+        ros_args += ["-r", f"__ns:={namespace}"]
     for extra in params_files:
         ros_args += ["--params-file", str(extra)]
     sim_time = ["-p", "use_sim_time:=true"]
@@ -229,6 +246,10 @@ def launch(scenario: Scenario, **options) -> dict | None:
 def run_graph(args) -> int:
     """``antislip run``: exit code 0 when the run reached its end, 1 if not, 130 on a signal."""
     scenario = scenario_from_args(args, args.strategy)
+    try:
+        contract.check_namespace(args.namespace)
+    except ValueError as exc:
+        raise ParameterError(f"--namespace: {exc}") from None
     for name in RUN_SETTINGS:
         s = contract.PLANT_SETTINGS[name]
         if not s.lo <= getattr(args, name) <= s.hi:
@@ -254,7 +275,8 @@ def run_graph(args) -> int:
                               bag_name=bag and bag.name,
                               params_files=args.params_file,
                               command_timeout=args.command_timeout,
-                              discovery_timeout=args.discovery_timeout, executor=args.executor)
+                              discovery_timeout=args.discovery_timeout, executor=args.executor,
+                              namespace=args.namespace)
             report = wait_graph(run, lambda: bool(signals))
     finally:
         for s, handler in previous.items():

@@ -8,6 +8,9 @@ antislip_ros. Run the graph without axle N's controller and start this in its pl
     antislip run --external-controller 2 &
     python3 examples/external_controller.py --ros-args -p axle:=2
 
+Its topic names are relative, as the graph's: for a graph started with ``--namespace /rig1``
+start it in the same namespace, ``--ros-args -r __ns:=/rig1 -p axle:=2``.
+
 Per control step k the plant publishes one message, /wheelsets/slip stamped t_k: for each axle
 the creepage (position), the angular acceleration (velocity) and the distributor pressure p_h
 that feeds its cylinder in step k (effort). This node answers each new state once: the commanded
@@ -36,9 +39,10 @@ LAMBDA_NU = P_FULL / math.sqrt(0.02)  # Pa: full reduction 0.02 below the creepa
 LAMBDA_EPS = P_FULL / math.sqrt(5.0)  # Pa/(rad/s^2)^0.5: full reduction 5 rad/s^2 below eps_0
 
 # The interface (README, "Interface"): topics, their types and the QoS this node uses on them.
-STATE_TOPIC = "/wheelsets/slip"  # sensor_msgs/msg/JointState, one per control step
-COMMAND_TOPIC = "/axle{axle}/cylinder_pressure_command"  # sensor_msgs/msg/FluidPressure
-END_TOPIC = "/run/end"  # std_msgs/msg/String, once at the end of the run
+# The names are relative: ROS resolves them in the node's namespace (/wheelsets/slip under /).
+STATE_TOPIC = "wheelsets/slip"  # sensor_msgs/msg/JointState, one per control step
+COMMAND_TOPIC = "axle{axle}/cylinder_pressure_command"  # sensor_msgs/msg/FluidPressure
+END_TOPIC = "run/end"  # std_msgs/msg/String, once at the end of the run
 STATE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                        reliability=ReliabilityPolicy.RELIABLE,
                        durability=DurabilityPolicy.TRANSIENT_LOCAL)

@@ -8,9 +8,17 @@ comment says "absolute", this contract overrides it for every pressure topic bel
 Simulation time is integer nanoseconds: the control step k starts at ``t_k = k * dt_ns`` with
 ``dt_ns = round(dt * 1e9)``. Every message a controller reads or writes carries
 ``header.stamp = t_k`` of the step it belongs to (see :data:`STEP_RULE`).
+
+Topic names are relative: every node creates its endpoints with :meth:`Topic.endpoint` (no
+leading '/'), which ROS resolves in the node's namespace, so a graph started under ``/rig1``
+publishes ``/rig1/wheelsets/slip``. ``Topic.name`` is the default name, under the root namespace
+``/``, as the README documents it; :func:`resolve` and :func:`default_name` convert between the
+two. ``/clock`` (the ROS time source), ``/rosout`` and ``/parameter_events`` stay absolute.
 """
 from __future__ import annotations
 
+import re
+from collections.abc import Iterable
 from dataclasses import dataclass
 
 AXLES = (1, 2, 3, 4)
@@ -137,6 +145,84 @@ class Topic:
     def names(self) -> tuple[str, ...]:
         """Every concrete topic name (four for a per-axle topic)."""
         return tuple(self.for_axle(a) for a in AXLES) if self.per_axle else (self.name,)
+
+    @property
+    def absolute(self) -> bool:
+        """Whether the name stays absolute in every namespace (``/clock``)."""
+        return self.name in ABSOLUTE_TOPICS
+
+    def endpoint(self, axle: int | None = None) -> str:
+        """The name a node creates its publisher or subscription with (``axle`` for a per-axle
+        topic): relative, resolved in the node's namespace, unless the topic is absolute."""
+        name = self.for_axle(axle) if self.per_axle else self.name
+        return name if self.absolute else name[1:]
+
+    def resolved(self, namespace: str, axle: int | None = None) -> str:
+        """The full name of the topic (of ``axle``) for a node in ``namespace``."""
+        return resolve(self.for_axle(axle) if self.per_axle else self.name, namespace)
+
+
+ROOT_NAMESPACE = "/"
+ABSOLUTE_TOPICS = ("/clock", "/rosout", "/parameter_events")
+"""Names that no namespace moves: the ROS time source and the system topics."""
+NAMESPACE_MAX_LENGTH = 245
+TOPIC_MAX_LENGTH = 247
+"""The longest namespace and fully qualified topic name rmw accepts."""
+_NAMESPACE = re.compile(r"/|(/[A-Za-z_][A-Za-z0-9_]*)+")
+
+
+def check_namespace(namespace: str) -> str:
+    """``namespace`` if the graph can run in it (a valid ROS namespace in which every topic name
+    is valid), else a ValueError whose one-line message says why."""
+    if not isinstance(namespace, str) or not namespace.startswith("/"):
+        raise ValueError(f"namespace {namespace!r} must be absolute, e.g. '/rig1'")
+    if not _NAMESPACE.fullmatch(namespace):
+        raise ValueError(f"namespace {namespace!r} must be '/' or '/'-separated names of "
+                         "letters, digits and '_', each not starting with a digit, without a "
+                         "trailing '/'")
+    longest = max((resolve(n, namespace) for t in TOPICS for n in t.names()), key=len)
+    if len(namespace) > NAMESPACE_MAX_LENGTH or len(longest) > TOPIC_MAX_LENGTH:
+        raise ValueError(f"namespace {namespace[:30]!r}... is too long: its topic names would "
+                         f"have up to {len(longest)} characters, at most {TOPIC_MAX_LENGTH} are "
+                         "allowed")
+    return namespace
+
+
+def resolve(name: str, namespace: str) -> str:
+    """The full name of the default (root-namespace) topic name ``name`` in ``namespace``:
+    ``/wheelsets/slip`` in ``/rig1`` is ``/rig1/wheelsets/slip``; absolute names stay."""
+    if name in ABSOLUTE_TOPICS or namespace == ROOT_NAMESPACE:
+        return name
+    return namespace.rstrip("/") + name
+
+
+def default_name(full: str, namespace: str) -> str:
+    """The default name of the contract topic whose full name in ``namespace`` is ``full``
+    (the inverse of :func:`resolve`); any other name unchanged."""
+    prefix = namespace.rstrip("/")
+    if prefix and full.startswith(prefix + "/") and full[len(prefix):] in _NAMESPACED:
+        return full[len(prefix):]
+    return full
+
+
+def namespace_of(names: Iterable[str]) -> str:
+    """The namespace of the graph whose full topic names include ``names`` (a recording's
+    topics): the one under which the most contract topics appear; ``/`` when none does. A
+    ValueError when two namespaces hold equally many."""
+    counts: dict[str, int] = {}
+    for full in set(names):
+        for name in _NAMESPACED:
+            prefix = full[:-len(name)]
+            if full.endswith(name) and (not prefix or _NAMESPACE.fullmatch(prefix)):
+                ns = prefix or ROOT_NAMESPACE
+                counts[ns] = counts.get(ns, 0) + 1
+    if not counts:
+        return ROOT_NAMESPACE
+    most = max(counts.values())
+    best = sorted(ns for ns, n in counts.items() if n == most)
+    if len(best) > 1:
+        raise ValueError(f"topics of the graph under several namespaces: {', '.join(best)}")
+    return best[0]
 
 
 def axle_topic(topic: Topic, axle: int) -> str:
@@ -287,14 +373,15 @@ END_OF_RUN = Topic(
     "/run/end", "std_msgs/msg/String",
     ("data = JSON object: reason (" + ", ".join(END_REASONS) + "), steps, t_s, kpi, "
      "rejected (per axle and reason), failsafe_events, timing, published and received "
-     "(messages per topic)",),
+     "(messages per full topic name, in the plant's namespace)",),
     LATCHED_QOS, PLANT, (DISTRIBUTOR, _ALL_CONTROLLERS, TRACK, RECORDER),
     "unstamped; once, at the end",
     "The run is over (standstill or max time); every node exits on it.")
 
 RECORDER_READY = Topic(
     "/recorder/ready", "std_msgs/msg/String",
-    ("data = JSON object: topic name -> publishers its subscription has matched",),
+    ("data = JSON object: full topic name (in the recorder's namespace) -> publishers its "
+     "subscription has matched",),
     LATCHED_QOS, RECORDER, (PLANT, RECORDER),
     "unstamped; once, before step 0",
     "The recorder's subscription to every other topic of this table has matched each publisher "
@@ -304,6 +391,8 @@ RECORDER_READY = Topic(
 TOPICS = (CLOCK, SLIP, JOINT_STATES, ADHESION_PEAK, COMMAND, CYLINDER, DISTRIBUTOR_PRESSURE,
           BRAKE_DEMAND, TRIBOLOGY, PATCHES, DIAGNOSTICS, SCENARIO, RECORDER_READY, END_OF_RUN)
 """Every topic of the graph."""
+_NAMESPACED = frozenset(n for t in TOPICS if not t.absolute for n in t.names())
+"""The default names of every topic a namespace moves."""
 
 STEP_RULE = (
     "A stamp identifies its step: k = stamp_ns / dt_ns with stamp_ns = sec * 10^9 + nanosec; a "

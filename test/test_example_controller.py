@@ -66,10 +66,10 @@ def test_example_imports_only_rclpy_and_standard_messages():
 
 
 def test_example_topics_types_and_qos_are_the_contracts(example):
-    assert example.STATE_TOPIC == contract.SLIP.name
-    assert example.END_TOPIC == contract.END_OF_RUN.name
+    assert example.STATE_TOPIC == contract.SLIP.endpoint()  # relative, as the graph's nodes
+    assert example.END_TOPIC == contract.END_OF_RUN.endpoint()
     for axle in contract.AXLES:
-        assert example.COMMAND_TOPIC.format(axle=axle) == contract.COMMAND.for_axle(axle)
+        assert example.COMMAND_TOPIC.format(axle=axle) == contract.COMMAND.endpoint(axle)
     # what a controller requests for its state (transient_local, depth 1), the command and
     # end-of-run topics as the contract offers them
     assert _qos(example.STATE_QOS) == contract.STATE_READER_QOS.as_dict()

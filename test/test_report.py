@@ -46,9 +46,11 @@ def _string(text):
     return T["std_msgs/msg/String"](data=text)
 
 
-def record_in_process_run(bag, scenario, monkeypatch, *, with_run_info=True, drop=None):
+def record_in_process_run(bag, scenario, monkeypatch, *, with_run_info=True, drop=None,
+                          namespace=contract.ROOT_NAMESPACE):
     """Simulate ``scenario`` in process and write what the graph's plant would publish, as the
-    contract encodes it (``drop``: a (topic, step) left out); returns the in-process KPIs."""
+    contract encodes it (``drop``: a (topic, step) left out), under the full names of a graph in
+    ``namespace``; returns the in-process KPIs."""
     fields = lockstep.TRACE_FIELDS + ("wheel_load", "stopped", "stop_time", "stop_x")
     monkeypatch.setattr(lockstep, "TRACE_FIELDS", fields)
     result = simulate_module.simulate(scenario, record=True)
@@ -57,7 +59,7 @@ def record_in_process_run(bag, scenario, monkeypatch, *, with_run_info=True, dro
     info = run_info(scenario.flat(), strategy=scenario.strategy, seed=scenario.run["seed"],
                     mode="lockstep") if with_run_info else None
     with BagWriter(bag, run_info=info) as w:
-        ch = {name: w.add_topic(name, t.type, [t.qos.as_dict()])
+        ch = {name: w.add_topic(contract.resolve(name, namespace), t.type, [t.qos.as_dict()])
               for t in contract.TOPICS for name in t.names()}
 
         def put(topic, k, msg):

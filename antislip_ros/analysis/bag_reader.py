@@ -1,5 +1,10 @@
 """Read a recording with the ``rosbags`` library alone (no rclpy): decoded messages per topic and
-the run description stored in it."""
+the run description stored in it.
+
+A graph run under a namespace records its topics under their full names
+(``/rig1/wheelsets/slip``); the reader finds the namespace (``msg_defs.contract.namespace_of``)
+and gives every contract topic under its default name (``/wheelsets/slip``), so that what reads a
+recording names topics as the contract does, whatever the namespace of the run."""
 from __future__ import annotations
 
 from collections.abc import Iterable
@@ -12,6 +17,7 @@ from rosbags.highlevel import AnyReader
 
 from antislip_ros.recording.metadata import RUN_INFO_RECORD, decode_run_info
 from antislip_ros.recording.recover import mcap_file
+from msg_defs import contract
 
 
 class BagError(RuntimeError):
@@ -20,20 +26,25 @@ class BagError(RuntimeError):
 
 @dataclass
 class Recording:
-    """Messages of a bag, decoded, in log-time order per topic: ``(log_time_ns, message)``."""
+    """Messages of a bag, decoded, in log-time order per topic: ``(log_time_ns, message)``.
+    Contract topics are keyed by their default names, the others by their recorded names;
+    ``namespace`` is the namespace of the recorded graph."""
 
     path: Path
     run_info: dict[str, Any]
     types: dict[str, str]
     messages: dict[str, list[tuple[int, Any]]] = field(default_factory=dict)
+    namespace: str = contract.ROOT_NAMESPACE
 
     @property
     def name(self) -> str:
         return self.path.name
 
     def topic(self, name: str) -> list[Any]:
-        """The messages of topic ``name`` (empty if it was not recorded)."""
-        return [m for _, m in self.messages.get(name, [])]
+        """The messages of topic ``name``, a default or a recorded name (empty if it was not
+        recorded)."""
+        key = contract.default_name(name, self.namespace)
+        return [m for _, m in self.messages.get(key, [])]
 
 
 def bag_dir(path: str | Path) -> Path:
@@ -58,16 +69,21 @@ def read_run_info(path: str | Path) -> dict[str, Any]:
 
 
 def read(path: str | Path, topics: Iterable[str] | None = None) -> Recording:
-    """Decode the bag at ``path`` (only ``topics`` if given) with its stored definitions."""
+    """Decode the bag at ``path`` (only ``topics`` if given: default or recorded names) with
+    its stored definitions."""
     directory = bag_dir(path)
     wanted = None if topics is None else set(topics)
     try:
         with AnyReader([directory]) as reader:
-            types = {c.topic: c.msgtype for c in reader.connections}
-            conns = [c for c in reader.connections if wanted is None or c.topic in wanted]
-            rec = Recording(directory, read_run_info(directory), types)
+            namespace = contract.namespace_of(c.topic for c in reader.connections)
+            name = {c.topic: contract.default_name(c.topic, namespace)
+                    for c in reader.connections}
+            types = {name[c.topic]: c.msgtype for c in reader.connections}
+            conns = [c for c in reader.connections
+                     if wanted is None or c.topic in wanted or name[c.topic] in wanted]
+            rec = Recording(directory, read_run_info(directory), types, namespace=namespace)
             for conn, stamp, raw in reader.messages(connections=conns):
-                rec.messages.setdefault(conn.topic, []).append(
+                rec.messages.setdefault(name[conn.topic], []).append(
                     (stamp, reader.deserialize(raw, conn.msgtype)))
     except Exception as exc:  # rosbags raises several unrelated types for a damaged bag
         raise BagError(f"{directory}: cannot read: {exc}") from exc

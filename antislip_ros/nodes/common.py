@@ -81,16 +81,22 @@ class GraphNode(Node):
             self.subscribe(contract.END_OF_RUN, self._on_end)
 
     def publisher(self, topic: contract.Topic, axle: int | None = None):
-        name = topic.for_axle(axle) if topic.per_axle else topic.name
-        return self.create_publisher(message_class(topic), name, topic.qos.profile())
+        """A publisher of ``topic`` (of ``axle``) under its relative name, in this node's
+        namespace; its ``topic_name`` is the full name."""
+        return self.create_publisher(message_class(topic), topic.endpoint(axle),
+                                     topic.qos.profile())
 
     def subscribe(self, topic: contract.Topic, callback, axle: int | None = None,
                   raw: bool = False, qos: contract.QoS | None = None):
-        """``raw``: ``callback`` gets the serialized bytes (read them with :mod:`.cdr`); ``qos``
-        instead of the topic's."""
-        name = topic.for_axle(axle) if topic.per_axle else topic.name
-        return self.create_subscription(message_class(topic), name, callback,
+        """A subscription as :meth:`publisher`. ``raw``: ``callback`` gets the serialized bytes
+        (read them with :mod:`.cdr`); ``qos`` instead of the topic's."""
+        return self.create_subscription(message_class(topic), topic.endpoint(axle), callback,
                                         (qos or topic.qos).profile(), raw=raw)
+
+    def is_peer(self, info) -> bool:
+        """Whether the endpoint ``info`` (``get_*_info_by_topic``) is of a node in this node's
+        namespace: only those belong to its graph."""
+        return info.node_namespace == self.get_namespace()
 
     def finish(self, code: int = 0) -> None:
         """Leave the run loop with exit code ``code``."""
@@ -108,11 +114,12 @@ class GraphNode(Node):
 
 class StepOutput:
     """A contract publisher and its message, serialized once (:class:`cdr.Template`): set the
-    stamp and the numbers in place, then :meth:`send`; ``sent`` counts the messages."""
+    stamp and the numbers in place, then :meth:`send`; ``sent`` counts the messages; ``name`` is
+    the full topic name, in the node's namespace."""
 
     def __init__(self, node: GraphNode, topic: contract.Topic, msg, axle: int | None = None):
-        self.name = topic.for_axle(axle) if topic.per_axle else topic.name
         self.pub = node.publisher(topic, axle)
+        self.name = self.pub.topic_name
         self.template = cdr.Template(msg)
         self.set_stamp = self.template.set_stamp
         self.view = self.template.view

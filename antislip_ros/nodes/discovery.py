@@ -74,14 +74,15 @@ class Discovery:
         return out
 
     def _controllers(self, out: Missing) -> None:
-        """A controller counts once its command publisher and a state subscription are seen."""
+        """A controller counts once its command publisher and a state subscription are seen
+        (the topics' full names, in the plant's namespace)."""
         node = self.node
         readers = set()
-        for topic in (contract.SLIP, contract.JOINT_STATES):
+        for state in (self.topics.slip, self.topics.joint):
             readers |= {(e.node_namespace, e.node_name)
-                        for e in node.get_subscriptions_info_by_topic(topic.name)}
+                        for e in node.get_subscriptions_info_by_topic(state.name)}
         for axle, sub in self.command_subs.items():
-            name = contract.COMMAND.for_axle(axle)
+            name = sub.topic_name
             publishers = node.get_publishers_info_by_topic(name)
             if not {(e.node_namespace, e.node_name) for e in publishers} & readers:
                 out.controllers.append(axle)
@@ -89,13 +90,15 @@ class Discovery:
                 out.matches.append(f"a match with every publisher of {name}")
 
     def _outputs(self, out: Missing) -> None:
-        """Every step publisher matched with each subscriber seen, the recorder's among them."""
+        """Every step publisher matched with each subscriber seen, the recorder's among them:
+        a node named ``mcap_recorder`` in the plant's namespace."""
         for step_out in self.topics.outputs:
             # a volatile sample reaches only the subscribers its publisher has matched
             subscribers = self.node.get_subscriptions_info_by_topic(step_out.name)
             if step_out.pub.get_subscription_count() < len(subscribers):
                 out.matches.append(f"a match with every subscriber of {step_out.name}")
-            recorders = sum(e.node_name == contract.RECORDER for e in subscribers)
+            recorders = sum(e.node_name == contract.RECORDER and self.node.is_peer(e)
+                            for e in subscribers)
             self.topics.recorder_readers[step_out.name] = recorders
             if self.wait_recorder and not recorders:
                 out.recorder.append(f"{contract.RECORDER} on {step_out.name}")

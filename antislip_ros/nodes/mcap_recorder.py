@@ -4,12 +4,16 @@ Subscribes (raw: the serialized CDR bytes as received, never decoded) to every t
 contract ``msg_defs.contract.TOPICS`` (``/clock`` included) plus ``/rosout`` and
 ``/parameter_events``, with the contract's QoS (reliability and durability as offered, so
 TRANSIENT_LOCAL data is received too, and a deeper history so a burst is not dropped). It
-subscribes at start-up. Once each subscription has matched every publisher of its topic that
-this node has discovered, and at least one (a volatile sample is only received from a publisher
-already matched), it logs "matched the publishers of all N topics" and publishes /recorder/ready
-(latched); the plant, when it expects a recorder, starts step 0 only after it. At the end it
-compares what it recorded with the counts of the plant's /run/end report: fewer messages of a
-topic than the plant published or received is an error (exit code 1), never a silent loss.
+subscribes at start-up, under the contract's relative names: the recorder records the graph of
+its own namespace, and each topic goes into the bag under its full name (``/rig1/wheelsets/slip``
+under ``-r __ns:=/rig1``; ``/clock`` stays ``/clock``). Once each subscription has matched
+every publisher of its topic that this node has discovered, and at least one (a volatile sample
+is only received from a publisher already matched), it logs "matched the publishers of all N
+topics" and publishes /recorder/ready (latched, full topic name -> publishers matched); the plant,
+when it expects a recorder, starts step 0 only after it. At the end it compares what it
+recorded with the counts of the plant's /run/end report (by full topic name, the plant being in
+the same namespace): fewer messages of a topic than the plant published or received is an error
+(exit code 1), never a silent loss.
 
 Times, as rosbag2 records them: a message's log time is its receive time on this node's clock,
 the system clock unless ``use_sim_time`` is set; the publish time is the same (rclpy's events
@@ -58,7 +62,8 @@ UNMATCHED_WARNING_S = 5.0
 
 @dataclass(frozen=True)
 class RecordedTopic:
-    """One topic to record: name, ``pkg/msg/Type`` and the QoS its publishers offer."""
+    """One topic to record: name (relative names are resolved in the recorder's namespace),
+    ``pkg/msg/Type`` and the QoS its publishers offer."""
 
     name: str
     type: str
@@ -74,10 +79,10 @@ SYSTEM_TOPICS = (
 
 
 def contract_topics() -> list[RecordedTopic]:
-    """Every topic of the wire contract (per-axle topics once per axle), then the system topics
-    it does not list."""
-    topics = [RecordedTopic(name, t.type, t.qos.profile())
-              for t in contract.TOPICS for name in t.names()]
+    """Every topic of the wire contract (per-axle topics once per axle) under the name its
+    nodes use (relative, but ``/clock``), then the system topics it does not list."""
+    topics = [RecordedTopic(t.endpoint(a), t.type, t.qos.profile())
+              for t in contract.TOPICS for a in (contract.AXLES if t.per_axle else (None,))]
     names = {t.name for t in topics}
     return topics + [t for t in SYSTEM_TOPICS if t.name not in names]
 
@@ -122,19 +127,21 @@ class McapRecorder(Node):
         self._awaited = []
         self._end_report = None
         self._end_channel = None
+        end_topic = self.resolve_topic_name(contract.END_OF_RUN.endpoint())
         for topic in topics if topics is not None else contract_topics():
-            channel = self.writer.add_topic(topic.name, topic.type, [topic.qos])
-            if topic.name == contract.END_OF_RUN.name:
+            full_name = self.resolve_topic_name(topic.name)
+            channel = self.writer.add_topic(full_name, topic.type, [topic.qos])
+            if full_name == end_topic:
                 self._end_channel = channel
             sub = self.create_subscription(
-                message_class(topic.type), topic.name,
+                message_class(topic.type), full_name,
                 functools.partial(self._on_message, channel),
                 subscription_qos(topic.qos), raw=True)
             self._recorded.append(sub)
             if topic.expect_publisher:
                 self._awaited.append(sub)
         self._ready = self.create_publisher(
-            message_class(contract.RECORDER_READY.type), contract.RECORDER_READY.name,
+            message_class(contract.RECORDER_READY.type), contract.RECORDER_READY.endpoint(),
             contract.RECORDER_READY.qos.profile())
         self.create_timer(flush_period / 2, self._flush)
         self._started = time.monotonic()
@@ -183,7 +190,7 @@ class McapRecorder(Node):
 
     def lost(self) -> list[str]:
         """Topics with fewer messages recorded than the plant's end-of-run report counts as
-        published or received, one text each; [] without a report."""
+        published or received (both by full topic name), one text each; [] without a report."""
         if self._end_report is None:
             return []
         try:

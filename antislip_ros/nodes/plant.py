@@ -72,12 +72,15 @@ class Plant(GraphNode):
         self.pub_end = self.publisher(contract.END_OF_RUN)
         self.track = TrackInputs(self, wait_recorder)
         self.p_h = DistributorPressures(p_max, self.dt_ns, log)
-        self.received = {name: 0 for name in (contract.DISTRIBUTOR_PRESSURE.name,
-                                              *contract.COMMAND.names())}
-        self.subscribe(contract.DISTRIBUTOR_PRESSURE, self._on_p_h, raw=True)
+        p_h_sub = self.subscribe(contract.DISTRIBUTOR_PRESSURE, self._on_p_h, raw=True)
         command_subs = {a: self.subscribe(contract.COMMAND, lambda m, a=a: self._on_command(a, m),
                                           a, raw=True)
                         for a in contract.AXLES if expected[a - 1]}
+        self.p_h_topic = p_h_sub.topic_name
+        self.command_topics = {a: self.resolve_topic_name(contract.COMMAND.endpoint(a))
+                               for a in contract.AXLES}
+        self.received = {name: 0 for name in (self.p_h_topic, *self.command_topics.values())}
+        """Messages received per full topic name (in this node's namespace)."""
         self.discovery = Discovery(self, self.topics, self.track, self.p_h, command_subs,
                                    wait_recorder)
         self.executor = None
@@ -116,11 +119,11 @@ class Plant(GraphNode):
 
     # --- inputs -----------------------------------------------------------------------------
     def _on_p_h(self, data: bytes) -> None:
-        self.received[contract.DISTRIBUTOR_PRESSURE.name] += 1
+        self.received[self.p_h_topic] += 1
         self.p_h.receive(data)
 
     def _on_command(self, axle: int, data: bytes) -> None:
-        self.received[contract.COMMAND.for_axle(axle)] += 1
+        self.received[self.command_topics[axle]] += 1
         try:
             decoded = cdr.read_pressure(data)
         except ValueError:
