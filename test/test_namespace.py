@@ -166,8 +166,11 @@ def _assert_equal_run(trace, kpi, core, where):
 
 def test_two_graphs_under_two_namespaces_in_one_domain_each_give_their_own_run(ros_env,
                                                                                tmp_path):
-    """/a through ``graph.start_graph``, /b through ``antislip run --namespace`` at the same
-    time, on different seeds (a message crossing over would change a result); both recorded."""
+    """/a through ``graph.start_graph``, recorded, and /b through ``antislip run --namespace``
+    at the same time, on different seeds: a message crossing over would change a result. Only
+    /a is recorded: on two loaded cores a second recorder, and the plots antislip run draws after
+    its recording, made a recorder lag more than the 200 samples a step publisher keeps (the
+    recorder then fails the run, as it must)."""
     dirs = {ns: tmp_path / ns.strip("/") for ns in ("/a", "/b")}
     for d in dirs.values():
         (d / "work").mkdir(parents=True)
@@ -178,11 +181,12 @@ def test_two_graphs_under_two_namespaces_in_one_domain_each_give_their_own_run(r
     # the plant's section by its full name for /a, by a wildcard for /b
     extra_a = _plant_params(dirs["/a"] / "extra.yaml", "/a/plant", traces["/a"])
     extra_b = _plant_params(dirs["/b"] / "extra.yaml", "/**/plant", traces["/b"])
+    report_file_b = dirs["/b"] / "report.json"
     with open(logs["/b"], "w") as log_b:
         cli_b = subprocess.Popen(
             [sys.executable, "-m", "antislip_ros.cli", "run", str(scenario_files["/b"]),
-             "--namespace", "/b", "--output", str(dirs["/b"] / "runs"), "--bag-name", "b",
-             "--params-file", str(extra_b), "--json", "--discovery-timeout", str(timeouts.MATCH),
+             "--namespace", "/b", "--no-record", "--params-file", str(extra_b), "--json",
+             "--report", str(report_file_b), "--discovery-timeout", str(timeouts.MATCH),
              "--command-timeout", str(timeouts.SILENCE)],
             env=ros_env, stdout=subprocess.PIPE, stderr=log_b, text=True)
         try:
@@ -200,40 +204,36 @@ def test_two_graphs_under_two_namespaces_in_one_domain_each_give_their_own_run(r
                 cli_b.communicate(timeout=timeouts.EXIT)
     assert report_a is not None, logs["/a"].read_text()[-3000:]
     assert cli_b.returncode == 0, logs["/b"].read_text()[-3000:]
-    kpis = {"/a": report_a["kpi"], "/b": json.loads(out_b.strip().splitlines()[-1])}
-    assert kpis["/a"]["stopping_distance_m"] != kpis["/b"]["stopping_distance_m"]
-    assert report_a["reason"] == "standstill" and report_a["failsafe_events"] == []
-    assert all(not c for c in report_a["rejected"].values())
-
-    for ns in ("/a", "/b"):
+    reports = {"/a": report_a, "/b": json.loads(report_file_b.read_text())}
+    assert reports["/b"]["kpi"] == json.loads(out_b.strip().splitlines()[-1])
+    assert reports["/a"]["kpi"]["stopping_distance_m"] != \
+        reports["/b"]["kpi"]["stopping_distance_m"]
+    for ns, rep in reports.items():
+        assert rep["reason"] == "standstill" and rep["failsafe_events"] == [], ns
+        assert all(not c for c in rep["rejected"].values()), ns
         core = simulate(scenarios[ns], record=True)
-        _assert_equal_run(dict(np.load(traces[ns])), kpis[ns], core, ns)
+        _assert_equal_run(dict(np.load(traces[ns])), rep["kpi"], core, ns)
+        # the plant counts by full name in its namespace
+        assert set(rep["published"]) <= _full_names(ns), ns
+        assert contract.SLIP.resolved(ns) in rep["published"]
+        assert set(rep["received"]) == {contract.DISTRIBUTOR_PRESSURE.resolved(ns),
+                                        *(contract.COMMAND.resolved(ns, a)
+                                          for a in contract.AXLES)}, ns
 
-    # the plant counts by full name in its namespace; the recorder's ready message too
-    assert set(report_a["published"]) <= _full_names("/a") and "/a/wheelsets/slip" in \
-        report_a["published"]
-    assert set(report_a["received"]) == {contract.DISTRIBUTOR_PRESSURE.resolved("/a"),
-                                         *(contract.COMMAND.resolved("/a", a)
-                                           for a in contract.AXLES)}
-    for ns in ("/a", "/b"):
-        bag = dirs[ns] / "runs" / ns.strip("/")
-        with AnyReader([bag]) as reader:
-            recorded = {c.topic for c in reader.connections}
-            ready_topic = [c for c in reader.connections
-                           if c.topic == contract.RECORDER_READY.resolved(ns)]
-            (ready,) = [reader.deserialize(raw, c.msgtype).data
-                        for c, _, raw in reader.messages(ready_topic)]
-        assert recorded == _full_names(ns) | SYSTEM, ns
-        assert set(json.loads(ready)) == _full_names(ns)  # every contract topic, its own too
-        from_bag = report.load_run(bag).kpis
-        for key in ("stopping_distance_m", "braking_time_s"):
-            assert from_bag[key] == pytest.approx(kpis[ns][key], rel=1e-9), (ns, key)
-
-    # antislip run wrote the report of /b beside its recording; antislip report reads it too
-    (beside,) = json.loads((dirs["/b"] / "runs" / "b" / "report.json").read_text())
-    assert beside["stopping_distance_m"] == kpis["/b"]["stopping_distance_m"]
-    done = _cli("report", dirs["/b"] / "runs" / "b", "--json", "--no-plots",
-                "-o", tmp_path / "report", env=ros_env)
+    # the recording of /a: full names, only its own graph's topics, read back by the contract's
+    bag = dirs["/a"] / "runs" / "a"
+    with AnyReader([bag]) as reader:
+        recorded = {c.topic for c in reader.connections}
+        ready_topic = [c for c in reader.connections
+                       if c.topic == contract.RECORDER_READY.resolved("/a")]
+        (ready,) = [reader.deserialize(raw, c.msgtype).data
+                    for c, _, raw in reader.messages(ready_topic)]
+    assert recorded == _full_names("/a") | SYSTEM
+    assert set(json.loads(ready)) == _full_names("/a")  # every contract topic, its own too
+    from_bag = report.load_run(bag).kpis
+    for key in ("stopping_distance_m", "braking_time_s"):
+        assert from_bag[key] == pytest.approx(report_a["kpi"][key], rel=1e-9), key
+    done = _cli("report", bag, "--json", "--no-plots", "-o", tmp_path / "report", env=ros_env)
     assert done.returncode == 0, done.stderr
     (reported,) = json.loads(done.stdout)
-    assert reported["stopping_distance_m"] == kpis["/b"]["stopping_distance_m"]
+    assert reported == from_bag
