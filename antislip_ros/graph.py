@@ -7,7 +7,9 @@ from the scenario and its own parameters as ``-p NAME:=VALUE``. It waits for the
 of run, prints the KPIs (the object of ``antislip simulate --json``) and stops every process.
 Each child runs in its own process group and is told to exit when this process dies; Ctrl-C or
 SIGTERM stop them all (SIGINT, then SIGTERM, then SIGKILL). The ROS environment
-(ROS_DOMAIN_ID, ...) is passed on unchanged.
+(ROS_DOMAIN_ID, ...) is passed on unchanged. ``--namespace /NS`` starts every node under NS
+(``-r __ns:=/NS``): the topic names are relative, so two graphs under two namespaces run side by
+side in one ROS domain.
 """
 from __future__ import annotations
 
@@ -67,6 +69,9 @@ def add_run_arguments(parser: argparse.ArgumentParser) -> None:
                         help="name of the bag directory under --output (default: strategy, seed "
                              "and time)")
     parser.add_argument("--no-record", action="store_true", help="do not record the run")
+    parser.add_argument("--namespace", default=contract.ROOT_NAMESPACE, metavar="NS",
+                        help="start every node, the recorder included, in the ROS namespace NS "
+                             "(e.g. /rig1); the topics are NS/wheelsets/slip ... (default: /)")
     for name in RUN_SETTINGS:
         s = contract.PLANT_SETTINGS[name]
         parser.add_argument(_option(name), type=float, default=s.default, metavar="S",
@@ -228,15 +233,18 @@ def start_graph(scenario: Scenario, workdir: Path, *, mode: str = contract.TIMIN
                 external=(), record_dir: str | None = None, bag_name: str = "", params_files=(),
                 command_timeout: float = contract.PLANT_SETTINGS["command_timeout"].default,
                 discovery_timeout: float = contract.PLANT_SETTINGS["discovery_timeout"].default,
-                executor: str = "events", namespace: str = "", output=None) -> GraphRun:
+                executor: str = "events", namespace: str = contract.ROOT_NAMESPACE,
+                output=None) -> GraphRun:
     """Start every node of :func:`graph_nodes` as a child process; ``output`` receives their
     output.
 
     Each node gets ``--ros-args``, the generated parameter file, ``params_files``, then its own
     arguments (:meth:`NodeSpec.ros_arguments`). With ``record_dir`` the recorder writes the bag
     ``record_dir/bag_name`` (a fresh name when ``bag_name`` is empty); a recorder that fails
-    ends the run.
+    ends the run. Every node runs in ``namespace`` (a ValueError if it is not valid,
+    :func:`contract.check_namespace`).
     """
+    contract.check_namespace(namespace)
     params = write_params(workdir, scenario, executor=executor)
     ros_args = ["--ros-args", "--params-file", str(params)]
     for extra in params_files:
@@ -304,6 +312,10 @@ def launch(scenario: Scenario, **options) -> dict | None:
 def run_graph(args) -> int:
     """``antislip run``: exit code 0 when the run reached its end, 1 if not, 130 on a signal."""
     scenario = scenario_from_args(args, args.strategy)
+    try:
+        contract.check_namespace(args.namespace)
+    except ValueError as exc:
+        raise ParameterError(f"--namespace: {exc}") from None
     for name in RUN_SETTINGS:
         s = contract.PLANT_SETTINGS[name]
         if not s.lo <= getattr(args, name) <= s.hi:
@@ -329,7 +341,8 @@ def run_graph(args) -> int:
                               bag_name=bag and bag.name,
                               params_files=args.params_file,
                               command_timeout=args.command_timeout,
-                              discovery_timeout=args.discovery_timeout, executor=args.executor)
+                              discovery_timeout=args.discovery_timeout, executor=args.executor,
+                              namespace=args.namespace)
             report = wait_graph(run, lambda: bool(signals))
     finally:
         for s, handler in previous.items():
