@@ -377,8 +377,10 @@ README = REPO / "README.md"
 
 
 def _readme_ros2_run_lines() -> list[list[str]]:
+    """The ``ros2 run`` lines of the README's section on starting the graph."""
     text = README.read_text(encoding="utf-8")
-    lines = [line.strip() for line in text.splitlines()]
+    section = text.split("### Starting the graph", 1)[1].split("\n#", 1)[0]
+    lines = [line.strip() for line in section.splitlines()]
     return [shlex.split(line.split("#", 1)[0]) for line in lines
             if line.startswith("ros2 run antislip_ros ") and "--ros-args" in line
             and "antislip " not in line]

@@ -91,24 +91,21 @@ def test_namespace_check_agrees_with_ros(namespace):
 
 
 def test_the_generated_parameters_reach_the_namespaced_plant_and_controller(ros_env, tmp_path):
-    """The plant's section carries the full name of the namespaced plant; a namespaced
-    controller keeps ``use_sim_time`` (a command-line parameter of antislip run)."""
+    """A namespaced plant gets its run settings, a namespaced controller keeps ``use_sim_time``
+    (both from antislip run's command line); every node gets the scenario file."""
     import rclpy
     from rclpy.node import Node
 
-    params = graph.write_params(tmp_path, load_scenario(None), mode="realtime", record=True,
-                                command_timeout=2.5, discovery_timeout=7.0, executor="single",
-                                namespace="/rig1")
-    sections = yaml.safe_load(params.read_text())
-    assert set(sections) == {"/**", "/rig1/plant"}
-    for node_name, extra, expected in (
-            ("plant", [], {"timing_mode": "realtime", "command_timeout": 2.5, "recorder": True,
-                           "use_sim_time": False, "executor": "single"}),
-            ("axle_controller_1", ["-p", "use_sim_time:=true"],
-             {"use_sim_time": True, "executor": "single"})):
+    params = graph.write_params(tmp_path, load_scenario(None), executor="single")
+    nodes = {n.name: n for n in graph.graph_nodes(mode="realtime", record_dir=str(tmp_path),
+                                                  namespace="/rig1", command_timeout=2.5)}
+    for node_name, expected in (
+            ("plant", {"timing_mode": "realtime", "command_timeout": 2.5, "recorder": True,
+                       "use_sim_time": False, "executor": "single"}),
+            ("axle_controller_1", {"use_sim_time": True, "executor": "single"})):
         context = rclpy.Context()
-        rclpy.init(args=["--ros-args", "--params-file", str(params), "-r", "__ns:=/rig1",
-                         *extra], context=context)
+        rclpy.init(args=["--ros-args", "--params-file", str(params),
+                         *nodes[node_name].ros_arguments()], context=context)
         try:
             node = Node(node_name, context=context,
                         automatically_declare_parameters_from_overrides=True)
