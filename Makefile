@@ -14,7 +14,7 @@ DEMO_ARGS ?= run
 PYTEST_ARGS ?=
 
 ROS_WHEELS := "ros-rclpy>=9.1,<10" ros-std-msgs ros-sensor-msgs ros-rosgraph-msgs \
-              ros-rmw-fastrtps-cpp ros-ament-index-python
+              ros-diagnostic-msgs ros-rmw-fastrtps-cpp ros-ament-index-python
 PY_DEPS    := numpy pyyaml mcap mcap-ros2-support rosbags matplotlib pytest ruff \
               colcon-common-extensions colcon-ros
 

@@ -113,7 +113,8 @@ def graph_rate_at_1ms() -> str:
     sys.path.insert(0, str(REPO))
     from msg_defs import contract
 
-    per_step = sum(len(t.names()) for t in contract.TOPICS if t.qos != contract.LATCHED_QOS)
+    per_step = sum(len(t.names()) for t in contract.TOPICS
+                   if t.qos != contract.LATCHED_QOS and t not in contract.SHARED_TOPICS)
     return f"{per_step * 1000} messages/s ({per_step} per control step)"
 
 

@@ -1,9 +1,10 @@
 """Topics, message types, units, QoS and the lock-step handshake of the node graph.
 
 The only place where a topic name or a message type is spelled. Standard messages only
-(std_msgs, sensor_msgs, rosgraph_msgs), SI units on the wire. Pressures are gauge pressures
-(above atmosphere) in Pa, as brake pressures are quoted (3.8 bar); sensor_msgs/FluidPressure's
-comment says "absolute", this contract overrides it for every pressure topic below.
+(std_msgs, sensor_msgs, rosgraph_msgs, diagnostic_msgs), SI units on the wire. Pressures are
+gauge pressures (above atmosphere) in Pa, as brake pressures are quoted (3.8 bar);
+sensor_msgs/FluidPressure's comment says "absolute", this contract overrides it for every
+pressure topic below.
 
 Simulation time is integer nanoseconds: the control step k starts at ``t_k = k * dt_ns`` with
 ``dt_ns = round(dt * 1e9)``. Every message a controller reads or writes carries
@@ -109,6 +110,8 @@ STATE_READER_QOS = QoS("reliable", "transient_local", "keep_last", 1)
 """What a controller requests for its inputs: the latest state, also when it matches late."""
 LATCHED_QOS = QoS("reliable", "transient_local", "keep_last", 1)
 """Published once per run; late joiners get it (subscribe transient_local)."""
+DIAGNOSTICS_QOS = QoS("reliable", "volatile", "keep_last", 10)
+"""/diagnostics as ROS tools publish and read it (rclcpp's default profile, depth 10)."""
 
 
 @dataclass(frozen=True)
@@ -275,6 +278,31 @@ DIAGNOSTICS = Topic(
     "/wheelsets/joint_states, /wheelsets/adhesion_peak and /axleN/cylinder_pressure it gives "
     "every column of a run's trace.")
 
+DIAGNOSTIC_LEVELS = ("OK", "WARN", "ERROR", "STALE")
+"""``DiagnosticStatus.level`` 0..3 (an octet: ``bytes`` of length 1 in rclpy)."""
+DIAGNOSTICS_PERIOD_S = 1.0
+"""Default wall time between two /diagnostics reports of a node (parameter
+``diagnostic_updater.period``)."""
+
+ROS_DIAGNOSTICS = Topic(
+    "/diagnostics", "diagnostic_msgs/msg/DiagnosticArray",
+    ("status[i].name = '<node name>: <task>'; hardware_id = the axle ('axleN') or the node",
+     "status[i].level = " + ", ".join(f"{i} {n}" for i, n in enumerate(DIAGNOSTIC_LEVELS))
+     + "; message = the state in words",
+     "status[i].values = KeyValue strings, numbers in SI units or the unit in the key",
+     "plant: one status per axle (controlled or fail-safe, rejects by reason, missed "
+     "deadlines, command latency) and 'plant: run' (step, timing mode, real-time factor)",
+     "axle_controller_N: strategy, last step answered, ignored and invalid inputs; "
+     "distributor_valve, track_tribology: key figures; mcap_recorder: messages and bytes "
+     "written, lag, write errors"),
+    DIAGNOSTICS_QOS, "every node", (RECORDER, "diagnostic tools (rqt_robot_monitor, "
+                                    "diagnostic_aggregator, Foxglove)"),
+    "the publisher's ROS time (simulated on use_sim_time nodes); every "
+    f"{DIAGNOSTICS_PERIOD_S:g} s of wall time and once at the node's end",
+    "The health of every node in the format of ROS's diagnostic_updater, so that ROS tools "
+    "show it. Many publishers share it: not part of the plant's message counts nor of the "
+    "recorder's completeness check.")
+
 SCENARIO = Topic(
     "/run/scenario", "std_msgs/msg/String",
     ("data = the run's scenario as YAML (sections run, vehicle, brake, distributor, cylinder, "
@@ -302,8 +330,13 @@ RECORDER_READY = Topic(
     "message. A plant that expects a recorder does not start step 0 before it.")
 
 TOPICS = (CLOCK, SLIP, JOINT_STATES, ADHESION_PEAK, COMMAND, CYLINDER, DISTRIBUTOR_PRESSURE,
-          BRAKE_DEMAND, TRIBOLOGY, PATCHES, DIAGNOSTICS, SCENARIO, RECORDER_READY, END_OF_RUN)
+          BRAKE_DEMAND, TRIBOLOGY, PATCHES, DIAGNOSTICS, SCENARIO, RECORDER_READY, END_OF_RUN,
+          ROS_DIAGNOSTICS)
 """Every topic of the graph."""
+SHARED_TOPICS = (ROS_DIAGNOSTICS,)
+"""Topics every node publishes on: outside the plant's message counts (/run/end) and the
+recorder's completeness check, since a report sent before the recorder matched its publisher
+is not expected in the recording."""
 
 STEP_RULE = (
     "A stamp identifies its step: k = stamp_ns / dt_ns with stamp_ns = sec * 10^9 + nanosec; a "

@@ -12,7 +12,7 @@ import pytest
 from msg_defs import contract, convert
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
-ALLOWED_PACKAGES = {"std_msgs", "sensor_msgs", "rosgraph_msgs"}
+ALLOWED_PACKAGES = {"std_msgs", "sensor_msgs", "rosgraph_msgs", "diagnostic_msgs"}
 
 
 def test_topic_names_are_unique_and_types_standard():

@@ -47,6 +47,8 @@ def test_recorded_count_equals_published_count(recorded_run):
     clock = [_stamp_ns(m) for m in rec.topic(contract.CLOCK.name)]
     clock_every = (clock[1] - clock[0]) // dt_ns  # the plant may publish /clock less often
     for topic in contract.TOPICS:
+        if topic in contract.SHARED_TOPICS:  # every node's reports, not counted per step
+            continue
         for name in topic.names():
             got = rec.topic(name)
             if topic.qos == contract.LATCHED_QOS:

@@ -22,6 +22,7 @@ from ..core import control
 from ..core.simulate import make_controller, make_estimator
 from . import cdr
 from .common import GraphNode, StepOutput, descriptor, message_class, run_node
+from .diagnostics import OK, WARN, Diagnostics
 from .scenario_params import declare_scenario
 
 
@@ -59,6 +60,8 @@ class AxleControllerNode(GraphNode):
         for topic in self.inputs:
             self.subscribe(topic, lambda m, key=topic.name: self._on_input(key, m), raw=True,
                            qos=contract.STATE_READER_QOS)
+        self.measurement = scenario.control["measurement"]
+        self.diagnostics = Diagnostics(self, self._diagnostics, contract.AXLE_NAMES[self.index])
         self.get_logger().info(
             f"axle {self.axle}: strategy {self.strategy}, inputs "
             f"{', '.join(t.name for t in self.inputs)}")
@@ -131,6 +134,23 @@ class AxleControllerNode(GraphNode):
         except (ValueError, IndexError) as exc:
             self._bad_input(exc)
             return np.array([np.nan]), np.array([np.nan])
+
+    def _diagnostics(self) -> list:
+        invalid = int(self.controller.invalid_inputs[0])
+        new_invalid = self.diagnostics.increase("invalid", invalid)
+        last = self.answered_ns // self.dt_ns if self.answered_ns >= 0 else -1
+        if new_invalid:
+            level = WARN
+            message = f"{new_invalid:g} invalid inputs since last report (commanded p_h)"
+        else:
+            level = OK
+            message = f"answered step {last}" if last >= 0 else "waiting for the first state"
+        return [self.diagnostics.status("control", level, message, {
+            "axle": self.axle, "strategy": self.strategy, "measurement": self.measurement,
+            "inputs": ", ".join(t.name for t in self.inputs), "last step answered": last,
+            "last stamp answered (s)": self.answered_ns / convert.NS_PER_S if last >= 0 else None,
+            "states answered": self.answered, "ignored inputs": self.ignored,
+            "invalid inputs": invalid})]
 
     def _bad_input(self, exc) -> None:
         self.get_logger().warning(f"unreadable input: {exc}", throttle_duration_sec=1.0)

@@ -77,6 +77,8 @@ class GraphNode(Node):
             raise ValueError(f"executor: {self.executor_kind!r} is not one of "
                              f"{', '.join(EXECUTORS)}")
         self.exit_code: int | None = None
+        self.diagnostics = None
+        """The node's /diagnostics reporter (:class:`.diagnostics.Diagnostics`), if it has one."""
         if listen_for_end:
             self.subscribe(contract.END_OF_RUN, self._on_end)
 
@@ -93,9 +95,11 @@ class GraphNode(Node):
                                         (qos or topic.qos).profile(), raw=raw)
 
     def finish(self, code: int = 0) -> None:
-        """Leave the run loop with exit code ``code``."""
+        """Leave the run loop with exit code ``code``, after a last /diagnostics report."""
         if self.exit_code is None:
             self.exit_code = code
+            if self.diagnostics is not None:
+                self.diagnostics.publish()
 
     def _on_end(self, msg) -> None:
         try:

@@ -17,6 +17,7 @@ from msg_defs import contract, convert
 from ..core.pneumatics import DistributorValve as Valve
 from . import cdr
 from .common import GraphNode, StepOutput, message_class, run_node
+from .diagnostics import OK, WARN, Diagnostics
 from .scenario_params import declare_scenario
 
 
@@ -33,7 +34,16 @@ class DistributorValve(GraphNode):
                               message_class(contract.DISTRIBUTOR_PRESSURE)())
         self.p_h = self.out.view("fluid_pressure")
         self.subscribe(contract.BRAKE_DEMAND, self._on_demand, raw=True)
+        self.diagnostics = Diagnostics(self, self._diagnostics)
         self._publish(0, self.valve.p_h)
+
+    def _diagnostics(self) -> list:
+        new = self.diagnostics.increase("rejected", self.rejected)
+        level, message = ((WARN, f"{new:g} brake demands rejected since last report") if new
+                          else (OK, f"p_h of step {self.next_step} published"))
+        return [self.diagnostics.status("valve", level, message, {
+            "p_h (Pa)": float(self.p_h[0]), "last step published": self.next_step,
+            "published": self.out.sent, "rejected demands": self.rejected})]
 
     def _publish(self, step: int, p_h: np.ndarray) -> None:
         self.out.set_stamp(step * self.dt_ns)

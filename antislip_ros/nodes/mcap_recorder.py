@@ -41,11 +41,12 @@ from rclpy.qos import (
     qos_profile_parameter_events,
     qos_profile_rosout_default,
 )
-from rclpy.serialization import deserialize_message
+from rclpy.serialization import deserialize_message, serialize_message
 from rclpy.signals import SignalHandlerOptions
 from std_msgs.msg import String
 
 from antislip_ros.nodes.common import descriptor, exit_after_teardown_timeout
+from antislip_ros.nodes.diagnostics import ERROR, OK, WARN, Diagnostics
 from antislip_ros.recording import BagWriter, RecordingError, load_run_info_file
 from msg_defs import contract
 from msg_defs.convert import message_class
@@ -139,6 +140,8 @@ class McapRecorder(Node):
         self.create_timer(flush_period / 2, self._flush)
         self._started = time.monotonic()
         self._match_timer = self.create_timer(0.02, self._check_matched)
+        self._lost: list[str] = []
+        self.diagnostics = Diagnostics(self, self._diagnostics)
         self.get_logger().info(
             f"recording {len(self._recorded)} topics into {self.writer.path}")
 
@@ -160,6 +163,36 @@ class McapRecorder(Node):
         counts = {sub.topic_name: sub.get_publisher_count() for sub in self._awaited}
         self._ready.publish(message_class(contract.RECORDER_READY.type)(data=json.dumps(counts)))
         self.get_logger().info(f"matched the publishers of all {len(self._awaited)} topics")
+
+    def _diagnostics(self) -> list:
+        counts = self.writer.counts
+        ready = self._match_timer.is_canceled()
+        if self.failure is not None:
+            level, message = ERROR, str(self.failure)
+        elif self._lost:
+            level, message = ERROR, "recording incomplete: " + "; ".join(self._lost)
+        elif not ready and time.monotonic() - self._started > UNMATCHED_WARNING_S:
+            level = WARN
+            message = f"not matched with every publisher on {len(self.unmatched())} topics yet"
+        else:
+            level, message = OK, "recording" if ready else "matching the publishers"
+        return [self.diagnostics.status("recording", level, message, {
+            "bag": str(self.writer.path), "topics": len(self._recorded), "ready": ready,
+            "messages written": sum(counts.values()), "bytes written": self.writer.bytes_written,
+            "lag (s)": self.writer.lag_s, "write errors": int(self.failure is not None),
+            "end of run received": self._end_report is not None,
+            "topics incomplete": len(self._lost)})]
+
+    def final_report(self) -> None:
+        """The last /diagnostics report, published and, while the bag is open, written into it
+        (the recorder's own subscription would not receive it any more)."""
+        msg = self.diagnostics.publish()
+        if self.failure is None and contract.ROS_DIAGNOSTICS.name in self.writer.counts:
+            try:
+                self.writer.write(self.writer.channel(contract.ROS_DIAGNOSTICS.name),
+                                  self._now_ns(), serialize_message(msg))
+            except RecordingError as exc:
+                self.failure = exc
 
     def _now_ns(self) -> int:
         return self.get_clock().now().nanoseconds if self._sim_time else time.time_ns()
@@ -235,10 +268,12 @@ def _record(node: McapRecorder, stop: list) -> int:
         executor.spin_once(timeout_sec=0.02)
     if node.failure is not None:
         node.get_logger().error(str(node.failure))
+        node.final_report()
         return 1
-    lost = node.lost()
+    lost = node._lost = node.lost()
     for text in lost:
         node.get_logger().error(f"recording incomplete: {text}")
+    node.final_report()
     try:
         info = node.finish()
     except RecordingError as exc:

@@ -35,6 +35,7 @@ from .common import (
     run_node,
     setting_parameter,
 )
+from .diagnostics import Diagnostics, axle_statuses, plant_status
 from .discovery import Discovery, Phase
 from .pacing import PACINGS
 from .plant_inputs import DistributorPressures, TrackInputs
@@ -87,6 +88,11 @@ class Plant(GraphNode):
         self.p_h_now = 0.0
         self.failsafe_of_step: dict[int, np.ndarray] = {}
         """Per step not yet accounted: which axles braked fail-safe."""
+        self.step = -1
+        self.phase: str | None = None
+        """'running', 'ended: <reason>' or 'aborted'; None during discovery."""
+        self.last_obs = None
+        self.diagnostics = Diagnostics(self, self._diagnostics)
 
     def _pacing_class(self):
         mode = self.declare_parameter("timing_mode", contract.TIMING_MODES[0], descriptor(
@@ -137,6 +143,7 @@ class Plant(GraphNode):
         missing = self.discovery.run(self._spin, self.settings["discovery_timeout"],
                                      self.settings["settle_time"])
         if self.discovery.phase is Phase.ABORTED:
+            self.phase = "aborted"
             self._end(end_report("aborted", 0, 0.0, None, self.gate, self.p_h.missing,
                                  self._timing(0), self.topics.published(), self.received))
             self.finish(2)
@@ -147,9 +154,11 @@ class Plant(GraphNode):
         grid = TribologyGrid(x0, dx, names, values[None], self.track.patches)
         acc = kpi_accumulator(scenario, 1)
         self.pacing.start()
+        self.phase = "running"
         self.gate.start_clock(self.pacing.wall0)
         finish = run_lockstep(Coach(scenario, grid, [seed]), self, scenario.run, acc)
         self.pacing.stop()
+        self.phase = f"ended: {finish.reason}"
         if self.trace is not None:
             t, fields = self.trace.arrays()
             np.savez(self.trace_file, t=t, **fields)
@@ -167,6 +176,7 @@ class Plant(GraphNode):
 
     def distributor_pressure(self, k: int) -> np.ndarray:
         t_ns = k * self.dt_ns
+        self.step = k
         self.pacing.begin_step(k)
         self.gate.open(t_ns)
         self.pacing.wait_for_p_h(lambda: self.p_h.has(t_ns))
@@ -198,8 +208,24 @@ class Plant(GraphNode):
     def outputs(self, k: int, obs, command: np.ndarray, p_h: np.ndarray) -> None:
         self.topics.send_outputs(k, k * self.dt_ns, obs, command[0], p_h[0],
                                  self.failsafe_of_step.pop(k))
+        self.last_obs = obs
         if self.trace is not None:
             self.trace.append(obs, command, p_h)
+
+    # --- diagnostics ------------------------------------------------------------------------
+    def _diagnostics(self) -> list:
+        running = self.phase == "running"
+        wall = (time.monotonic() - self.pacing.wall0 if running
+                else self.pacing.wall_s if self.phase else 0.0)
+        obs = self.last_obs
+        figures = {"speed (m/s)": obs.v[0] if obs is not None else None,
+                   "position (m)": obs.x[0] if obs is not None else None,
+                   "p_h (Pa)": self.p_h_now, "p_h missing": self.p_h.missing,
+                   "fail-safe axles": int(self.gate.failsafe.sum())}
+        return [*axle_statuses(self.diagnostics, self.gate, self.phase is not None),
+                plant_status(self.diagnostics, phase=self.phase or self.discovery.phase.value,
+                             step=self.step, dt=self.scenario.run["dt"], mode=self.pacing.name,
+                             executor=self.executor_kind, wall_s=wall, figures=figures)]
 
     # --- the end ----------------------------------------------------------------------------
     def _timing(self, steps: int) -> dict:

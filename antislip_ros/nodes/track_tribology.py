@@ -15,6 +15,7 @@ from msg_defs import contract, convert
 
 from ..core.tribology import realise
 from .common import GraphNode, message_class, run_node
+from .diagnostics import OK, Diagnostics
 from .scenario_params import declare_scenario
 
 
@@ -38,6 +39,11 @@ class TrackTribology(GraphNode):
         self.grid_pub.publish(_array_message(contract.TRIBOLOGY, *layout))
         self.patch_pub.publish(_array_message(
             contract.PATCHES, *convert.patches_layout(grid.patches, grid.names)))
+        figures = {"seed": scenario.run["seed"], "grid points": grid.values.shape[1],
+                   "x0 (m)": grid.x0, "dx (m)": grid.dx, "parameters": ", ".join(grid.names),
+                   "patches": len(grid.patches)}
+        self.diagnostics = Diagnostics(self, lambda: [self.diagnostics.status(
+            "tribology field", OK, "published", figures)])
         self.get_logger().info(
             f"published the tribology field of seed {scenario.run['seed']}: "
             f"{grid.values.shape[1]} points from {grid.x0:g} m every {grid.dx:g} m, "

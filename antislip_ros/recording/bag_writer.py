@@ -83,6 +83,8 @@ class BagWriter:
         except OSError as exc:
             raise RecordingError(f"cannot write {self.path}: {exc.strerror or exc}") from exc
         self._last_flush = time.monotonic()
+        self._pending_since: float | None = None
+        """Monotonic time of the oldest message written since the last flush."""
 
     # ---- topics ------------------------------------------------------------------------------
     def add_topic(self, name: str, type_name: str, offered_qos: Iterable[Any]) -> int:
@@ -124,6 +126,8 @@ class BagWriter:
         self._guard(self._mcap.add_message, channel, log_time_ns, data,
                     log_time_ns if publish_time_ns is None else publish_time_ns)
         record.message_count += 1
+        if self._pending_since is None:
+            self._pending_since = time.monotonic()
         stats = self._stats
         if stats.start_ns is None:
             stats.start_ns = stats.end_ns = log_time_ns
@@ -143,6 +147,21 @@ class BagWriter:
             return
         self._guard(self._mcap.flush)
         self._last_flush = time.monotonic()
+        self._pending_since = None
+
+    @property
+    def lag_s(self) -> float:
+        """Wall time the oldest message not yet handed to the file has waited [s]; 0 if none."""
+        since = self._pending_since
+        return 0.0 if since is None or self._closed else time.monotonic() - since
+
+    @property
+    def bytes_written(self) -> int:
+        """Bytes of the file handed to the operating system or buffered for it so far."""
+        try:
+            return self.path.stat().st_size if self._closed else self._file.tell()
+        except (OSError, ValueError):
+            return 0
 
     # ---- end ---------------------------------------------------------------------------------
     def information(self) -> dict:
