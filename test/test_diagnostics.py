@@ -103,10 +103,8 @@ def test_plant_status_and_value_texts():
                           executor="events", wall_s=0.0, figures={}).level == d.ERROR
     assert [d.text(v) for v in (True, np.float64(1 / 3), 7, None, float("nan"))] == [
         "true", "0.333333", "7", "", "nan"]
-    assert d.worst(d.OK, d.ERROR, d.WARN) == d.ERROR
-    assert [d.level_name(lv) for lv in (d.OK, d.WARN, d.ERROR, d.STALE)] == list(
-        contract.DIAGNOSTIC_LEVELS)
     assert (d.OK, d.WARN, d.ERROR, d.STALE) == (b"\x00", b"\x01", b"\x02", b"\x03")
+    assert len(contract.DIAGNOSTIC_LEVELS) == 4
 
 
 # --- graph runs, recorded --------------------------------------------------------------------

@@ -102,7 +102,8 @@ def test_package_xml_is_a_valid_ament_python_manifest():
     assert pkg.get_build_type() == "ament_python"
     assert pkg.licenses == ["Apache-2.0"]
     exec_depends = {d.name for d in pkg.exec_depends}
-    assert {"rclpy", "std_msgs", "sensor_msgs", "rosgraph_msgs", "python3-numpy"} <= exec_depends
+    assert {"rclpy", "std_msgs", "sensor_msgs", "rosgraph_msgs", "diagnostic_msgs",
+            "python3-numpy"} <= exec_depends
 
 
 def test_package_is_in_the_ament_index(ament_env):

@@ -41,15 +41,6 @@ def text(value) -> str:
     return str(value)
 
 
-def level_name(level: bytes) -> str:
-    return contract.DIAGNOSTIC_LEVELS[level[0]]
-
-
-def worst(*levels: bytes) -> bytes:
-    """The most severe of ``levels`` (STALE above ERROR, as in diagnostic_aggregator)."""
-    return max(levels, key=lambda lv: lv[0])
-
-
 def status(name: str, level: bytes, message: str, hardware_id: str,
            values: dict) -> DiagnosticStatus:
     return DiagnosticStatus(level=level, name=name, message=message, hardware_id=hardware_id,

@@ -10,6 +10,8 @@ already matched), it logs "matched the publishers of all N topics" and publishes
 (latched); the plant, when it expects a recorder, starts step 0 only after it. At the end it
 compares what it recorded with the counts of the plant's /run/end report: fewer messages of a
 topic than the plant published or received is an error (exit code 1), never a silent loss.
+It reports on /diagnostics (messages and bytes written, lag, write errors); its last report,
+after the end, is written into the bag directly.
 
 Times, as rosbag2 records them: a message's log time is its receive time on this node's clock,
 the system clock unless ``use_sim_time`` is set; the publish time is the same (rclpy's events
@@ -140,7 +142,8 @@ class McapRecorder(Node):
         self.create_timer(flush_period / 2, self._flush)
         self._started = time.monotonic()
         self._match_timer = self.create_timer(0.02, self._check_matched)
-        self._lost: list[str] = []
+        self.incomplete: list[str] = []
+        """Topics the end-of-run check found incomplete (:meth:`lost`), once it has run."""
         self.diagnostics = Diagnostics(self, self._diagnostics)
         self.get_logger().info(
             f"recording {len(self._recorded)} topics into {self.writer.path}")
@@ -169,8 +172,8 @@ class McapRecorder(Node):
         ready = self._match_timer.is_canceled()
         if self.failure is not None:
             level, message = ERROR, str(self.failure)
-        elif self._lost:
-            level, message = ERROR, "recording incomplete: " + "; ".join(self._lost)
+        elif self.incomplete:
+            level, message = ERROR, "recording incomplete: " + "; ".join(self.incomplete)
         elif not ready and time.monotonic() - self._started > UNMATCHED_WARNING_S:
             level = WARN
             message = f"not matched with every publisher on {len(self.unmatched())} topics yet"
@@ -181,7 +184,7 @@ class McapRecorder(Node):
             "messages written": sum(counts.values()), "bytes written": self.writer.bytes_written,
             "lag (s)": self.writer.lag_s, "write errors": int(self.failure is not None),
             "end of run received": self._end_report is not None,
-            "topics incomplete": len(self._lost)})]
+            "topics incomplete": len(self.incomplete)})]
 
     def final_report(self) -> None:
         """The last /diagnostics report, published and, while the bag is open, written into it
@@ -270,7 +273,7 @@ def _record(node: McapRecorder, stop: list) -> int:
         node.get_logger().error(str(node.failure))
         node.final_report()
         return 1
-    lost = node._lost = node.lost()
+    lost = node.incomplete = node.lost()
     for text in lost:
         node.get_logger().error(f"recording incomplete: {text}")
     node.final_report()
