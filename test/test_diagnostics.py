@@ -202,6 +202,10 @@ def test_an_axle_gone_failsafe_reports_an_error(ros_env, tmp_path):
     ended, stop = threading.Event(), threading.Event()
 
     def answer(state):
+        # only once the plant's and the recorder's subscriptions have matched this publisher:
+        # a command sent before would reach the plant but not the recording, which fails the run
+        if pub.get_subscription_count() < 2:
+            return
         if convert.stamp_to_ns(state.header.stamp) // dt_ns < answered_steps:
             command = FluidPressure(header=state.header, fluid_pressure=0.5 * state.effort[1])
             command.header.frame_id = "axle2"

@@ -37,6 +37,7 @@ class AxleControllerNode(GraphNode):
         if self.axle not in contract.AXLES:
             raise ValueError(f"axle: {self.axle} is not one of {contract.AXLES}")
         self.index = self.axle - 1
+        self.diagnostics = Diagnostics(self, self._diagnostics, contract.AXLE_NAMES[self.index])
         scenario = declare_scenario(self, ("run.dt", "control."))
         self.strategy = scenario.strategy
         self.needs_peak = control.strategy(self.strategy).needs_peak
@@ -61,7 +62,6 @@ class AxleControllerNode(GraphNode):
             self.subscribe(topic, lambda m, key=topic.name: self._on_input(key, m), raw=True,
                            qos=contract.STATE_READER_QOS)
         self.measurement = scenario.control["measurement"]
-        self.diagnostics = Diagnostics(self, self._diagnostics, contract.AXLE_NAMES[self.index])
         self.get_logger().info(
             f"axle {self.axle}: strategy {self.strategy}, inputs "
             f"{', '.join(t.name for t in self.inputs)}")

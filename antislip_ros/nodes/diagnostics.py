@@ -49,7 +49,14 @@ def status(name: str, level: bytes, message: str, hardware_id: str,
 
 class Diagnostics:
     """A node's /diagnostics publisher: ``report()`` returns its statuses (built with
-    :meth:`status`), sent every period and on :meth:`publish`."""
+    :meth:`status`), sent every period and on :meth:`publish`.
+
+    A node creates it first, right after its ``Node`` constructor: so its participant knows the
+    message type before it discovers the other nodes' /diagnostics publishers. A participant
+    that does not know a remote endpoint's type asks the peers for it (Fast DDS 3's type
+    lookup service), for each of the many publishers of this topic at once, and Fast DDS 3.2's
+    handling of those concurrent replies is not free of races.
+    """
 
     def __init__(self, node, report, hardware_id: str | None = None):
         self.node = node

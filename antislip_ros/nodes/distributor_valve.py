@@ -24,6 +24,7 @@ from .scenario_params import declare_scenario
 class DistributorValve(GraphNode):
     def __init__(self):
         super().__init__(contract.DISTRIBUTOR)
+        self.diagnostics = Diagnostics(self, self._diagnostics)
         scenario = declare_scenario(self, ("run.dt", "distributor."))
         self.dt = scenario.run["dt"]
         self.dt_ns = convert.dt_to_ns(self.dt)
@@ -34,7 +35,6 @@ class DistributorValve(GraphNode):
                               message_class(contract.DISTRIBUTOR_PRESSURE)())
         self.p_h = self.out.view("fluid_pressure")
         self.subscribe(contract.BRAKE_DEMAND, self._on_demand, raw=True)
-        self.diagnostics = Diagnostics(self, self._diagnostics)
         self._publish(0, self.valve.p_h)
 
     def _diagnostics(self) -> list:

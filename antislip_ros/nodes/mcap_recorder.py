@@ -100,6 +100,7 @@ class McapRecorder(Node):
 
     def __init__(self, topics: list[RecordedTopic] | None = None, **node_kwargs):
         super().__init__("mcap_recorder", **node_kwargs)
+        self.diagnostics = Diagnostics(self, self._diagnostics)
         p = self.declare_parameter
         output_dir = p("output_dir", ".", descriptor(
             "directory the bag directory is created in")).value
@@ -144,7 +145,6 @@ class McapRecorder(Node):
         self._match_timer = self.create_timer(0.02, self._check_matched)
         self.incomplete: list[str] = []
         """Topics the end-of-run check found incomplete (:meth:`lost`), once it has run."""
-        self.diagnostics = Diagnostics(self, self._diagnostics)
         self.get_logger().info(
             f"recording {len(self._recorded)} topics into {self.writer.path}")
 

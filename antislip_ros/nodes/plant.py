@@ -47,6 +47,7 @@ from .scenario_params import declare_scenario
 class Plant(GraphNode):
     def __init__(self):
         super().__init__(contract.PLANT, listen_for_end=False)
+        self.diagnostics = Diagnostics(self, self._diagnostics)  # first: see Diagnostics
         pacing = self._pacing_class()
         self.settings = {name: setting_parameter(self, name) for name in contract.PLANT_SETTINGS}
         expected = self._controller_axles()
@@ -92,7 +93,6 @@ class Plant(GraphNode):
         self.phase: str | None = None
         """'running', 'ended: <reason>' or 'aborted'; None during discovery."""
         self.last_obs = None
-        self.diagnostics = Diagnostics(self, self._diagnostics)
 
     def _pacing_class(self):
         mode = self.declare_parameter("timing_mode", contract.TIMING_MODES[0], descriptor(

@@ -31,6 +31,9 @@ def _array_message(topic, dims, offset, data):
 class TrackTribology(GraphNode):
     def __init__(self):
         super().__init__(contract.TRACK)
+        self.figures: dict = {}
+        self.diagnostics = Diagnostics(self, lambda: [self.diagnostics.status(
+            "tribology field", OK, "published", self.figures)])
         scenario = declare_scenario(self, ("run.seed", "track.", "patches."))
         grid = realise(scenario.track, list(scenario.patches), [scenario.run["seed"]])
         self.grid_pub = self.publisher(contract.TRIBOLOGY)
@@ -39,11 +42,9 @@ class TrackTribology(GraphNode):
         self.grid_pub.publish(_array_message(contract.TRIBOLOGY, *layout))
         self.patch_pub.publish(_array_message(
             contract.PATCHES, *convert.patches_layout(grid.patches, grid.names)))
-        figures = {"seed": scenario.run["seed"], "grid points": grid.values.shape[1],
-                   "x0 (m)": grid.x0, "dx (m)": grid.dx, "parameters": ", ".join(grid.names),
-                   "patches": len(grid.patches)}
-        self.diagnostics = Diagnostics(self, lambda: [self.diagnostics.status(
-            "tribology field", OK, "published", figures)])
+        self.figures = {"seed": scenario.run["seed"], "grid points": grid.values.shape[1],
+                        "x0 (m)": grid.x0, "dx (m)": grid.dx,
+                        "parameters": ", ".join(grid.names), "patches": len(grid.patches)}
         self.get_logger().info(
             f"published the tribology field of seed {scenario.run['seed']}: "
             f"{grid.values.shape[1]} points from {grid.x0:g} m every {grid.dx:g} m, "
