@@ -17,12 +17,14 @@ from msg_defs import contract, convert
 from ..core.pneumatics import DistributorValve as Valve
 from . import cdr
 from .common import GraphNode, StepOutput, message_class, run_node
+from .diagnostics import OK, WARN, Diagnostics
 from .scenario_params import declare_scenario
 
 
 class DistributorValve(GraphNode):
     def __init__(self):
         super().__init__(contract.DISTRIBUTOR)
+        self.diagnostics = Diagnostics(self, self._diagnostics)
         scenario = declare_scenario(self, ("run.dt", "distributor."))
         self.dt = scenario.run["dt"]
         self.dt_ns = convert.dt_to_ns(self.dt)
@@ -34,6 +36,14 @@ class DistributorValve(GraphNode):
         self.p_h = self.out.view("fluid_pressure")
         self.subscribe(contract.BRAKE_DEMAND, self._on_demand, raw=True)
         self._publish(0, self.valve.p_h)
+
+    def _diagnostics(self) -> list:
+        new = self.diagnostics.increase("rejected", self.rejected)
+        level, message = ((WARN, f"{new:g} brake demands rejected since last report") if new
+                          else (OK, f"p_h of step {self.next_step} published"))
+        return [self.diagnostics.status("valve", level, message, {
+            "p_h (Pa)": float(self.p_h[0]), "last step published": self.next_step,
+            "published": self.out.sent, "rejected demands": self.rejected})]
 
     def _publish(self, step: int, p_h: np.ndarray) -> None:
         self.out.set_stamp(step * self.dt_ns)
