@@ -76,7 +76,7 @@ class Diagnostics:
 
     def status(self, task: str, level: bytes, message: str, values: dict,
                hardware_id: str | None = None) -> DiagnosticStatus:
-        """A status named ``"<node name>: <task>"``, the name with its namespace (``rig1/plant``)."""
+        """A status named ``"<node name>: <task>"``, with the namespace (``rig1/plant``)."""
         name = self.node.get_fully_qualified_name().lstrip("/")
         return status(f"{name}: {task}", level, message, hardware_id or self.hardware_id, values)
 
