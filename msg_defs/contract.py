@@ -106,11 +106,12 @@ class QoS:
             depth=self.depth)
 
 
-STEP_QOS = QoS("reliable", "volatile", "keep_last", 200)
-"""Per-step topics: reliable; 200 samples cover a subscriber lagging 200 steps (recorder)."""
-PH_QOS = QoS("reliable", "transient_local", "keep_last", 200)
+STEP_QOS = QoS("reliable", "volatile", "keep_last", 1000)
+"""Per-step topics: reliable; 1000 samples cover a subscriber lagging 1000 steps (the recorder,
+when a loaded machine holds it up for a second or two)."""
+PH_QOS = QoS("reliable", "transient_local", "keep_last", 1000)
 """Distributor pressure: as STEP_QOS; a late joiner gets p_h(t_0) (subscribe transient_local)."""
-STATE_QOS = QoS("reliable", "transient_local", "keep_last", 200)
+STATE_QOS = QoS("reliable", "transient_local", "keep_last", 1000)
 """The state of a step: as STEP_QOS, and kept for a subscriber that matches late (subscribe
 transient_local), so that a controller whose subscription matches only after the plant has sent
 the state of step 0 still gets it."""

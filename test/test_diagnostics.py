@@ -26,6 +26,9 @@ class _Node:
     def get_name(self):
         return "plant"
 
+    def get_fully_qualified_name(self):
+        return "/plant"
+
 
 class _Log:
     def warning(self, *args, **kwargs):
