@@ -7,6 +7,7 @@ exits with code 2, prints the error to stderr and runs nothing.
 """
 from __future__ import annotations
 
+import copy
 import math
 import os
 import subprocess
@@ -149,14 +150,28 @@ def test_missing_file(tmp_path):
         load_scenario(path)
 
 
+_CONSISTENT = {"run": {"dt": 1e-3, "substeps": 50, "v0": 1.0},
+               "track": {"end_m": 20000.0},
+               "vehicle": {"bogie_distance": 5.0, "axle_spacing": 1.5}}
+
+
 @pytest.mark.parametrize("section", sorted(SECTIONS))
 def test_every_bound_is_inclusive_and_enforced(section):
-    """Each key accepts lo and hi; just outside them the message names the key and the range."""
+    """Each key accepts lo and hi; just outside them the message names the key and the range.
+
+    The other keys are set so that the combination passes the consistency checks (a fine
+    substep, a slow short vehicle on a long track); a demand at 0 Pa is refused by that check."""
     for key, spec in SECTIONS[section].items():
         step = 1 if spec.integer else max(abs(spec.hi), abs(spec.lo), 1.0) * 1e-6
         for ok in (spec.lo, spec.hi):
             value = int(ok) if spec.integer else ok
-            assert Scenario.from_dict({section: {key: value}}).to_dict()[section][key] == value
+            data = copy.deepcopy(_CONSISTENT)
+            data.setdefault(section, {})[key] = value
+            if (section, key, ok) == ("run", "demand_pressure", 0.0):
+                with pytest.raises(ParameterError, match="does not brake"):
+                    Scenario.from_dict(data)
+                continue
+            assert Scenario.from_dict(data).to_dict()[section][key] == value
         for bad in (spec.lo - step, spec.hi + step):
             value = int(bad) if spec.integer else bad
             with pytest.raises(ParameterError) as info:

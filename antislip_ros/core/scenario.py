@@ -6,10 +6,18 @@ track patches), ``coupler`` (a force time series from neighbouring vehicles) and
 :class:`~antislip_ros.core.params.Spec`; an unknown key, a wrong type, NaN or a value out of range
 is a :class:`ParameterError` naming the key and the allowed range, raised before anything runs.
 The built-in default is ``antislip_ros/scenarios/oil_spot.yaml``.
+
+Bad input of any kind is a :class:`ParameterError` of one line, never another exception: a file
+larger than :data:`MAX_FILE_BYTES`, not UTF-8, empty, with duplicate keys, YAML aliases (refused
+outright: no alias expansion, so no "billion laughs"), more than :data:`MAX_NODES` nodes or deeper
+than :data:`MAX_DEPTH`. Beyond the per-key ranges, :func:`check_consistency` refuses combinations
+the model cannot run: an integration substep above its stability bound, a track grid shorter than
+a slow stop, a brake demand that does not clamp the pads.
 """
 from __future__ import annotations
 
 import copy
+import math
 import re
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -20,11 +28,26 @@ import yaml
 
 from . import control, estimator
 from .adhesion import CONTACT_SPECS, P_SPECS
-from .params import BAR, ParameterError, Spec, check, check_all
+from .params import BAR, ParameterError, Spec, check, check_all, key_names, short
 from .pneumatics import CYLINDER_SPECS, DISTRIBUTOR_SPECS
 from .vehicle import BRAKE_SPECS, VEHICLE_SPECS
 
 DEFAULT_SCENARIO = Path(__file__).resolve().parent.parent / "scenarios" / "oil_spot.yaml"
+
+MAX_FILE_BYTES = 1 << 20
+"""A scenario file is refused above 1 MiB (the shipped ones are under 1 kB; a coupler series of
+10^4 samples is about 0.2 MB)."""
+MAX_NODES = 200_000
+"""YAML nodes (scalars, lists, mappings) a scenario file may hold."""
+MAX_DEPTH = 32
+"""Nesting depth a scenario file may have (a scenario needs 4)."""
+STABILITY_LIMIT = 2.0
+"""Bound of ``h*omega`` for the semi-implicit Euler step of the spring-mass chain (see
+:func:`step_stability`)."""
+A_MIN_TRACK = 0.6
+"""Deceleration [m/s^2] of the slow stop the track grid must cover: about half the 1.1 m/s^2
+design deceleration and below the slowest shipped stop (0.76 m/s^2, two_tact on the oily
+section). A stop that is slower still runs off the grid and sees its last value."""
 
 RUN_SPECS = {
     "v0": Spec("m/s", 22.22, 1.0, 70.0, "80 km/h; see the default scenario file for the choice",
@@ -132,12 +155,13 @@ class Scenario:
             raise ParameterError(
                 f"scenario: expected a mapping of sections, got {type(data).__name__}")
         allowed = set(SECTIONS) | {"patches", "coupler", "control"}
-        unknown = sorted(set(data) - allowed)
+        unknown = set(data) - allowed
         if unknown:
-            raise ParameterError(f"scenario: unknown section(s) {', '.join(unknown)}; "
-                                 f"allowed: {', '.join(sorted(allowed))}")
+            raise ParameterError(f"scenario: unknown section(s) {key_names(unknown)}; "
+                                 f"allowed: {key_names(allowed)}")
         sections = {name: check_all(name, _mapping(name, data.get(name)), specs)
                     for name, specs in SECTIONS.items()}
+        check_consistency(sections)
         return cls(**sections, patches=_patches(data.get("patches", [])),
                    coupler=_coupler(data.get("coupler")), control=_control(data.get("control")))
 
@@ -173,25 +197,148 @@ class Scenario:
         return self.control["strategy"]
 
 
+def step_stability(sections: Mapping) -> tuple[float, int]:
+    """``(h*omega, least substeps)`` of the integration substep ``h = dt/substeps``.
+
+    The bodies (wheelsets, bogie frames, car body) form a spring-damper chain integrated by
+    semi-implicit Euler. For one oscillator of stiffness rate ``w^2 = k/m`` and damping rate
+    ``g = c/m`` that step is stable iff ``(h*w)^2 + 2*h*g < 4``; ``omega`` here is the
+    equivalent ``sqrt((h*w)^2 + 2*h*g) / h`` (stable below :data:`STABILITY_LIMIT`), with
+    ``w^2`` and ``g`` bounded (Gershgorin) by twice the stiffness and damping attached to a body
+    over its mass, the largest of the three bodies. On the default coach (13 Hz guidance mode)
+    ``h = 5 ms`` gives about 1.0.
+    """
+    v, run = sections["vehicle"], sections["run"]
+    bodies = ((v["m_wheelset"], v["k_guidance"], v["c_guidance"]),
+              (v["m_bogie"], 2 * v["k_guidance"] + v["k_secondary"],
+               2 * v["c_guidance"] + v["c_secondary"]),
+              (v["m_body"], 2 * v["k_secondary"], 2 * v["c_secondary"]))
+    w2 = max(2 * k / m for m, k, _ in bodies)
+    g = max(2 * c / m for m, _, c in bodies)
+
+    def h_omega(h):
+        return math.sqrt(h * h * w2 + 2 * h * g)
+
+    # the largest h with h_omega(h) = STABILITY_LIMIT: the root of w2 h^2 + 2 g h - 4 = 0
+    h_max = (-g + math.sqrt(g * g + STABILITY_LIMIT ** 2 * w2)) / w2
+    return h_omega(run["dt"] / run["substeps"]), math.ceil(run["dt"] / h_max)
+
+
+def check_consistency(sections: Mapping) -> None:
+    """Refuse combinations of individually valid values that the model cannot run sensibly."""
+    run, track, vehicle = sections["run"], sections["track"], sections["vehicle"]
+    h_omega, least = step_stability(sections)
+    if h_omega >= STABILITY_LIMIT:
+        raise ParameterError(
+            f"run.substeps: {run['substeps']} substeps of dt = {run['dt']:g} s give an "
+            f"integration step h*omega = {h_omega:.3g} (stable below {STABILITY_LIMIT:g}); "
+            f"use at least {least} substeps or a smaller dt")
+    if track["end_m"] <= track["start_m"]:
+        raise ParameterError(f"track.end_m: {track['end_m']:g} m must be beyond track.start_m "
+                             f"= {track['start_m']:g} m")
+    lead = vehicle["bogie_distance"] / 2 + vehicle["axle_spacing"] / 2
+    need = run["v0"] ** 2 / (2 * A_MIN_TRACK) + lead
+    if track["end_m"] < need:
+        raise ParameterError(
+            f"track.end_m: {track['end_m']:g} m ends before a stop from v0 = {run['v0']:g} m/s "
+            f"can end: a stop at {A_MIN_TRACK:g} m/s^2 (about half the design deceleration) "
+            f"needs {need:.0f} m for the leading axle; set track.end_m >= {math.ceil(need)}")
+    clamp = sections["brake"]["return_pressure"]
+    if run["demand_pressure"] <= clamp:
+        raise ParameterError(
+            f"run.demand_pressure: {run['demand_pressure']:g} Pa does not brake (the pads clamp "
+            f"only above brake.return_pressure = {clamp:g} Pa): the run would coast until "
+            f"run.max_time")
+
+
 def load_scenario(path=None) -> Scenario:
-    """Read and validate a scenario file; ``None`` gives the built-in default."""
+    """Read and validate a scenario file; ``None`` gives the built-in default.
+
+    Every problem is a one-line :class:`ParameterError` naming the file (see the module text)."""
     path = Path(path) if path is not None else DEFAULT_SCENARIO
     try:
-        text = path.read_text()
-    except OSError as exc:
-        raise ParameterError(f"scenario file {path}: {exc.strerror or exc}") from None
-    try:
-        data = yaml.load(text, Loader=_Loader)
-    except yaml.YAMLError as exc:
-        raise ParameterError(f"scenario file {path}: not valid YAML: {exc}") from None
-    try:
-        return Scenario.from_dict(data)
+        return _load(path)
     except ParameterError as exc:
         raise ParameterError(f"scenario file {path}: {exc}") from None
 
 
+def _load(path: Path) -> Scenario:
+    try:
+        with open(path, "rb") as f:
+            raw = f.read(MAX_FILE_BYTES + 1)
+    except OSError as exc:
+        raise ParameterError(exc.strerror or str(exc)) from None
+    if len(raw) > MAX_FILE_BYTES:
+        raise ParameterError(f"larger than the limit of {MAX_FILE_BYTES} bytes")
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise ParameterError(f"not UTF-8 text (byte {exc.start}: {raw[exc.start]:#04x})") from None
+    try:
+        data = yaml.load(text, Loader=_Loader)
+    except yaml.MarkedYAMLError as exc:
+        where = exc.problem_mark or exc.context_mark
+        at = f" (line {where.line + 1}, column {where.column + 1})" if where else ""
+        raise ParameterError(f"not valid YAML: {_one_line(exc.problem or exc.context)}{at}") \
+            from None
+    except (yaml.YAMLError, ValueError, TypeError, RecursionError, MemoryError) as exc:
+        raise ParameterError(f"not valid YAML: {_one_line(exc) or type(exc).__name__}") from None
+    if data is None:
+        raise ParameterError("empty document (write {} for a scenario of all defaults)")
+    return Scenario.from_dict(data)
+
+
+def _one_line(text, limit=200) -> str:
+    text = " ".join(str(text).split())
+    return text if len(text) <= limit else text[:limit] + "..."
+
+
 class _Loader(yaml.SafeLoader):
-    """YAML with the YAML 1.2 float syntax too: ``3.8e5`` is a number, not a string."""
+    """YAML with the YAML 1.2 float syntax too: ``3.8e5`` is a number, not a string.
+
+    Refuses aliases, duplicate keys, more than :data:`MAX_NODES` nodes and nesting deeper than
+    :data:`MAX_DEPTH`."""
+
+    def __init__(self, stream):
+        super().__init__(stream)
+        self._nodes = 0
+        self._depth = 0
+
+    def compose_node(self, parent, index):
+        if self.check_event(yaml.AliasEvent):
+            event = self.peek_event()
+            raise yaml.composer.ComposerError(
+                None, None, f"alias *{event.anchor} refused: scenario files may not use "
+                "anchors and aliases", event.start_mark)
+        self._nodes += 1
+        if self._nodes > MAX_NODES:
+            raise yaml.composer.ComposerError(None, None, f"more than {MAX_NODES} nodes",
+                                              self.peek_event().start_mark)
+        self._depth += 1
+        try:
+            if self._depth > MAX_DEPTH:
+                raise yaml.composer.ComposerError(None, None, f"nested deeper than {MAX_DEPTH}",
+                                                  self.peek_event().start_mark)
+            return super().compose_node(parent, index)
+        finally:
+            self._depth -= 1
+
+    def construct_mapping(self, node, deep=False):
+        if isinstance(node, yaml.MappingNode):
+            seen = set()
+            for key_node, _ in node.value:
+                if key_node.tag == "tag:yaml.org,2002:merge":
+                    continue
+                key = self.construct_object(key_node, deep=True)
+                try:
+                    duplicate = key in seen
+                    seen.add(key)
+                except TypeError:  # unhashable: the base class refuses it
+                    continue
+                if duplicate:
+                    raise yaml.constructor.ConstructorError(
+                        None, None, f"duplicate key {short(key)}", key_node.start_mark)
+        return super().construct_mapping(node, deep=deep)
 
 
 _Loader.add_implicit_resolver(
@@ -210,7 +357,7 @@ def _mapping(name, value):
 
 def _choice(name, value, allowed):
     if value not in allowed:
-        raise ParameterError(f"{name}: {value!r} is not one of {', '.join(allowed)}")
+        raise ParameterError(f"{name}: {short(value)} is not one of {', '.join(allowed)}")
     return value
 
 
@@ -223,7 +370,7 @@ def _patches(items) -> tuple:
         name = item.pop("name", f"patch {i}")
         if not isinstance(name, str):
             raise ParameterError(f"patches[{i}].name: expected a string, "
-                                 f"got {type(name).__name__} {name!r}")
+                                 f"got {type(name).__name__} {short(name)}")
         patch = check_all(f"patches[{i}]", item, PATCH_SPECS)
         out.append({"name": name, **patch})
     return tuple(out)
@@ -231,10 +378,10 @@ def _patches(items) -> tuple:
 
 def _coupler(value) -> dict:
     value = dict(_mapping("coupler", value))
-    unknown = sorted(set(value) - {"time_s", "force_N"})
+    unknown = set(value) - {"time_s", "force_N"}
     if unknown:
         raise ParameterError(
-            f"coupler: unknown key(s) {', '.join(unknown)}; allowed: force_N, time_s")
+            f"coupler: unknown key(s) {key_names(unknown)}; allowed: force_N, time_s")
     times, forces = value.get("time_s", []), value.get("force_N", [])
     if not isinstance(times, list) or not isinstance(forces, list) or len(times) != len(forces):
         raise ParameterError("coupler: time_s and force_N must be lists of equal length")
@@ -248,10 +395,10 @@ def _coupler(value) -> dict:
 def _control(value) -> dict:
     value = dict(_mapping("control", value))
     allowed = {"strategy", "measurement", "safety_timer_s", "q", "estimator"}
-    unknown = sorted(set(value) - allowed)
+    unknown = set(value) - allowed
     if unknown:
-        raise ParameterError(f"control: unknown key(s) {', '.join(unknown)}; "
-                             f"allowed: {', '.join(sorted(allowed))}")
+        raise ParameterError(f"control: unknown key(s) {key_names(unknown)}; "
+                             f"allowed: {key_names(allowed)}")
     strategy = _choice("control.strategy", value.get("strategy", control.DEFAULT_STRATEGY),
                        control.STRATEGIES)
     timer = control.CONTROLLER_SPECS["safety_timer_s"]

@@ -1,0 +1,115 @@
+"""Bad scenario files: ``antislip simulate`` and ``antislip run`` stop with exit code 2 and one
+line on stderr naming the problem, quickly, never with a traceback or an absurd run."""
+from __future__ import annotations
+
+import os
+import random
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from antislip_ros.core.scenario import MAX_FILE_BYTES, load_scenario
+from timeouts import COMMAND
+
+REPO = Path(__file__).resolve().parent.parent
+
+
+def _bomb() -> str:
+    lines = ['a: &a ["lol", "lol", "lol", "lol", "lol", "lol", "lol", "lol", "lol"]']
+    for prev, name in zip("abcdefgh", "bcdefghi", strict=True):
+        lines.append(f"{name}: &{name} [" + ", ".join([f"*{prev}"] * 9) + "]")
+    return "run:\n  v0:\n" + "".join(f"    {line}\n" for line in lines)
+
+
+BAD = {
+    # name: (file content, words the one error line must contain)
+    "400-digit integer": ("run:\n  v0: " + "9" * 400 + "\n", ["run.v0", "[1, 70]"]),
+    "5000-digit integer": ("run:\n  v0: " + "9" * 5000 + "\n", ["not valid YAML", "digits"]),
+    "random bytes": (random.Random(1).randbytes(4096), ["not UTF-8"]),
+    "latin-1 text": ("run:\n  v0: 22  # café\n".encode("latin-1"), ["not UTF-8", "byte 20"]),
+    "NUL character": (b"run:\n  v0: 1\x00\n", ["not valid YAML", "#x0000"]),
+    "integer key": ("run: {1: 2}\n", ["run: unknown key(s) 1", "v0"]),
+    "integer section": ("1: 2\n", ["unknown section(s) 1"]),
+    "deep list": ("run: " + "[" * 20000 + "]" * 20000 + "\n", ["nested deeper than"]),
+    "deep mapping": ("run: " + "{a: " * 20000 + "1" + "}" * 20000 + "\n",
+                     ["nested deeper than"]),
+    "billion laughs": (_bomb(), ["alias *a refused", "line 4"]),
+    "alias": ("x: &x 3\nrun:\n  v0: *x\n", ["alias *x refused"]),
+    "over 1 MiB": ("# " + "x" * MAX_FILE_BYTES + "\n", ["larger than", str(MAX_FILE_BYTES)]),
+    "unstable substep": ("run:\n  dt: 0.1\n  substeps: 1\n",
+                         ["run.substeps", "h*omega", "stable below 2", "at least 9 substeps"]),
+    "track too short": ("run:\n  v0: 40\ntrack:\n  end_m: 300\n",
+                        ["track.end_m", "0.6 m/s^2", "track.end_m >= 1345"]),
+    "empty file": ("", ["empty document"]),
+    "only comments": ("# nothing here\n", ["empty document"]),
+    "duplicate key": ("run:\n  v0: 10\n  v0: 20\n", ["duplicate key 'v0'", "line 3"]),
+    "no brake demand": ("run:\n  demand_pressure: 0\n  max_time: 1200\n  dt: 0.001\n",
+                        ["run.demand_pressure", "does not brake"]),
+    "long strategy name": ("control: {strategy: " + "x" * 10000 + "}\n",
+                           ["control.strategy", "..."]),
+    "two documents": ("run: {}\n---\nrun: {}\n", ["another document", "line 2"]),
+    "unhashable key": ("run: {[1]: 2}\n", ["unhashable key", "line 1"]),
+}
+
+
+def _write(directory: Path, name: str, content) -> Path:
+    path = directory / (name.replace(" ", "_") + ".yaml")
+    if isinstance(content, str):
+        content = content.encode()
+    path.write_bytes(content)
+    return path
+
+
+def _start(command: str, path: Path) -> subprocess.Popen:
+    env = dict(os.environ, PYTHONPATH=str(REPO))
+    return subprocess.Popen([sys.executable, "-m", "antislip_ros.cli", command, str(path)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            cwd=REPO, env=env)
+
+
+def _check(proc: subprocess.Popen, path: Path, words, started: float):
+    out, err = proc.communicate(timeout=COMMAND)
+    lines = err.splitlines()
+    assert proc.returncode == 2, (path.name, proc.returncode, err[-2000:])
+    assert len(lines) == 1, (path.name, err[-2000:])
+    assert lines[0].startswith(f"antislip: error: scenario file {path}: "), lines[0]
+    assert len(lines[0]) < 500, lines[0]
+    for word in words:
+        assert word in lines[0], (word, lines[0])
+    assert out == ""
+    assert time.monotonic() - started < COMMAND
+
+
+def test_bad_scenario_files_give_one_line_and_exit_code_2(tmp_path):
+    started = time.monotonic()
+    procs = []
+    for name, (content, words) in BAD.items():
+        path = _write(tmp_path, name, content)
+        procs.append((_start("simulate", path), path, words))
+    for proc, path, words in procs:
+        _check(proc, path, words, started)
+
+
+@pytest.mark.parametrize("name", ["unstable substep", "no brake demand", "billion laughs"])
+def test_run_refuses_them_too_before_starting_nodes(tmp_path, name):
+    content, words = BAD[name]
+    path = _write(tmp_path, name, content)
+    _check(_start("run", path), path, words, time.monotonic())
+
+
+def test_load_scenario_raises_only_parameter_errors(tmp_path):
+    """The same files through the library call: a ParameterError, nothing else."""
+    from antislip_ros.core.params import ParameterError
+    for name, (content, words) in BAD.items():
+        path = _write(tmp_path, name, content)
+        with pytest.raises(ParameterError) as info:
+            load_scenario(path)
+        assert "\n" not in str(info.value) and all(w in str(info.value) for w in words), name
+
+
+def test_explicit_empty_mapping_is_the_default_scenario(tmp_path):
+    path = _write(tmp_path, "braces", "{}\n")
+    assert load_scenario(path).run == load_scenario(None).replace(patches=[]).run
