@@ -3,6 +3,8 @@
 Reads the ``.mcap`` record by record with mcap's ``StreamReader`` up to the first damaged or
 missing byte, then rewrites what was read (schemas, channels with their metadata, messages,
 metadata records) as a complete MCAP file with summary and footer, and writes ``metadata.yaml``.
+A file that does not start with the MCAP magic and header record is not an MCAP recording: it is
+refused (:class:`NotMcapError`) and left untouched.
 
     python -m antislip_ros.recording.recover BAG_DIR_OR_MCAP
 """
@@ -17,13 +19,20 @@ from pathlib import Path
 
 import yaml
 from mcap.exceptions import McapError
-from mcap.records import Channel, Footer, Message, Metadata, Schema
+from mcap.records import Channel, Footer, Header, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader
 from mcap.well_known import Profile
 from mcap.writer import CompressionType, Writer
 
 from . import metadata as md
 from .bag_writer import DEFAULT_CHUNK_SIZE, LIBRARY
+
+MAGIC = b"\x89MCAP0\r\n"
+"""The eight bytes every MCAP file starts with."""
+
+
+class NotMcapError(ValueError):
+    """The file is not an MCAP recording (no magic, or no readable header record)."""
 
 
 @dataclass
@@ -36,6 +45,7 @@ class Salvage:
     metadata: list[Metadata] = field(default_factory=list)
     complete: bool = False
     error: str = ""
+    header: bool = False
 
 
 def mcap_file(path: str | Path) -> Path:
@@ -50,9 +60,15 @@ def mcap_file(path: str | Path) -> Path:
 
 
 def salvage(path: str | Path) -> Salvage:
-    """Stream-read every intact record of the file at ``path``."""
+    """Stream-read every intact record of the file at ``path``; a :class:`NotMcapError` if it
+    does not start with the MCAP magic and a readable header record."""
     out = Salvage()
-    with open(mcap_file(path), "rb") as f:
+    src = mcap_file(path)
+    with open(src, "rb") as f:
+        if f.read(len(MAGIC)) != MAGIC:
+            raise NotMcapError(f"{src}: not an MCAP file (no MCAP magic at its start); "
+                               "left untouched")
+        f.seek(0)
         try:
             for record in StreamReader(f, skip_magic=False).records:
                 if isinstance(record, Schema):
@@ -63,10 +79,15 @@ def salvage(path: str | Path) -> Salvage:
                     out.messages.append(record)
                 elif isinstance(record, Metadata):
                     out.metadata.append(record)
+                elif isinstance(record, Header):
+                    out.header = True
                 elif isinstance(record, Footer):
                     out.complete = True
         except (McapError, struct.error, ValueError, EOFError) as exc:
             out.error = f"{type(exc).__name__}: {exc}" if str(exc) else type(exc).__name__
+    if not out.header:
+        raise NotMcapError(f"{src}: not a readable MCAP file (no header record after the magic"
+                           f"{': ' + out.error if out.error else ''}); left untouched")
     return out
 
 
@@ -130,8 +151,11 @@ def run_recover(args: argparse.Namespace) -> int:
     try:
         found = salvage(args.bag)
         info = recover(args.bag)
+    except NotMcapError as exc:
+        print(f"recover: {' '.join(str(exc).split())}", file=sys.stderr)
+        return 1
     except (OSError, KeyError) as exc:
-        print(f"recover: {args.bag}: {exc}", file=sys.stderr)
+        print(f"recover: {args.bag}: {' '.join(str(exc).split())}", file=sys.stderr)
         return 1
     state = "was complete" if found.complete else f"was cut ({found.error or 'no footer'})"
     print(f"{args.bag}: {state}; {info['message_count']} messages in "
