@@ -7,7 +7,7 @@ and gives every contract topic under its default name (``/wheelsets/slip``), so 
 recording names topics as the contract does, whatever the namespace of the run."""
 from __future__ import annotations
 
-from collections.abc import Iterable
+from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -21,7 +21,31 @@ from msg_defs import contract
 
 
 class BagError(RuntimeError):
-    """A recording cannot be read."""
+    """A recording cannot be read; its text is one line."""
+
+
+def _one_line(exc: BaseException, limit: int = 300) -> str:
+    text = " ".join(str(exc).split()) or type(exc).__name__
+    return text if len(text) <= limit else text[:limit] + "..."
+
+
+def open_reader(directory: Path) -> AnyReader:
+    """An open ``AnyReader`` of the bag ``directory`` (see :func:`bag_dir`); any failure to open
+    it (metadata.yaml or MCAP damaged, not MCAP at all) is a :class:`BagError`."""
+    reader = AnyReader([directory])
+    try:
+        reader.open()
+    except Exception as exc:  # rosbags raises several unrelated types for a damaged bag
+        raise BagError(f"{directory}: cannot read: {_one_line(exc)}") from exc
+    return reader
+
+
+def messages(reader: AnyReader, directory: Path, connections) -> Iterator[tuple]:
+    """``reader.messages(connections=...)``; a damaged record is a :class:`BagError`."""
+    try:
+        yield from reader.messages(connections=connections)
+    except Exception as exc:  # as above: the reader's errors are of many types
+        raise BagError(f"{directory}: cannot read its messages: {_one_line(exc)}") from exc
 
 
 @dataclass
@@ -55,7 +79,7 @@ def bag_dir(path: str | Path) -> Path:
     directory = path if path.is_dir() else path.parent
     if not (directory / "metadata.yaml").is_file():
         raise BagError(f"{directory}: no metadata.yaml; if the recording was cut, run "
-                       f"`python -m antislip_ros.recording.recover {directory}` first")
+                       f"`antislip recover {directory}` first")
     return directory
 
 
@@ -86,5 +110,5 @@ def read(path: str | Path, topics: Iterable[str] | None = None) -> Recording:
                 rec.messages.setdefault(name[conn.topic], []).append(
                     (stamp, reader.deserialize(raw, conn.msgtype)))
     except Exception as exc:  # rosbags raises several unrelated types for a damaged bag
-        raise BagError(f"{directory}: cannot read: {exc}") from exc
+        raise BagError(f"{directory}: cannot read: {_one_line(exc)}") from exc
     return rec

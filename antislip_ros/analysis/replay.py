@@ -11,19 +11,23 @@ Timing: ``--timing log`` (default) keeps the recorded receive-time spacing, like
 second (a lock-step run, recorded faster or slower than real time, is replayed in real time).
 ``--rate`` scales either. ``/rosout`` and ``/parameter_events`` are only replayed when named in
 ``--topics``.
+
+A recording that cannot be read (damaged or foreign ``metadata.yaml`` or MCAP, a message type
+this ROS environment has no Python class for) ends the replay with one line on stderr and exit
+code 1, as ``antislip report`` does.
 """
 from __future__ import annotations
 
 import argparse
 import itertools
+import sys
 import time
 
-from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_typestore
 
 from msg_defs.convert import message_class
 
-from .bag_reader import BagError, bag_dir
+from .bag_reader import BagError, bag_dir, messages, open_reader
 
 CLOCK = "/clock"
 NOT_REPLAYED_BY_DEFAULT = ("/rosout", "/parameter_events")
@@ -105,57 +109,76 @@ def _wait_for_subscribers(pubs: dict, timeout: float) -> None:
 
 def run_replay(args: argparse.Namespace) -> int:
     """Replay ``args.bag``; returns the exit code."""
+    if not args.rate > 0:
+        print(f"replay: --rate must be positive, got {args.rate}")
+        return 2
+    try:
+        directory = bag_dir(args.bag)
+        reader = open_reader(directory)
+    except BagError as exc:
+        print(f"replay: {exc}", file=sys.stderr)
+        return 1
+    try:
+        wanted = set(args.topics) if args.topics else {
+            c.topic for c in reader.connections if c.topic not in NOT_REPLAYED_BY_DEFAULT}
+        unknown = sorted(wanted - {c.topic for c in reader.connections})
+        if unknown:
+            print(f"replay: not in {directory}: {', '.join(unknown)}")
+            return 1
+        classes = {}
+        for conn in reader.connections:
+            if conn.topic in wanted and conn.topic not in classes:
+                try:
+                    classes[conn.topic] = message_class(conn.msgtype)
+                except (ImportError, AttributeError, ValueError):
+                    print(f"replay: {directory}: topic {conn.topic} has type {conn.msgtype}, "
+                          "which this ROS environment does not provide", file=sys.stderr)
+                    return 1
+        return _publish(args, directory, reader, wanted, classes)
+    finally:
+        reader.close()
+
+
+def _publish(args, directory, reader, wanted, classes) -> int:
+    """Publish the ``wanted`` topics of the open ``reader``; returns the exit code."""
     import rclpy  # noqa: PLC0415  (the report and this module's schedule need no rclpy)
     from rclpy.duration import Duration  # noqa: PLC0415
     from rclpy.signals import SignalHandlerOptions  # noqa: PLC0415
 
     from antislip_ros.nodes.common import FINAL_ACK_TIMEOUT_S  # noqa: PLC0415
 
-    if not args.rate > 0:
-        print(f"replay: --rate must be positive, got {args.rate}")
-        return 2
-    try:
-        directory = bag_dir(args.bag)
-    except BagError as exc:
-        print(f"replay: {exc}")
-        return 1
     rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
     node = rclpy.create_node("antislip_replay")
     published: dict[str, int] = {}
     try:
-        with AnyReader([directory]) as reader:
-            wanted = set(args.topics) if args.topics else {
-                c.topic for c in reader.connections if c.topic not in NOT_REPLAYED_BY_DEFAULT}
-            unknown = sorted(wanted - {c.topic for c in reader.connections})
-            if unknown:
-                print(f"replay: not in {directory}: {', '.join(unknown)}")
-                return 1
-            pubs = {}
-            for conn in reader.connections:
-                if conn.topic in wanted and conn.topic not in pubs:
-                    pubs[conn.topic] = node.create_publisher(
-                        message_class(conn.msgtype), conn.topic,
-                        _qos(conn.ext.offered_qos_profiles))
-            timed = [c for c in reader.connections
-                     if c.topic in wanted or (args.timing == "sim" and c.topic == CLOCK)]
-            stream = ((c.topic, t, raw) for c, t, raw in reader.messages(connections=timed))
-            _wait_for_subscribers(pubs, args.wait_subscribers)
-            time.sleep(max(0.0, args.delay))
-            due = schedule(stream, args.rate, args.timing)
-            first = next(due, None)  # the bag is open and the first message read before the clock
-            start = time.monotonic()
-            for offset, topic, raw in itertools.chain([first] if first else [], due):
-                wait = start + offset - time.monotonic()
-                if wait > _LEAD_S:
-                    time.sleep(wait - _LEAD_S)
-                while time.monotonic() < start + offset:
-                    pass
-                if topic in pubs:
-                    pubs[topic].publish(bytes(raw))
-                    published[topic] = published.get(topic, 0) + 1
-            for pub in pubs.values():
-                pub.wait_for_all_acked(Duration(seconds=FINAL_ACK_TIMEOUT_S))
-            elapsed = time.monotonic() - start
+        pubs = {}
+        for conn in reader.connections:
+            if conn.topic in wanted and conn.topic not in pubs:
+                pubs[conn.topic] = node.create_publisher(
+                    classes[conn.topic], conn.topic, _qos(conn.ext.offered_qos_profiles))
+        timed = [c for c in reader.connections
+                 if c.topic in wanted or (args.timing == "sim" and c.topic == CLOCK)]
+        stream = ((c.topic, t, raw) for c, t, raw in messages(reader, directory, timed))
+        _wait_for_subscribers(pubs, args.wait_subscribers)
+        time.sleep(max(0.0, args.delay))
+        due = schedule(stream, args.rate, args.timing)
+        first = next(due, None)  # the bag is open and the first message read before the clock
+        start = time.monotonic()
+        for offset, topic, raw in itertools.chain([first] if first else [], due):
+            wait = start + offset - time.monotonic()
+            if wait > _LEAD_S:
+                time.sleep(wait - _LEAD_S)
+            while time.monotonic() < start + offset:
+                pass
+            if topic in pubs:
+                pubs[topic].publish(bytes(raw))
+                published[topic] = published.get(topic, 0) + 1
+        for pub in pubs.values():
+            pub.wait_for_all_acked(Duration(seconds=FINAL_ACK_TIMEOUT_S))
+        elapsed = time.monotonic() - start
+    except BagError as exc:
+        print(f"replay: {exc}", file=sys.stderr)
+        return 1
     except KeyboardInterrupt:
         print("replay: interrupted")
         return 130
