@@ -7,7 +7,9 @@ from the scenario and its own parameters as ``-p NAME:=VALUE``. It waits for the
 of run, prints the KPIs (the object of ``antislip simulate --json``) and stops every process.
 Each child runs in its own process group and is told to exit when this process dies; Ctrl-C or
 SIGTERM stop them all (SIGINT, then SIGTERM, then SIGKILL). The ROS environment
-(ROS_DOMAIN_ID, ...) is passed on unchanged. ``--namespace /NS`` starts every node under NS
+(ROS_DOMAIN_ID, ...) is passed on unchanged, except that discovery stays on this machine
+(``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``) unless the variable is set (:func:`child_env`).
+``--namespace /NS`` starts every node under NS
 (``-r __ns:=/NS``): the topic names are relative, so two graphs under two namespaces run side by
 side in one ROS domain.
 """
@@ -39,6 +41,25 @@ NODE_MODULE = "antislip_ros.nodes.{}"
 PR_SET_PDEATHSIG = 1
 STOP_GRACE_S = (5.0, 3.0, 2.0)
 """Wall time given to a child after SIGINT, then after SIGTERM, before SIGKILL."""
+
+
+def child_env(environ=None) -> dict:
+    """The environment of the node processes: ``environ`` (default ``os.environ``) with
+    ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` unless it sets that variable itself."""
+    env = dict(os.environ if environ is None else environ)
+    env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    return env
+
+
+def check_bag_name(name: str) -> str:
+    """``name`` if it is a plain directory name (or empty: a generated one); a ParameterError
+    if it has a path separator or is ``.``/``..``, which would put the bag outside --output."""
+    seps = {"/", os.sep} | ({os.altsep} if os.altsep else set())
+    if name and (any(sep in name for sep in seps) or ".." in name or name == "."
+                 or "\0" in name):
+        raise ParameterError(f"--bag-name: {name[:80]!r} must be a plain directory name "
+                             "(no path separator, no '..'); the bag goes into --output")
+    return name
 
 
 def _option(name: str) -> str:
@@ -261,11 +282,12 @@ def start_graph(scenario: Scenario, workdir: Path, *, mode: str = contract.TIMIN
                         run_info_file=str(info) if info else "")
     run = GraphRun(workdir=workdir)
     stdout = output if output is not None else sys.stderr
+    env = child_env()
     for node in nodes:
         cmd = [sys.executable, "-m", NODE_MODULE.format(node.executable), *ros_args,
                *node.ros_arguments()]
         proc = subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=stdout, stderr=stdout,
-                                start_new_session=True, preexec_fn=_die_with_parent)
+                                env=env, start_new_session=True, preexec_fn=_die_with_parent)
         run.children.append(Child(node.name, proc, node.essential))
     return run
 
@@ -312,6 +334,7 @@ def launch(scenario: Scenario, **options) -> dict | None:
 def run_graph(args) -> int:
     """``antislip run``: exit code 0 when the run reached its end, 1 if not, 130 on a signal."""
     scenario = scenario_from_args(args, args.strategy)
+    check_bag_name(args.bag_name)
     try:
         contract.check_namespace(args.namespace)
     except ValueError as exc:

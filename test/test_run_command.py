@@ -54,3 +54,21 @@ def test_run_refuses_an_output_it_cannot_write_before_starting(ros_env, tmp_path
     assert done.returncode == 2
     assert "cannot record into" in done.stderr and "Traceback" not in done.stderr
     assert "[plant]" not in done.stderr  # no node was started
+
+
+@pytest.mark.parametrize("name", ["../../etc", "a/b", "..", "x..y", "/tmp/elsewhere"])
+def test_run_refuses_a_bag_name_outside_the_output(ros_env, tmp_path, name):
+    out = tmp_path / "runs"
+    done = _antislip("run", "--output", str(out), "--bag-name", name, env=ros_env,
+                     timeout=timeouts.COMMAND)
+    assert done.returncode == 2, done.stderr
+    lines = done.stderr.splitlines()
+    assert len(lines) == 1 and "--bag-name" in lines[0] and "plain directory name" in lines[0]
+    assert not out.exists() and sorted(p.name for p in tmp_path.iterdir()) == []
+
+
+def test_nodes_discover_on_localhost_unless_the_range_is_set():
+    from antislip_ros.graph import child_env
+    assert child_env({})["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST"
+    assert child_env({"ROS_AUTOMATIC_DISCOVERY_RANGE": "SUBNET", "ROS_DOMAIN_ID": "7"}) == \
+        {"ROS_AUTOMATIC_DISCOVERY_RANGE": "SUBNET", "ROS_DOMAIN_ID": "7"}

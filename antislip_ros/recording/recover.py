@@ -6,7 +6,7 @@ metadata records) as a complete MCAP file with summary and footer, and writes ``
 A file that does not start with the MCAP magic and header record is not an MCAP recording: it is
 refused (:class:`NotMcapError`) and left untouched.
 
-    python -m antislip_ros.recording.recover BAG_DIR_OR_MCAP
+    antislip recover BAG_DIR_OR_MCAP    (or python -m antislip_ros.recording.recover ...)
 """
 from __future__ import annotations
 
