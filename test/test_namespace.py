@@ -36,15 +36,17 @@ def _full_names(namespace: str) -> set[str]:
     return {contract.resolve(n, namespace) for n in NAMES}
 
 
-def test_every_topic_but_clock_is_created_relative_and_resolves_in_the_namespace():
+def test_every_topic_but_clock_and_diagnostics_is_created_relative_and_resolves_in_the_ns():
+    absolute = {t.name for t in contract.TOPICS if t.absolute}
+    assert absolute == {contract.CLOCK.name, contract.ROS_DIAGNOSTICS.name}
     for topic in contract.TOPICS:
         for axle in contract.AXLES if topic.per_axle else (None,):
             name = topic.for_axle(axle) if topic.per_axle else topic.name
             endpoint = topic.endpoint(axle)
-            assert endpoint == (name if topic is contract.CLOCK else name[1:]), name
+            assert endpoint == (name if name in absolute else name[1:]), name
             assert topic.resolved("/", axle) == name
             full = topic.resolved("/rig1/left", axle)
-            assert full == (name if topic is contract.CLOCK else "/rig1/left" + name)
+            assert full == (name if name in absolute else "/rig1/left" + name)
             assert contract.default_name(full, "/rig1/left") == name
             assert contract.default_name(full, "/") == full
     assert contract.resolve("/rosout", "/rig1") == "/rosout"
