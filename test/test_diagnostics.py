@@ -2,7 +2,6 @@
 levels, and what a recorded graph run holds of them, read back with the rosbags library."""
 from __future__ import annotations
 
-import threading
 from pathlib import Path
 
 import numpy as np
@@ -13,7 +12,7 @@ from antislip_ros import graph
 from antislip_ros.analysis import bag_reader
 from antislip_ros.core.scenario import load_scenario
 from msg_defs import contract, convert
-from test_graph_helpers import short_scenario, wait_graph_within
+from test_graph_helpers import outside_controller, short_scenario, wait_graph_within
 
 TOPIC = contract.ROS_DIAGNOSTICS.name
 AXLE_TASKS = tuple(f"plant: {a} control" for a in contract.AXLE_NAMES)
@@ -191,20 +190,12 @@ def test_a_recorded_run_holds_every_nodes_diagnostics(ros_env, tmp_path):
 def test_an_axle_gone_failsafe_reports_an_error(ros_env, tmp_path):
     """Real time, axle 2 served from here: it answers the first 50 states, then falls silent; the
     plant's reports carry that axle at ERROR once its command timeout (1 s) has passed."""
-    import rclpy
-    from rclpy.experimental import EventsExecutor
-    from sensor_msgs.msg import FluidPressure, JointState
-    from std_msgs.msg import String
+    from sensor_msgs.msg import FluidPressure
 
     answered_steps, dt_ns = 50, 10_000_000
     scenario = load_scenario(short_scenario(tmp_path, max_time=3.0))
-    rclpy.init()
-    node = rclpy.create_node("falls_silent")
-    pub = node.create_publisher(FluidPressure, contract.COMMAND.for_axle(2),
-                                contract.COMMAND.qos.profile())
-    ended, stop = threading.Event(), threading.Event()
 
-    def answer(state):
+    def answer(state, pub):
         # only once the plant's and the recorder's subscriptions have matched this publisher:
         # a command sent before would reach the plant but not the recording, which fails the run
         if pub.get_subscription_count() < 2:
@@ -214,26 +205,9 @@ def test_an_axle_gone_failsafe_reports_an_error(ros_env, tmp_path):
             command.header.frame_id = "axle2"
             pub.publish(command)
 
-    node.create_subscription(JointState, contract.SLIP.name, answer, contract.SLIP.qos.profile())
-    node.create_subscription(String, contract.END_OF_RUN.name, lambda _: ended.set(),
-                             contract.END_OF_RUN.qos.profile())
-    executor = EventsExecutor()
-    executor.add_node(node)
-
-    def spin():
-        while not (ended.is_set() or stop.is_set()):
-            executor.spin_once(timeout_sec=0.05)
-
-    spinner = threading.Thread(target=spin, daemon=True)
-    spinner.start()
-    try:
+    with outside_controller("falls_silent", 2, answer):
         report, arrays = _recorded_run(tmp_path, scenario, mode="realtime", external=(2,),
                                        command_timeout=1.0)
-    finally:
-        stop.set()
-        spinner.join(timeouts.EXIT)
-        node.destroy_node()
-        rclpy.shutdown()
     assert report["reason"] == "max_time"
     assert [e["event"] for e in report["failsafe_events"] if e["axle"] == 2][-1] == "failsafe"
     statuses = _by_name(arrays)

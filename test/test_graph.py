@@ -27,6 +27,7 @@ from test_graph_helpers import (
     alive,
     descendants,
     held_sources,
+    outside_controller,
     short_scenario,
     wait_graph_within,
 )
@@ -168,24 +169,14 @@ def test_killed_controller_goes_failsafe_and_the_run_completes(ros_env, tmp_path
 def test_silent_controller_goes_failsafe_and_is_controlled_again(ros_env, tmp_path):
     """Axle 2's controller skips step 30: after the timeout that step brakes at p_h, the next
     answer restores the axle. The plant's command_timeout (1 s) is what is tested here."""
-    import rclpy
-    from rclpy.experimental import EventsExecutor
-    from sensor_msgs.msg import FluidPressure, JointState
-    from std_msgs.msg import String
-
+    from sensor_msgs.msg import FluidPressure
 
     skipped, dt_ns = 30, 10_000_000
     scenario = load_scenario(short_scenario(tmp_path, max_time=1.0))
-    rclpy.init()
-    node = rclpy.create_node("silent_controller")
-    pub = node.create_publisher(FluidPressure, contract.COMMAND.for_axle(2),
-                                contract.COMMAND.qos.profile())
     saw_skipped = threading.Event()  # the helper holds the state it leaves unanswered
-    ended = threading.Event()  # /run/end has reached the helper
-    stop = threading.Event()  # the test is over, whatever happened
     sent = {}  # step -> the command the helper sent for it
 
-    def answer(state):
+    def answer(state, pub):
         step = convert.stamp_to_ns(state.header.stamp) // dt_ns
         if step == skipped:
             saw_skipped.set()
@@ -195,26 +186,9 @@ def test_silent_controller_goes_failsafe_and_is_controlled_again(ros_env, tmp_pa
             pub.publish(command)
             sent[step] = command.fluid_pressure
 
-    node.create_subscription(JointState, contract.SLIP.name, answer, contract.SLIP.qos.profile())
-    node.create_subscription(String, contract.END_OF_RUN.name, lambda _: ended.set(),
-                             contract.END_OF_RUN.qos.profile())
-    executor = EventsExecutor()
-    executor.add_node(node)
-
-    def spin():
-        while not (ended.is_set() or stop.is_set()):
-            executor.spin_once(timeout_sec=0.05)
-
-    spinner = threading.Thread(target=spin, daemon=True)
-    spinner.start()
-    try:
+    with outside_controller("silent_controller", 2, answer) as ended:
         report, trace, log = _run(tmp_path, scenario, external=(2,), command_timeout=1.0)
         assert ended.wait(timeouts.EXIT), "the helper never got /run/end"
-    finally:
-        stop.set()
-        spinner.join(timeouts.EXIT)
-        node.destroy_node()
-        rclpy.shutdown()
     assert saw_skipped.is_set(), "the state of the skipped step never reached the helper"
     assert report["reason"] == "max_time"
     events = report["failsafe_events"]

@@ -5,9 +5,11 @@ Run as a script, this module is the misbehaving controller:
 """
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -82,6 +84,46 @@ def held_sources(applied, p_h, sent: dict) -> list[int]:
             f"(sent: {[sent.get(i) for i in range(max(j, 0), k + 1)]})")
         sources.append(j := nxt)
     return sources
+
+
+@contextlib.contextmanager
+def outside_controller(name: str, axle: int, answer):
+    """A node of this process that serves ``axle`` from outside the graph: ``answer(state, pub)``
+    gets each /wheelsets/slip with the axle's command publisher. Yields the event set once
+    /run/end has reached the node."""
+    import rclpy
+    from rclpy.experimental import EventsExecutor
+    from sensor_msgs.msg import FluidPressure, JointState
+    from std_msgs.msg import String
+
+    import timeouts
+    from msg_defs import contract
+
+    rclpy.init()
+    node = rclpy.create_node(name)
+    pub = node.create_publisher(FluidPressure, contract.COMMAND.for_axle(axle),
+                                contract.COMMAND.qos.profile())
+    ended, stop = threading.Event(), threading.Event()
+    node.create_subscription(JointState, contract.SLIP.name, lambda state: answer(state, pub),
+                             contract.SLIP.qos.profile())
+    node.create_subscription(String, contract.END_OF_RUN.name, lambda _: ended.set(),
+                             contract.END_OF_RUN.qos.profile())
+    executor = EventsExecutor()
+    executor.add_node(node)
+
+    def spin():
+        while not (ended.is_set() or stop.is_set()):
+            executor.spin_once(timeout_sec=0.05)
+
+    spinner = threading.Thread(target=spin, daemon=True)
+    spinner.start()
+    try:
+        yield ended
+    finally:
+        stop.set()
+        spinner.join(timeouts.EXIT)
+        node.destroy_node()
+        rclpy.shutdown()
 
 
 def descendants(pid: int) -> set[int]:
