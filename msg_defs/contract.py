@@ -115,6 +115,10 @@ STATE_QOS = QoS("reliable", "transient_local", "keep_last", 1000)
 """The state of a step: as STEP_QOS, and kept for a subscriber that matches late (subscribe
 transient_local), so that a controller whose subscription matches only after the plant has sent
 the state of step 0 still gets it."""
+COMMAND_QOS = QoS("reliable", "transient_local", "keep_last", 1000)
+"""A controller's commands: as STEP_QOS, and kept for a transient-local reader whose match the
+controller's publisher learns of late (the recorder: the plant's start waits for the recorder's
+side of each match, not for the controller's side)."""
 STATE_READER_QOS = QoS("reliable", "transient_local", "keep_last", 1)
 """What a controller requests for its inputs: the latest state, also when it matches late."""
 LATCHED_QOS = QoS("reliable", "transient_local", "keep_last", 1)
@@ -271,7 +275,7 @@ COMMAND = Topic(
     ("fluid_pressure = commanded cylinder pressure [Pa, gauge], 0 <= p <= p_max = the larger of "
      "distributor.p_max and 3.8 bar",
      "header.frame_id = 'axleN'", "variance = 0"),
-    STEP_QOS, _CTRL, (PLANT, RECORDER),
+    COMMAND_QOS, _CTRL, (PLANT, RECORDER),
     "t_k of the state it answers",
     "The controller's answer to the state of step k. The plant rejects and counts a command "
     "that is not finite, negative, above p_max, for another axle (frame_id) or not stamped t_k.")
