@@ -62,17 +62,24 @@ def _substitution(text: str, i: int):
 
 def _argument(text: str, i: int):
     """One argument: quoted (the quotes group and are dropped) or up to a space or ``)``."""
-    parts = []
     quote = text[i] if text[i] in "'\"" else None
     i += bool(quote)
-    while (text[i] != quote) if quote else (i < len(text) and text[i] not in " )"):
+    parts, i = _parts(text, i, lambda j: (text[j] == quote) if quote
+                      else (j >= len(text) or text[j] in " )"))
+    return parts, i + bool(quote)
+
+
+def _parts(text: str, i: int, at_end) -> tuple[list, int]:
+    """Characters and substitutions of ``text`` from ``i`` until ``at_end(index)``."""
+    parts = []
+    while not at_end(i):
         if text.startswith("$(", i):
             sub, i = _substitution(text, i)
             parts.append(sub)
         else:
             parts.append(text[i])
             i += 1
-    return parts, i + bool(quote)
+    return parts, i
 
 
 def _perform(parts, config: dict) -> str:
@@ -98,14 +105,7 @@ def _perform(parts, config: dict) -> str:
 
 def expand(text: str, config: dict) -> str:
     """``text`` with every substitution performed (top-level quotes are text, as in launch)."""
-    parts, i = [], 0
-    while i < len(text):
-        if text.startswith("$(", i):
-            sub, i = _substitution(text, i)
-            parts.append(sub)
-        else:
-            parts.append(text[i])
-            i += 1
+    parts, _ = _parts(text, 0, lambda j: j >= len(text))
     return _perform(parts, config)
 
 
