@@ -37,14 +37,12 @@ setup(
         (f"share/{PACKAGE}/launch", sorted(glob("launch/*.launch.yaml"))),
     ],
     # rclpy and the message packages come from the ROS 2 install or the ros-* wheels.
-    install_requires=["setuptools", "numpy", "pyyaml", "mcap"],
+    install_requires=["setuptools", "numpy", "numba>=0.60", "pyyaml", "mcap"],
     extras_require={
         # can_bridge only: the bus (python-can) and the DBC's frames (cantools)
         "can": ["python-can>=4.0", "cantools>=39.0"],
         # antislip campaign and optimise: Dask cluster, Parquet dataset, progress, CMA-ES
         "campaign": ["dask[distributed]", "pyarrow", "pandas", "polars", "tqdm", "cma"],
-        # the core's compiled kernels (without it the same code runs uncompiled, slowly)
-        "fast": ["numba>=0.60"],
     },
     zip_safe=False,
     entry_points={

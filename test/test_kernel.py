@@ -10,13 +10,20 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from antislip_ros.core import adhesion, kernel, vehicle
+from antislip_ros.core import adhesion, coach_kernel, kernel, vehicle
 from antislip_ros.core.adhesion import P_SPECS, adhesion_peak, creep_force, polach
+from antislip_ros.core.scenario import load_scenario
+from antislip_ros.core.tribology import realise
 
 REPO = Path(__file__).resolve().parents[1]
 C = adhesion.CONTACT_SPECS["contact_stiffness_N"].default
 DRY = np.array([s.default for s in P_SPECS.values()])
 OIL = np.array([0.12, 0.3, 0.1, 0.4, 0.6])
+
+
+def realise_for(seeds):
+    scenario = load_scenario("oil_spot")
+    return realise(scenario.track, scenario.patches, seeds, scenario.contamination)
 
 
 def _python(function):
@@ -71,24 +78,49 @@ def test_compiled_and_uncompiled_adhesion_peak_agree():
 def test_compiled_and_uncompiled_wheelset_rotation_agree():
     """Random states with turning, held and locking wheels, both branches of the slip solve."""
     rng = np.random.default_rng(5)
-    shape = (200, 4)
-    v = rng.uniform(-0.05, 40.0, shape)
-    omega = np.where(rng.random(shape) < 0.2, 0.0, v / 0.46 * rng.uniform(0.7, 1.02, shape))
+    n = 800
+    v = rng.uniform(-0.05, 40.0, n)
+    omega = np.where(rng.random(n) < 0.2, 0.0, v / 0.46 * rng.uniform(0.7, 1.02, n))
     locked = omega == 0.0
-    f_guid = rng.normal(0.0, 2e3, shape)
-    M_f = rng.uniform(0.0, 2e4, shape)
-    load = rng.uniform(90e3, 130e3, shape)
-    p = np.where(rng.random(shape + (1,)) < 0.5, DRY, OIL)
-    args = (v, omega, locked, f_guid, M_f, load, p, 0.46, 110.0, 1600.0, 1450.0, 0.1, 1.0, C,
-            0.0025)
-    compiled = vehicle.rotate_wheelsets(*args)
-    plain = _python(vehicle.rotate_wheelsets)(*args)
-    np.testing.assert_array_equal(compiled[0], plain[0])
-    for a, b in zip(compiled[1:], plain[1:], strict=True):
-        np.testing.assert_allclose(a, b, rtol=1e-12, atol=0.0)
-    held = compiled[0]
+    f_guid = rng.normal(0.0, 2e3, n)
+    M_f = rng.uniform(0.0, 2e4, n)
+    load = rng.uniform(90e3, 130e3, n)
+    p = np.where(rng.random((n, 1)) < 0.5, DRY, OIL)
+    coach = vehicle.Coach(load_scenario("oil_spot"), realise_for([1]), [1])._kernel_constants
+    held = np.empty(n, bool)
+    for i in range(n):
+        args = (v[i], omega[i], locked[i], f_guid[i], M_f[i], load[i], p[i], coach, 0.0025)
+        compiled = coach_kernel.rotate_wheel(*args)
+        plain = _python(coach_kernel.rotate_wheel)(*args)
+        assert compiled[0] == plain[0]
+        np.testing.assert_allclose(compiled[1:], plain[1:], rtol=1e-12, atol=0.0)
+        held[i] = compiled[0]
+        if held[i]:
+            assert compiled[2] == 0.0
     assert held.any() and (~held).any() and (held & ~locked).any()
-    np.testing.assert_array_equal(compiled[2][held], 0.0)
+
+
+def test_compiled_and_uncompiled_period_agree():
+    """One batch stepped by the compiled kernel and by the same code uncompiled (a subprocess
+    with NUMBA_DISABLE_JIT=1) ends in the same state to 1e-12."""
+    code = ("import numpy as np, sys; from antislip_ros.core.scenario import load_scenario; "
+            "from antislip_ros.core.simulate import simulate; "
+            "r = simulate(load_scenario('random_contamination').replace(run={'max_time': 3.0}),"
+            " [1, 2], record=True, clean_rail=False); "
+            "np.savez(sys.argv[1], **{k: np.asarray(v, float) for k, v in r.trace.items()})")
+    out = {}
+    for jit_off in ("0", "1"):
+        path = REPO / f".kernel-check-{jit_off}.npz"
+        env = dict(os.environ, NUMBA_DISABLE_JIT=jit_off)
+        try:
+            subprocess.run([sys.executable, "-c", code, str(path)], cwd=REPO, env=env,
+                           check=True)
+            out[jit_off] = dict(np.load(path))
+        finally:
+            path.unlink(missing_ok=True)
+    assert out["0"].keys() == out["1"].keys()
+    for key, compiled in out["0"].items():
+        np.testing.assert_allclose(compiled, out["1"][key], rtol=1e-12, atol=1e-12, err_msg=key)
 
 
 def test_physics_tests_pass_without_compilation():

@@ -108,33 +108,42 @@ PEAK_CREEPAGES = np.geomspace(1e-3, 1.0, 13)
 three)."""
 _LOG_STEP = float(np.log(PEAK_CREEPAGES[1] / PEAK_CREEPAGES[0]))
 _LOG_PEAK_CREEPAGES = np.log(PEAK_CREEPAGES)
+PEAK_SEARCH = (PEAK_CREEPAGES, _LOG_PEAK_CREEPAGES, _LOG_STEP)
+"""The creepages of the peak search, their logarithms and the log step (:func:`peak_at`)."""
+
+
+@jit
+def peak_at(v, wheel_load, p, contact_stiffness, v_min, creepages, log_creepages, h, mu):
+    """The peak search of :func:`adhesion_peak` at one wheelset (the kernel); ``p`` (5,),
+    ``mu`` scratch shaped like ``creepages``. Returns ``(mu_peak, nu_peak)``."""
+    m = creepages.size
+    v_ref = max(v, v_min)
+    best = 0
+    for j in range(m):
+        force, _ = polach(creepages[j] * v_ref, v_ref, wheel_load, p[0], p[1], p[2], p[3], p[4],
+                          contact_stiffness)
+        mu[j] = force / wheel_load
+        if mu[j] > mu[best]:
+            best = j
+    i = min(max(best, 1), m - 2)
+    y0, y1, y2 = mu[i - 1], mu[i], mu[i + 1]
+    curvature = y0 - 2.0 * y1 + y2
+    shift = 0.0
+    if curvature < 0.0:
+        shift = min(max(0.5 * h * (y0 - y2) / curvature, -h), h)
+    return max(y1 - 0.25 * (y0 - y2) * shift / h, y1), -np.exp(log_creepages[i] + shift)
 
 
 @jit
 def _adhesion_peak_flat(v, wheel_load, p, contact_stiffness, v_min, creepages, log_creepages,
                         h):
-    """The peak search of :func:`adhesion_peak` over flat arrays; ``p`` (n, 5)."""
-    n, m = v.size, creepages.size
-    mu_peak = np.empty(n)
-    nu_peak = np.empty(n)
-    mu = np.empty(m)
-    for k in range(n):
-        v_ref = max(v[k], v_min)
-        best = 0
-        for j in range(m):
-            force, _ = polach(creepages[j] * v_ref, v_ref, wheel_load[k], p[k, 0], p[k, 1],
-                              p[k, 2], p[k, 3], p[k, 4], contact_stiffness)
-            mu[j] = force / wheel_load[k]
-            if mu[j] > mu[best]:
-                best = j
-        i = min(max(best, 1), m - 2)
-        y0, y1, y2 = mu[i - 1], mu[i], mu[i + 1]
-        curvature = y0 - 2.0 * y1 + y2
-        shift = 0.0
-        if curvature < 0.0:
-            shift = min(max(0.5 * h * (y0 - y2) / curvature, -h), h)
-        mu_peak[k] = max(y1 - 0.25 * (y0 - y2) * shift / h, y1)
-        nu_peak[k] = -np.exp(log_creepages[i] + shift)
+    """:func:`peak_at` over flat arrays; ``p`` (n, 5)."""
+    mu_peak = np.empty(v.size)
+    nu_peak = np.empty(v.size)
+    mu = np.empty(creepages.size)
+    for k in range(v.size):
+        mu_peak[k], nu_peak[k] = peak_at(v[k], wheel_load[k], p[k], contact_stiffness, v_min,
+                                         creepages, log_creepages, h, mu)
     return mu_peak, nu_peak
 
 
@@ -151,8 +160,7 @@ def adhesion_peak(v, wheel_load, p, contact_stiffness, v_min):
             for a in (v, wheel_load)]
     p_flat = np.ascontiguousarray(np.broadcast_to(p, shape + (5,))).reshape(-1, 5)
     mu_peak, nu_peak = _adhesion_peak_flat(*flat, p_flat, float(contact_stiffness),
-                                           float(v_min), PEAK_CREEPAGES, _LOG_PEAK_CREEPAGES,
-                                           _LOG_STEP)
+                                           float(v_min), *PEAK_SEARCH)
     return mu_peak.reshape(shape), nu_peak.reshape(shape)
 
 

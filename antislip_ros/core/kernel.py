@@ -28,4 +28,4 @@ COMPILED = _NUMBA is not None
 
 def jit(function):
     """``function`` compiled by numba (cached on disk), or itself without numba."""
-    return _NUMBA.njit(cache=True)(function) if COMPILED else function
+    return _NUMBA.njit(cache=True, inline="always")(function) if COMPILED else function

@@ -9,6 +9,7 @@ import math
 
 import numpy as np
 
+from .kernel import jit
 from .params import BAR, Spec
 
 P_ATM = 1.01325e5
@@ -63,10 +64,25 @@ def dumped_free_air_l(p_before, p_after, command, p_h, volume):
     return np.where(command < p_h, fall, 0.0) * (1e3 * volume / P_ATM)
 
 
-def _toward(p, target, rise_rate, fall_rate, time_constant, dt):
-    """Move ``p`` toward ``target`` by a first-order lag, limited to the rates (no overshoot)."""
-    step = (target - p) * -math.expm1(-dt / time_constant)
-    return p + np.minimum(np.maximum(step, -fall_rate * dt), rise_rate * dt)
+@jit
+def cylinder_step(p, command, p_h, lag, rise, fall):
+    """One step of a cylinder at ``p`` [Pa] (the kernel): toward min(max(command, 0), p_h) by
+    the first-order ``lag`` share, the change limited to ``rise`` and ``-fall`` [Pa], never above
+    ``p_h``."""
+    target = min(max(command, 0.0), p_h)
+    step = (target - p) * lag
+    return min(p + min(max(step, -fall), rise), p_h)
+
+
+@jit
+def _advance_cylinders(p, vented, refill, command, p_h, lag, rise, fall, litres_per_pa):
+    """:func:`cylinder_step` over flat arrays, with the dump-valve and refill air [l]."""
+    for i in range(p.size):
+        new = cylinder_step(p[i], command[i], p_h[i], lag, rise, fall)
+        if command[i] < p_h[i]:
+            vented[i] += max(p[i] - new, 0.0) * litres_per_pa
+        refill[i] += max(new - p[i], 0.0) * litres_per_pa
+        p[i] = new
 
 
 class DistributorValve:
@@ -96,6 +112,8 @@ class AxleCylinders:
         self.vent_rate = params["vent_rate"]
         self.refill_rate = params["refill_rate"]
         self.time_constant = params["time_constant"]
+        self.litres_per_pa = 1e3 * self.volume / P_ATM
+        """Free air [l at ``P_ATM``] per Pa of pressure change in one cylinder."""
         self.p = np.zeros(shape)
         self.vented_free_air_l = np.zeros(shape)
         self.refill_free_air_l = np.zeros(shape)
@@ -109,17 +127,20 @@ class AxleCylinders:
         for k in self._STATE:
             getattr(self, k)[rows] = saved[k]
 
+    def lag(self, dt):
+        """The share of the gap to the target closed in ``dt`` by the first-order lag."""
+        return -math.expm1(-dt / self.time_constant)
+
     def advance(self, command, p_h, dt):
         """Advance ``dt`` with the controller's ``command`` and the distributor pressure ``p_h``.
 
         The cylinder never exceeds ``p_h``; when ``p_h`` itself falls, the cylinder follows it
         through the distributor (not counted as dump-valve air).
         """
-        target = np.minimum(np.maximum(command, 0.0), p_h)
-        new = np.minimum(_toward(self.p, target, self.refill_rate, self.vent_rate,
-                                 self.time_constant, dt), p_h)
-        self.vented_free_air_l += dumped_free_air_l(self.p, new, command, p_h, self.volume)
-        litres_per_pa = 1e3 * self.volume / P_ATM
-        self.refill_free_air_l += np.maximum(new - self.p, 0.0) * litres_per_pa
-        self.p = new
-        return new
+        shape = self.p.shape
+        command, p_h = (np.ascontiguousarray(np.broadcast_to(np.asarray(a, float), shape))
+                        .ravel() for a in (command, p_h))
+        _advance_cylinders(self.p.reshape(-1), self.vented_free_air_l.reshape(-1),
+                           self.refill_free_air_l.reshape(-1), command, p_h, self.lag(dt),
+                           self.refill_rate * dt, self.vent_rate * dt, self.litres_per_pa)
+        return self.p

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .kernel import jit
 from .params import Spec
 
 RECOVERY_SPECS = {
@@ -60,27 +61,36 @@ class RailCleaning:
         """Creep energy each wheelset (index 0 leads) dissipated over each cell [J/m],
         (runs, axles, cells)."""
 
-    def _cells(self, x):
-        """Cell index of the positions ``x`` (runs, axles) [m]; outside the track the end cell."""
-        u = np.floor((x - self.x0) / self.cell)
-        return np.clip(u, 0, self.energy.shape[-1] - 1).astype(np.intp)
-
     def remaining(self, x):
         """Share of the contaminant the wheelsets ahead have left at each wheelset's position
         ``x`` (runs, axles): 1 for the leading one and on rail no wheel has slid over."""
-        n_axles = x.shape[1]
-        cells = np.broadcast_to(self._cells(x)[:, None, :], x.shape[:1] + (n_axles,) + x.shape[1:])
-        by_axle = np.take_along_axis(self.energy, cells, axis=2)  # [r, b, a]: b's energy at a
-        ahead = np.arange(n_axles)
-        energy = np.zeros_like(x, dtype=float)
-        for b in range(n_axles - 1):  # a fixed order of addition: the same bits on any batch
-            energy = energy + np.where(b < ahead, by_axle[:, b, :], 0.0)
-        return 1.0 - self.max_cleaned * -np.expm1(-energy / self.scale)
+        out = np.empty(x.shape)
+        for r in range(x.shape[0]):
+            for a in range(x.shape[1]):
+                out[r, a] = remaining_at(self.energy[r], a, x[r, a], self.x0, self.cell,
+                                         self.scale, self.max_cleaned)
+        return out
 
-    def deposit(self, x, energy, active):
-        """Add the creep ``energy`` [J] each wheelset dissipated at ``x`` (both (runs, axles)),
-        for the runs marked ``active`` (runs,)."""
-        per_metre = np.where(active[:, None], energy / self.cell, 0.0)
-        rows = np.broadcast_to(np.arange(x.shape[0])[:, None], x.shape)
-        axles = np.broadcast_to(np.arange(x.shape[1]), x.shape)
-        np.add.at(self.energy, (rows, axles, self._cells(x)), per_metre)
+
+@jit
+def cell_index(x, x0, cell, n):
+    """The cell of position ``x`` [m] on a grid of ``n`` cells; outside the track the end cell."""
+    return int(min(max(np.floor((x - x0) / cell), 0.0), n - 1.0))
+
+
+@jit
+def remaining_at(energy, axle, x, x0, cell, scale, max_cleaned):
+    """Share of the contaminant left at ``x`` for wheelset ``axle`` by the wheelsets ahead of it,
+    from one run's ``energy`` (axles, cells) [J/m] (the kernel; a fixed order of addition)."""
+    c = cell_index(x, x0, cell, energy.shape[1])
+    e = 0.0
+    for b in range(axle):
+        e = e + energy[b, c]
+    return 1.0 - max_cleaned * -np.expm1(-e / scale)
+
+
+@jit
+def deposit_at(energy, axle, x, x0, cell, creep_energy):
+    """Add the creep energy [J] wheelset ``axle`` dissipated at ``x`` to one run's ``energy``."""
+    c = cell_index(x, x0, cell, energy.shape[1])
+    energy[axle, c] += creep_energy / cell

@@ -22,6 +22,7 @@ from functools import cached_property
 import numpy as np
 
 from .adhesion import P_NAMES, P_SPECS
+from .kernel import jit
 from .params import Spec
 
 SEED_STREAM_FIELD = 1
@@ -117,54 +118,32 @@ class TribologyGrid:
         Linear interpolation of the grid (a single-run grid serves every row of ``x``; outside the
         grid the end value holds), then each patch blended in by its weight, times ``remaining``
         (shaped as ``x``: the share of the contaminant not yet cleaned off, see
-        :mod:`.recovery`) when given.
+        :mod:`.recovery`) when given (:func:`sample_point`, the kernel).
         """
-        n = self.values.shape[-2]
-        u = np.minimum(np.maximum((x - self.x0) / self.dx, 0.0), n - 1.000001)
-        i = u.astype(np.intp)
-        if self.values.ndim == 3:
-            i += (n * np.arange(x.shape[0])).reshape((-1,) + (1,) * (x.ndim - 1))
-        segment = self._segments.take(i, axis=0)  # (..., 2, P): value and rise to the next point
-        p = segment[..., 0, :] + (u - np.floor(u))[..., None] * segment[..., 1, :]
-        for patch in self.patches:
-            w = patch_weight(x, patch["start_m"], patch["length_m"], patch["edge_m"])
-            if w.any():
-                if remaining is not None:
-                    w = w * remaining
-                target = np.array([patch[k] for k in self.names])
-                p = p + w[..., None] * (target - p)
-        if self.drawn.shape[1]:
-            p = self._blend_drawn(x, p, remaining)
-        return p
-
-    def _blend_drawn(self, x, p, remaining):
-        """``p`` with each run's drawn patches blended in, in order, as :meth:`sample` does.
-
-        Only the patch slots that reach the span of some run's positions are evaluated (the
-        others weigh 0 everywhere in ``x``, so leaving them out changes no bit)."""
-        d = self.drawn
-        flat = x.reshape(x.shape[0], -1)
-        lo, hi = flat.min(axis=1)[:, None], flat.max(axis=1)[:, None]
-        near = ((d[..., 0] <= hi) & (d[..., 0] + d[..., 1] >= lo)).any(axis=0)  # NaN: False
-        slots = np.flatnonzero(near)
-        if not slots.size:
-            return p
-        rows = d[:, slots]
-        rows = rows.reshape(rows.shape[:1] + (1,) * (x.ndim - 1) + rows.shape[1:])
-        w = drawn_weight(x[..., None], rows[..., 0], rows[..., 1], rows[..., 2])  # (runs, ..., m)
-        active = np.flatnonzero(w.reshape(-1, w.shape[-1]).any(axis=0))
-        if remaining is not None:
-            w = w * remaining[..., None]
-        for j in active:
-            p = p + w[..., j, None] * (rows[..., j, 3:] - p)
-        return p
+        x = np.asarray(x, dtype=float)
+        flat = np.ascontiguousarray(x.reshape(x.shape[0], -1))
+        share = (np.ones_like(flat) if remaining is None
+                 else np.ascontiguousarray(np.broadcast_to(remaining, x.shape), float)
+                 .reshape(flat.shape))
+        out = np.empty(flat.shape + (len(self.names),))
+        _sample_batch(self.segments, self.x0, self.dx, self.fixed, self.drawn, flat, share, out)
+        return out.reshape(x.shape + (len(self.names),))
 
     @cached_property
-    def _segments(self):
-        """Per grid interval: the value at its start and the rise to its end (runs stacked)."""
-        v = self.values
+    def segments(self):
+        """Per grid interval: the value at its start and the rise to its end, shaped
+        (runs or 1, n, 2, P)."""
+        v = self.values if self.values.ndim == 3 else self.values[None]
         rise = np.diff(v, axis=-2, append=v[..., -1:, :])
-        return np.stack([v, rise], axis=-2).reshape(-1, 2, v.shape[-1])
+        return np.ascontiguousarray(np.stack([v, rise], axis=-2))
+
+    @cached_property
+    def fixed(self):
+        """The shared patches as rows (m, 3 + P) in :data:`PATCH_COLUMNS` order (with
+        :attr:`names` for the parameters)."""
+        columns = ("start_m", "length_m", "edge_m") + tuple(self.names)
+        return np.array([[float(p[k]) for k in columns] for p in self.patches],
+                        dtype=float).reshape(len(self.patches), len(columns))
 
     def run(self, k: int) -> TribologyGrid:
         """The single-run field of batch row ``k``."""
@@ -200,25 +179,53 @@ def correlated_normals(seeds, stream: int, n: int, count: int, rho: float) -> np
     return np.moveaxis(z, 0, 1)
 
 
+@jit
 def patch_weight(x, start, length, edge):
-    """1 inside [start, start+length], 0 outside, rising linearly over ``edge`` inside each end."""
+    """1 inside [start, start+length], 0 outside, rising linearly over ``edge`` inside each end;
+    0 for a padding row (``start`` NaN). Scalars."""
+    if not start == start:
+        return 0.0
     if edge <= 0.0:
-        return ((x >= start) & (x <= start + length)).astype(float)
+        return 1.0 if start <= x <= start + length else 0.0
     rise = (x - start) / edge
     fall = (start + length - x) / edge
-    return np.maximum(np.minimum(np.minimum(rise, fall), 1.0), 0.0)
+    return max(min(min(rise, fall), 1.0), 0.0)
 
 
-def drawn_weight(x, start, length, edge):
-    """:func:`patch_weight` elementwise over arrays of patches (the same arithmetic, so a patch
-    gives the same weight either way); 0 for padding rows (``start`` NaN)."""
-    ramp = edge > 0.0
-    safe = np.where(ramp, edge, 1.0)
-    rise = (x - start) / safe
-    fall = (start + length - x) / safe
-    w = np.where(ramp, np.maximum(np.minimum(np.minimum(rise, fall), 1.0), 0.0),
-                 ((x >= start) & (x <= start + length)).astype(float))
-    return np.where(np.isnan(start), 0.0, w)
+@jit
+def blend_patches(rows, x, remaining, p):
+    """Blend the patches ``rows`` (m, 3 + P), in order, into ``p`` (P,) at ``x``: each by its
+    weight times ``remaining`` (a patch of weight 0 leaves ``p`` as it is)."""
+    for j in range(rows.shape[0]):
+        w = patch_weight(x, rows[j, 0], rows[j, 1], rows[j, 2])
+        if w != 0.0:
+            w = w * remaining
+            for k in range(p.size):
+                p[k] = p[k] + w * (rows[j, 3 + k] - p[k])
+
+
+@jit
+def sample_point(segments, x0, dx, fixed, drawn, x, remaining, p):
+    """The field of one run at ``x`` into ``p`` (P,): the grid ``segments`` (n, 2, P)
+    interpolated, then the ``fixed`` and the run's ``drawn`` patches (rows (m, 3 + P))."""
+    n = segments.shape[0]
+    u = min(max((x - x0) / dx, 0.0), n - 1.000001)
+    i = int(u)
+    frac = u - np.floor(u)
+    for k in range(p.size):
+        p[k] = segments[i, 0, k] + frac * segments[i, 1, k]
+    blend_patches(fixed, x, remaining, p)
+    blend_patches(drawn, x, remaining, p)
+
+
+@jit
+def _sample_batch(segments, x0, dx, fixed, drawn, x, remaining, out):
+    """:func:`sample_point` over positions ``x`` (runs, k) into ``out`` (runs, k, P)."""
+    for r in range(x.shape[0]):
+        grid = segments[r if segments.shape[0] > 1 else 0]
+        own = drawn[r if drawn.shape[0] > 1 else 0]
+        for j in range(x.shape[1]):
+            sample_point(grid, x0, dx, fixed, own, x[r, j], remaining[r, j], out[r, j])
 
 
 def draw_patches(contamination: dict, end_m: float, seed: int) -> tuple[np.ndarray, np.ndarray]:

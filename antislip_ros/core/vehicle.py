@@ -13,6 +13,9 @@ speed, until the creep moment exceeds the holding moment (no chatter, no reverse
 
 Axles are numbered 1..4 in the running direction (index 0 leads). The track coordinate ``x`` is
 the position of the car-body centre; it is 0 when braking starts.
+
+:class:`Coach` holds the state and the set-up; the step and the observation are the compiled
+kernels of :mod:`.coach_kernel`, which update the state arrays in place.
 """
 from __future__ import annotations
 
@@ -20,23 +23,18 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .adhesion import adhesion_peak, polach
-from .kernel import jit
+from . import coach_kernel as kernel
+from .adhesion import PEAK_SEARCH
 from .params import BAR, G, Spec
 from .pneumatics import AxleCylinders
 from .recovery import RailCleaning
 from .tribology import TribologyGrid, correlated_normals
 
+ENERGY_TERMS = ("disc", "creep", "resistance", "damping", "coupler")
+"""The energy accounts of a run, in the kernel's column order."""
 SEED_STREAM_LOAD = 0
 """Child index of a run's SeedSequence used for the wheel-load fluctuation."""
 
-BOGIE_OF_AXLE = np.array([0, 0, 1, 1])
-BODY_SIGN = 0.5 * np.array([1.0, 1.0, -1.0, -1.0])
-"""Share of the load transferred between the bogies that each axle takes."""
-BOGIE_SIGN = np.array([1.0, -1.0, 1.0, -1.0])
-"""Sign of the load transferred inside a bogie at each axle."""
-NEWTON_ITERATIONS = 1
-CROSSING_ITERATIONS = 6
 
 VEHICLE_SPECS = {
     "m_body": Spec("kg", 35200.0, 5000.0, 80000.0,
@@ -130,76 +128,6 @@ BRAKE_SPECS = {
 }
 
 
-@jit
-def _newton(slip_start, accel, mass, h, v_ref, load, p, contact_stiffness, slip, iterations):
-    """Newton iterations on the backward-Euler slip equation
-    s = slip_start + h*(accel - F(s)/mass); returns the slip and the creep force there (the force
-    at the last iterate carried to the root by its tangent, second-order small)."""
-    f_creep = df = step = 0.0
-    for _ in range(iterations):
-        f_creep, df = polach(slip, v_ref, load, p[0], p[1], p[2], p[3], p[4], contact_stiffness)
-        step = (slip - slip_start - h * (accel - f_creep / mass)) / (1.0 + h * df / mass)
-        slip = slip - step
-    return slip, f_creep - df * step
-
-
-@jit
-def _solve_slip(slip_start, accel, mass, h, v_ref, load, p, contact_stiffness, guess):
-    """Backward Euler for the slip of one wheelset; returns the creep force F(s).
-
-    One Newton step from ``guess``. Where the step crosses zero slip, across the creep curve's
-    steep middle, the tangent of the saturated branch is no guide: the iteration restarts from
-    zero slip and runs to convergence.
-    """
-    slip, f_creep = _newton(slip_start, accel, mass, h, v_ref, load, p, contact_stiffness, guess,
-                            NEWTON_ITERATIONS)
-    if slip * guess < 0.0 and abs(guess) > 0.0:
-        _, f_creep = _newton(slip_start, accel, mass, h, v_ref, load, p, contact_stiffness, 0.0,
-                             CROSSING_ITERATIONS)
-    return f_creep
-
-
-@jit
-def rotate_wheelsets(v_wheelset, omega, locked, f_guid, M_f, wheel_load, p, R, J, m_wheelset,
-                     slip_mass, v_min, static_hold, contact_stiffness, h):
-    """Wheelset rotation over one substep ``h`` (the kernel of the step), arrays (runs, 4).
-
-    A locked wheel stays held while the disc holds the creep moment at full sliding; a held wheel
-    does not turn, its slip is the wheelset speed, driven by the guidance alone. A wheel whose
-    angular speed would cross zero locks. Returns (held, f_creep, omega) after the substep.
-    """
-    n_runs, n_axles = v_wheelset.shape
-    held = np.empty((n_runs, n_axles), np.bool_)
-    f_creep = np.empty((n_runs, n_axles))
-    omega_new = np.empty((n_runs, n_axles))
-    for r in range(n_runs):
-        for a in range(n_axles):
-            v, load, tribology = v_wheelset[r, a], wheel_load[r, a], p[r, a]
-            v_ref = max(abs(v), v_min)
-            hold = locked[r, a]
-            if hold:
-                f_slide, _ = polach(v, v_ref, load, tribology[0], tribology[1], tribology[2],
-                                    tribology[3], tribology[4], contact_stiffness)
-                hold = R * f_slide <= static_hold * M_f[r, a]
-            slip = v - R * omega[r, a]
-            if hold:
-                force = _solve_slip(v, f_guid[r, a] / m_wheelset + 0.0, m_wheelset, h, v_ref,
-                                    load, tribology, contact_stiffness, slip)
-                turned = 0.0
-            else:
-                force = _solve_slip(slip, f_guid[r, a] / m_wheelset + R * M_f[r, a] / J,
-                                    slip_mass, h, v_ref, load, tribology, contact_stiffness,
-                                    slip)
-                turned = omega[r, a] + h * (R * force - M_f[r, a]) / J
-            if turned < 0.0:
-                hold = True
-                force = _solve_slip(v, f_guid[r, a] / m_wheelset, m_wheelset, h, v_ref, load,
-                                    tribology, contact_stiffness, v)
-                turned = 0.0
-            held[r, a], f_creep[r, a], omega_new[r, a] = hold, force, turned
-    return held, f_creep, omega_new
-
-
 @dataclass
 class Observation:
     """The coach's state at a control instant (arrays over runs, axles last)."""
@@ -268,6 +196,11 @@ class Coach:
         """Account the energy dissipated (disc, creep, resistance, damping) and coupler work."""
         self._start_state(n_runs, scenario.run["v0"])
         self.initial_kinetic = self.kinetic_energy()
+        self._kernel_constants = self._constants(track_energy)
+        self._kernel_state = self._state()
+        self._kernel_field = self._field(grid)
+        self._kernel_load_field = self._field(self.load_field)
+        self._kernel_cleaning = self._cleaning()
 
     def _start_state(self, n_runs, v0):
         """All bodies and wheels moving at ``v0`` [m/s] at ``x = 0``, springs relaxed."""
@@ -288,10 +221,11 @@ class Coach:
         self.a_wheelset = np.zeros((n_runs, 4))
         self.f_creep = np.zeros((n_runs, 4))
         self.wheel_load = np.full((n_runs, 4), self.q_static)
-        self.omega_prev = self.omega.copy()
         self.ang_acc = np.zeros((n_runs, 4))
-        self.energy = {k: np.zeros(n_runs)
-                       for k in ("disc", "creep", "resistance", "damping", "coupler")}
+        self._energy = np.zeros((n_runs, len(ENERGY_TERMS)))
+        self.energy = {k: self._energy[:, i] for i, k in enumerate(ENERGY_TERMS)}
+        """Energy dissipated (disc, creep, resistance, damping) and coupler work per run [J],
+        views of one array that the kernel updates."""
 
     # --- set-up -------------------------------------------------------------------------------
     @staticmethod
@@ -305,11 +239,6 @@ class Coach:
         return TribologyGrid(track["start_m"], dx, ("load",), relative)
 
     # --- quantities -----------------------------------------------------------------------------
-    def axle_positions(self):
-        """Track coordinate of each wheelset [m] (runs, 4)."""
-        return (self.x_body[:, None] + self.axle_offset - self.d_bogie[:, BOGIE_OF_AXLE]
-                - self.d_wheelset)
-
     def kinetic_energy(self):
         """Kinetic energy of translation and wheelset rotation per run [J]."""
         return 0.5 * (self.m_body * self.v_body ** 2 + self.m_bogie * (self.v_bogie ** 2).sum(1)
@@ -322,51 +251,6 @@ class Coach:
         return 0.5 * (vehicle["k_guidance"] * (self.d_wheelset ** 2).sum(1)
                       + vehicle["k_secondary"] * (self.d_bogie ** 2).sum(1))
 
-    def brake_moment(self):
-        """Kinetic disc friction moment M_f at the cylinder pressures [N m]."""
-        return self.moment_per_pa * np.maximum(self.cylinders.p - self.return_pressure, 0.0)
-
-    def _guidance(self):
-        """Axle-box guidance forces ``F_guid`` on the wheelsets [N] and the velocities of the
-        bogie frames against the wheelsets [m/s] (runs, 4)."""
-        vehicle = self.vehicle
-        dv_guidance = self.v_bogie[:, BOGIE_OF_AXLE] - self.v_wheelset
-        f_guid = vehicle["k_guidance"] * self.d_wheelset + vehicle["c_guidance"] * dv_guidance
-        return f_guid, dv_guidance
-
-    def _traction_rods(self):
-        """Bogie-to-body forces on the bogie frames [N] and the velocities of the body against
-        the bogie frames [m/s] (runs, 2)."""
-        vehicle = self.vehicle
-        dv_secondary = self.v_body[:, None] - self.v_bogie
-        f_secondary = (vehicle["k_secondary"] * self.d_bogie
-                       + vehicle["c_secondary"] * dv_secondary)
-        return f_secondary, dv_secondary
-
-    def _body_loads(self):
-        """Running resistance (while moving forward) and coupler force on the body [N]."""
-        t_coupler, f_coupler = self.coupler
-        coupler = float(np.interp(self.t, t_coupler, f_coupler)) if t_coupler.size else 0.0
-        c0, c2 = self.resistance
-        f_res = np.where(self.v_body > 0.0, self.mass * G * (c0 + c2 * self.v_body ** 2), 0.0)
-        return f_res, coupler
-
-    def _wheel_loads(self):
-        """Quasi-static axle loads: static share, load transfer, and the unevenness fluctuation.
-
-        Evaluated once per control period from the latest accelerations and traction-rod forces.
-        """
-        vehicle = self.vehicle
-        f_secondary, _ = self._traction_rods()
-        body = (-self.m_body * self.a_body * (vehicle["h_body"] - vehicle["h_secondary"])
-                / vehicle["bogie_distance"])
-        a_wheelsets_of_bogie = self.a_wheelset.reshape(-1, 2, 2).sum(2)
-        bogie = (f_secondary * vehicle["h_secondary"]
-                 - self.m_bogie * self.a_bogie * vehicle["h_bogie"]
-                 - self.m_wheelset * a_wheelsets_of_bogie * self.R) / vehicle["axle_spacing"]
-        transfer = body[:, None] * BODY_SIGN + bogie[:, BOGIE_OF_AXLE] * BOGIE_SIGN
-        return self.q_static * self.load_field.sample(self.axle_positions())[..., 0] + transfer
-
     def tribology_at(self, x):
         """The tribology vectors at the positions ``x`` (runs, axles), with the share of the
         contaminant the wheels have cleaned off removed (adhesion recovery)."""
@@ -374,137 +258,60 @@ class Coach:
         return self.grid.sample(x, remaining)
 
     # --- the step ---------------------------------------------------------------------------
-    def _rotate_wheelsets(self, tribology, f_guid, M_f):
-        """Creep forces and angular speeds after the substep; returns (held, f_creep, omega).
+    def _constants(self, track_energy):
+        vehicle, cylinder = self.vehicle, self.cylinders
+        return kernel.Constants(
+            self.R, self.J_wheelset, self.m_wheelset, self.m_bogie, self.m_body, self.mass,
+            self.slip_mass, vehicle["k_guidance"], vehicle["c_guidance"],
+            vehicle["k_secondary"], vehicle["c_secondary"], vehicle["h_body"],
+            vehicle["h_secondary"], vehicle["h_bogie"], vehicle["bogie_distance"],
+            vehicle["axle_spacing"], self.q_static, self.moment_per_pa, self.return_pressure,
+            self.static_hold, self.contact_stiffness, self.v_min, *self.resistance,
+            cylinder.vent_rate, cylinder.refill_rate, cylinder.litres_per_pa, bool(track_energy))
 
-        A wheel whose angular speed would cross zero locks; ``held`` marks the locked wheels.
-        """
-        return rotate_wheelsets(
-            self.v_wheelset, self.omega, self.locked, f_guid, M_f, self.wheel_load,
-            np.ascontiguousarray(tribology), self.R, self.J_wheelset, self.m_wheelset,
-            self.slip_mass, self.v_min, self.static_hold, self.contact_stiffness, self.h)
+    def _state(self):
+        c = self.cylinders
+        return kernel.State(
+            self.x_body, self.v_body, self.a_body, self.d_bogie, self.v_bogie, self.a_bogie,
+            self.d_wheelset, self.v_wheelset, self.a_wheelset, self.omega, self.ang_acc,
+            self.locked, self.f_creep, self.wheel_load, self.stopped, self.stop_time,
+            self.stop_x, c.p, c.vented_free_air_l, c.refill_free_air_l, self._energy)
 
-    def _account(self, held, f_creep, M_f, omega, velocities, dv_guidance, dv_secondary, f_res,
-                 coupler):
-        """Energy bookkeeping of a substep with its mean velocities (exact for the kinetic
-        energy); ``velocities`` are the new (wheelset, bogie, body) speeds."""
-        vehicle, h, R, J = self.vehicle, self.h, self.R, self.J_wheelset
-        v_wheelset, v_bogie, v_body = velocities
-        # the moment the disc really exerted: kinetic M_f while turning, else the holding moment
-        disc_moment = np.where(held, R * f_creep + J * self.omega / h, M_f)
-        omega_mean = 0.5 * (self.omega + omega)
-        v_wheelset_mean = 0.5 * (self.v_wheelset + v_wheelset)
-        v_body_mean = 0.5 * (self.v_body + v_body)
-        v_bogie_mean = 0.5 * (self.v_bogie + v_bogie)
-        dv_guidance_mean = v_bogie_mean[:, BOGIE_OF_AXLE] - v_wheelset_mean
-        dv_secondary_mean = v_body_mean[:, None] - v_bogie_mean
-        energy = self.energy
-        energy["disc"] += h * (disc_moment * omega_mean).sum(1)
-        energy["creep"] += h * (f_creep * (v_wheelset_mean - R * omega_mean)).sum(1)
-        energy["resistance"] += h * f_res * v_body_mean
-        energy["damping"] += h * ((vehicle["c_guidance"] * dv_guidance * dv_guidance_mean).sum(1)
-                                  + (vehicle["c_secondary"] * dv_secondary
-                                     * dv_secondary_mean).sum(1))
-        energy["coupler"] += h * coupler * v_body_mean
+    @staticmethod
+    def _field(grid: TribologyGrid):
+        return kernel.Field(grid.segments, float(grid.x0), float(grid.dx), grid.fixed,
+                            np.ascontiguousarray(grid.drawn, float))
 
-    def _detect_stop(self, v_body):
-        """Runs whose body comes to rest in this substep: record the stop; returns them."""
-        stopping = (v_body <= 0.0) & ~self.stopped
-        if stopping.any():
-            h = self.h
-            frac = np.where(stopping, self.v_body / np.maximum(self.v_body - v_body, 1e-12), 1.0)
-            self.stop_time = np.where(stopping, self.t + frac * h, self.stop_time)
-            self.stop_x = np.where(stopping, self.x_body + 0.5 * self.v_body * frac * h,
-                                   self.stop_x)
-            self.stopped = self.stopped | stopping
-        return stopping
-
-    def _move(self, v_wheelset, v_bogie, v_body, stopping):
-        """Take the new velocities; displacements by semi-implicit Euler (a run that stops in
-        this substep is put at its stopping point)."""
-        h = self.h
-        self.a_wheelset = (v_wheelset - self.v_wheelset) / h
-        self.d_wheelset = self.d_wheelset + h * (v_bogie[:, BOGIE_OF_AXLE] - v_wheelset)
-        self.d_bogie = self.d_bogie + h * (v_body[:, None] - v_bogie)
-        self.x_body = np.where(stopping, self.stop_x, self.x_body + h * v_body)
-        self.v_wheelset, self.v_bogie, self.v_body = v_wheelset, v_bogie, v_body
-
-    def _substep(self, command, p_h):
-        """Advance every run by ``h``: forces, wheelset rotation, translation, stop, valves."""
-        h = self.h
-        axle_x = self.axle_positions()
-        tribology = self.tribology_at(axle_x)
-        f_guid, dv_guidance = self._guidance()
-        f_secondary, dv_secondary = self._traction_rods()
-        M_f = self.brake_moment()
-        held, f_creep, omega = self._rotate_wheelsets(tribology, f_guid, M_f)
-        v_wheelset = self.v_wheelset + h * (f_guid - f_creep) / self.m_wheelset
-        if self.cleaning is not None:
-            creep_energy = h * np.abs(f_creep * (v_wheelset - self.R * omega))
-            self.cleaning.deposit(axle_x, creep_energy, ~self.stopped)
-        a_bogie = (f_secondary - f_guid.reshape(-1, 2, 2).sum(2)) / self.m_bogie
-        v_bogie = self.v_bogie + h * a_bogie
-        f_res, coupler = self._body_loads()
-        a_body = (coupler - f_res - f_secondary.sum(1)) / self.m_body
-        v_body = self.v_body + h * a_body
-        if self.track_energy:
-            self._account(held, f_creep, M_f, omega, (v_wheelset, v_bogie, v_body), dv_guidance,
-                          dv_secondary, f_res, coupler)
-        stopping = self._detect_stop(v_body)
-        self._move(v_wheelset, v_bogie, v_body, stopping)
-        self.a_bogie, self.a_body = a_bogie, a_body
-        self.omega, self.locked, self.f_creep = omega, held, f_creep
-        self.cylinders.advance(command, p_h[:, None], h)
-        self.t += h
-
-    _STATE = ("x_body", "v_body", "d_bogie", "v_bogie", "d_wheelset", "v_wheelset", "omega",
-              "locked", "a_body", "a_bogie", "a_wheelset", "f_creep")
-
-    def _freeze(self, rows):
-        """Copies of the state of the runs in ``rows`` (they have stopped and must not move on)."""
-        saved = {k: getattr(self, k)[rows].copy() for k in self._STATE}
-        saved["energy"] = {k: e[rows].copy() for k, e in self.energy.items()}
-        saved["cylinders"] = self.cylinders.snapshot(rows)
-        return saved
-
-    def _restore(self, rows, saved):
-        """Put back the state of ``rows`` taken by :meth:`_freeze`."""
-        for k in self._STATE:
-            getattr(self, k)[rows] = saved[k]
-        for k, e in self.energy.items():
-            e[rows] = saved["energy"][k]
-        self.cylinders.restore(rows, saved["cylinders"])
+    def _cleaning(self):
+        if self.cleaning is None:
+            return kernel.Cleaning(False, np.zeros((1, 4, 1)), 0.0, 1.0, 1.0, 0.0)
+        c = self.cleaning
+        return kernel.Cleaning(True, c.energy, float(c.x0), float(c.cell), float(c.scale),
+                               float(c.max_cleaned))
 
     def advance(self, command, p_h, dt):
         """Advance one control period ``dt`` with cylinder ``command`` (runs, 4) and ``p_h``
-        (runs,) [Pa].
+        (runs,) [Pa] (:func:`.coach_kernel.advance_period`).
 
         Runs that have come to a standstill stay frozen at their stopping state.
         """
         self.h = dt / self.substeps
-        self.omega_prev = self.omega.copy()
-        self.wheel_load = np.where(self.stopped[:, None], self.wheel_load, self._wheel_loads())
-        command, p_h = np.asarray(command, float), np.asarray(p_h, float)
-        for _ in range(self.substeps):
-            rows = np.flatnonzero(self.stopped)
-            saved = self._freeze(rows) if rows.size else None
-            self._substep(command, p_h)
-            if saved is not None:
-                self._restore(rows, saved)
-        self.ang_acc = (self.omega - self.omega_prev) / dt
+        command = np.ascontiguousarray(np.broadcast_to(np.asarray(command, float),
+                                                       self.omega.shape))
+        p_h = np.ascontiguousarray(np.broadcast_to(np.asarray(p_h, float), self.x_body.shape))
+        t_coupler, f_coupler = self.coupler
+        self.t = kernel.advance_period(
+            self._kernel_state, self._kernel_constants, self.axle_offset, self._kernel_field,
+            self._kernel_load_field, self._kernel_cleaning, t_coupler, f_coupler, command, p_h,
+            self.t, float(dt), self.substeps, self.cylinders.lag(self.h))
 
     def observe(self, with_peak: bool = True) -> Observation:
         """The state at this instant; ``with_peak`` adds the local adhesion peak (costly)."""
-        axle_x = self.axle_positions()
-        v_ref = np.maximum(np.abs(self.v_wheelset), self.v_min)
-        creepage = np.where(self.locked & (np.abs(self.v_wheelset) > self.v_min), -1.0,
-                            (self.R * self.omega - self.v_wheelset) / v_ref)
-        if with_peak:
-            mu_peak, nu_peak = adhesion_peak(self.v_wheelset, self.wheel_load,
-                                             self.tribology_at(axle_x), self.contact_stiffness,
-                                             self.v_min)
-        else:
-            mu_peak = nu_peak = np.full_like(creepage, np.nan)
+        shape = self.omega.shape
+        axle_x, creepage, mu_peak, nu_peak = (np.empty(shape) for _ in range(4))
+        kernel.observe_axles(self._kernel_state, self._kernel_constants, self.axle_offset,
+                             self._kernel_field, self._kernel_cleaning, with_peak, PEAK_SEARCH,
+                             axle_x, creepage, mu_peak, nu_peak)
         return Observation(
             t=self.t, x=self.x_body.copy(), v=self.v_body.copy(), omega=self.omega.copy(),
             creepage=creepage, ang_acc=self.ang_acc.copy(), p_cyl=self.cylinders.p.copy(),
