@@ -16,11 +16,15 @@ from pathlib import Path
 
 import numpy as np
 
-from antislip_ros.core.scenario import load_scenario
-from antislip_ros.core.simulate import simulate
-from antislip_ros.core.strategies import STRATEGIES
+REPO = Path(__file__).resolve().parents[1]
+if str(REPO) not in sys.path:
+    sys.path.insert(0, str(REPO))  # the checkout's core, not an installed one
 
-SCENARIO_DIR = Path(__file__).resolve().parent.parent / "antislip_ros" / "scenarios"
+from antislip_ros.core.scenario import load_scenario  # noqa: E402
+from antislip_ros.core.simulate import simulate  # noqa: E402
+from antislip_ros.core.strategies import STRATEGIES  # noqa: E402
+
+SCENARIO_DIR = REPO / "antislip_ros" / "scenarios"
 
 
 def cases():
