@@ -54,7 +54,6 @@ class Constants(NamedTuple):
     vent_rate: float
     refill_rate: float
     litres_per_pa: float
-    track_energy: bool
 
 
 class State(NamedTuple):
@@ -96,10 +95,10 @@ class Field(NamedTuple):
 
 
 class Cleaning(NamedTuple):
-    """The rail's dissipated energy (:class:`.recovery.RailCleaning`); ``enabled`` False leaves
-    the contaminant as it is."""
+    """The rail's dissipated energy (:class:`.recovery.RailCleaning`): ``energy`` (runs, 4,
+    cells) [J/m]. Without recovery one zero row (1, 4, 1) and ``max_cleaned`` 0, which leaves
+    every patch's weight as it is, exactly: the kernel has no branch for it."""
 
-    enabled: bool
     energy: np.ndarray
     x0: float
     cell: float
@@ -116,41 +115,39 @@ def axle_position(s, offset, r, a):
 @jit
 def tribology_at(f, cleaning, r, a, x, p):
     """The tribology vector of run ``r`` at wheelset ``a``'s position ``x`` into ``p``."""
-    share = 1.0
-    if cleaning.enabled:
-        share = remaining_at(cleaning.energy[r], a, x, cleaning.x0, cleaning.cell,
-                             cleaning.scale, cleaning.max_cleaned)
-    grid = f.segments[r if f.segments.shape[0] > 1 else 0]
-    drawn = f.drawn[r if f.drawn.shape[0] > 1 else 0]
-    sample_point(grid, f.x0, f.dx, f.fixed, drawn, x, share, p)
+    share = remaining_at(cleaning.energy, r, a, x, cleaning.x0, cleaning.cell, cleaning.scale,
+                         cleaning.max_cleaned)
+    sample_point(f.segments, f.fixed, f.drawn, f.x0, f.dx, r, x, share, p)
 
 
 @jit
-def _newton(slip_start, accel, mass, h, v_ref, load, p, contact_stiffness, slip, iterations):
+def _newton(slip_start, accel, mass, h, v_ref, load, p0, p1, p2, p3, p4, stiffness, slip,
+            iterations):
     """Newton iterations on the backward-Euler slip equation
     s = slip_start + h*(accel - F(s)/mass); returns the slip and the creep force there (the force
-    at the last iterate carried to the root by its tangent, second-order small)."""
+    at the last iterate carried to the root by its tangent, second-order small). The tribology
+    vector is spelt out ``p0..p4`` (scalars only in the branches of the kernel)."""
     f_creep = df = step = 0.0
     for _ in range(iterations):
-        f_creep, df = polach(slip, v_ref, load, p[0], p[1], p[2], p[3], p[4], contact_stiffness)
+        f_creep, df = polach(slip, v_ref, load, p0, p1, p2, p3, p4, stiffness)
         step = (slip - slip_start - h * (accel - f_creep / mass)) / (1.0 + h * df / mass)
         slip = slip - step
     return slip, f_creep - df * step
 
 
 @jit
-def _solve_slip(slip_start, accel, mass, h, v_ref, load, p, contact_stiffness, guess):
+def _solve_slip(slip_start, accel, mass, h, v_ref, load, p0, p1, p2, p3, p4, stiffness, guess):
     """Backward Euler for the slip of one wheelset; returns the creep force F(s).
 
     One Newton step from ``guess``. Where the step crosses zero slip, across the creep curve's
     steep middle, the tangent of the saturated branch is no guide: the iteration restarts from
     zero slip and runs to convergence.
     """
-    slip, f_creep = _newton(slip_start, accel, mass, h, v_ref, load, p, contact_stiffness, guess,
-                            NEWTON_ITERATIONS)
+    slip, f_creep = _newton(slip_start, accel, mass, h, v_ref, load, p0, p1, p2, p3, p4,
+                            stiffness, guess, NEWTON_ITERATIONS)
     if slip * guess < 0.0 and abs(guess) > 0.0:
-        _, f_creep = _newton(slip_start, accel, mass, h, v_ref, load, p, contact_stiffness, 0.0,
-                             CROSSING_ITERATIONS)
+        _, f_creep = _newton(slip_start, accel, mass, h, v_ref, load, p0, p1, p2, p3, p4,
+                             stiffness, 0.0, CROSSING_ITERATIONS)
     return f_creep
 
 
@@ -163,35 +160,35 @@ def rotate_wheel(v, omega, locked, f_guid, M_f, load, p, c, h):
     angular speed would cross zero locks.
     """
     R, J, m_wheelset, stiffness = c.R, c.J, c.m_wheelset, c.contact_stiffness
+    p0, p1, p2, p3, p4 = p[0], p[1], p[2], p[3], p[4]
     v_ref = max(abs(v), c.v_min)
     hold = locked
     if hold:
-        f_slide, _ = polach(v, v_ref, load, p[0], p[1], p[2], p[3], p[4], stiffness)
+        f_slide, _ = polach(v, v_ref, load, p0, p1, p2, p3, p4, stiffness)
         hold = R * f_slide <= c.static_hold * M_f
     slip = v - R * omega
     if hold:
-        force = _solve_slip(v, f_guid / m_wheelset + 0.0, m_wheelset, h, v_ref, load, p,
-                            stiffness, slip)
+        force = _solve_slip(v, f_guid / m_wheelset + 0.0, m_wheelset, h, v_ref, load, p0, p1, p2,
+                            p3, p4, stiffness, slip)
         turned = 0.0
     else:
         force = _solve_slip(slip, f_guid / m_wheelset + R * M_f / J, c.slip_mass, h, v_ref,
-                            load, p, stiffness, slip)
+                            load, p0, p1, p2, p3, p4, stiffness, slip)
         turned = omega + h * (R * force - M_f) / J
     if turned < 0.0:
         hold = True
-        force = _solve_slip(v, f_guid / m_wheelset, m_wheelset, h, v_ref, load, p, stiffness, v)
+        force = _solve_slip(v, f_guid / m_wheelset, m_wheelset, h, v_ref, load, p0, p1, p2, p3,
+                            p4, stiffness, v)
         turned = 0.0
     return hold, force, turned
 
 
 @jit
-def wheel_loads(s, c, offset, load_field, r, out):
-    """Quasi-static axle loads of run ``r`` into ``out`` (4,): static share times the unevenness
-    fluctuation, plus the load transfer from the latest accelerations and traction-rod forces."""
+def wheel_loads(s, c, offset, load_field, r, relative):
+    """Quasi-static axle loads of run ``r`` into ``s.wheel_load``: static share times the
+    unevenness fluctuation (sampled into ``relative`` (1,)), plus the load transfer from the
+    latest accelerations and traction-rod forces."""
     body = (-c.m_body * s.a_body[r] * (c.h_body - c.h_secondary)) / c.bogie_distance
-    relative = np.empty(1)  # once per run and period
-    grid = load_field.segments[r if load_field.segments.shape[0] > 1 else 0]
-    drawn = load_field.drawn[r if load_field.drawn.shape[0] > 1 else 0]
     for a in range(4):
         b = a // 2
         f_secondary = (c.k_secondary * s.d_bogie[r, b]
@@ -202,49 +199,49 @@ def wheel_loads(s, c, offset, load_field, r, out):
         body_sign = 0.5 if a < 2 else -0.5
         bogie_sign = 1.0 if a % 2 == 0 else -1.0
         transfer = body * body_sign + bogie * bogie_sign
-        sample_point(grid, load_field.x0, load_field.dx, load_field.fixed, drawn,
-                     axle_position(s, offset, r, a), 1.0, relative)
-        out[a] = c.q_static * relative[0] + transfer
+        sample_point(load_field.segments, load_field.fixed, load_field.drawn, load_field.x0,
+                     load_field.dx, r, axle_position(s, offset, r, a), 1.0, relative)
+        s.wheel_load[r, a] = c.q_static * relative[0] + transfer
+
+
+# rows of the substep's scratch array
+F_GUID, DV_GUIDANCE, M_F, F_CREEP, OMEGA, V_WHEELSET, AXLE_X, HELD = range(8)
+F_SECONDARY, DV_SECONDARY, V_BOGIE, A_BOGIE = range(8, 12)
+WORK_ROWS = 12
 
 
 @jit
-def substep(s, c, offset, f, cleaning, coupler_t, coupler_f, command, p_h, r, t, h, lag, work,
-            held):
+def substep(s, c, offset, f, cleaning, coupler, command, p_h, r, t, h, lag, w, p):
     """Advance run ``r`` by ``h`` from time ``t``: forces, wheelset rotation, translation,
-    rail cleaning, energy, stop, valves. ``work`` (13, 5) and ``held`` (4,) are scratch."""
-    p, f_guid, dv_guidance, M_f = work[0], work[1, :4], work[2, :4], work[3, :4]
-    f_creep, omega, v_wheelset, axle_x = work[4, :4], work[5, :4], work[6, :4], work[7, :4]
-    f_secondary, dv_secondary = work[8, :2], work[9, :2]
-    v_bogie, a_bogie = work[10, :2], work[11, :2]
+    rail cleaning, energy, stop, valves. ``w`` (WORK_ROWS, 4) and ``p`` (5,) are scratch."""
     for b in range(2):
-        dv_secondary[b] = s.v_body[r] - s.v_bogie[r, b]
-        f_secondary[b] = c.k_secondary * s.d_bogie[r, b] + c.c_secondary * dv_secondary[b]
+        w[DV_SECONDARY, b] = s.v_body[r] - s.v_bogie[r, b]
+        w[F_SECONDARY, b] = c.k_secondary * s.d_bogie[r, b] + c.c_secondary * w[DV_SECONDARY, b]
     for a in range(4):
-        axle_x[a] = axle_position(s, offset, r, a)
-        tribology_at(f, cleaning, r, a, axle_x[a], p)
-        dv_guidance[a] = s.v_bogie[r, a // 2] - s.v_wheelset[r, a]
-        f_guid[a] = c.k_guidance * s.d_wheelset[r, a] + c.c_guidance * dv_guidance[a]
-        M_f[a] = c.moment_per_pa * max(s.p_cyl[r, a] - c.return_pressure, 0.0)
-        held[a], f_creep[a], omega[a] = rotate_wheel(
-            s.v_wheelset[r, a], s.omega[r, a], s.locked[r, a], f_guid[a], M_f[a],
+        w[AXLE_X, a] = axle_position(s, offset, r, a)
+        tribology_at(f, cleaning, r, a, w[AXLE_X, a], p)
+        w[DV_GUIDANCE, a] = s.v_bogie[r, a // 2] - s.v_wheelset[r, a]
+        w[F_GUID, a] = c.k_guidance * s.d_wheelset[r, a] + c.c_guidance * w[DV_GUIDANCE, a]
+        w[M_F, a] = c.moment_per_pa * max(s.p_cyl[r, a] - c.return_pressure, 0.0)
+        held, w[F_CREEP, a], w[OMEGA, a] = rotate_wheel(
+            s.v_wheelset[r, a], s.omega[r, a], s.locked[r, a], w[F_GUID, a], w[M_F, a],
             s.wheel_load[r, a], p, c, h)
-        v_wheelset[a] = s.v_wheelset[r, a] + h * (f_guid[a] - f_creep[a]) / c.m_wheelset
-    if cleaning.enabled:  # after every wheelset has met the rail as it was
-        for a in range(4):
-            creep_energy = h * abs(f_creep[a] * (v_wheelset[a] - c.R * omega[a]))
-            deposit_at(cleaning.energy[r], a, axle_x[a], cleaning.x0, cleaning.cell,
-                       creep_energy)
+        w[HELD, a] = 1.0 if held else 0.0
+        w[V_WHEELSET, a] = (s.v_wheelset[r, a]
+                            + h * (w[F_GUID, a] - w[F_CREEP, a]) / c.m_wheelset)
+    for a in range(4):  # after every wheelset has met the rail as it was
+        creep_energy = h * abs(w[F_CREEP, a] * (w[V_WHEELSET, a] - c.R * w[OMEGA, a]))
+        deposit_at(cleaning.energy, r, a, w[AXLE_X, a], cleaning.x0, cleaning.cell,
+                   creep_energy)
     for b in range(2):
-        a_bogie[b] = (f_secondary[b] - (f_guid[2 * b] + f_guid[2 * b + 1])) / c.m_bogie
-        v_bogie[b] = s.v_bogie[r, b] + h * a_bogie[b]
-    coupler = np.interp(t, coupler_t, coupler_f) if coupler_t.size else 0.0
+        w[A_BOGIE, b] = (w[F_SECONDARY, b] - (w[F_GUID, 2 * b] + w[F_GUID, 2 * b + 1])) \
+            / c.m_bogie
+        w[V_BOGIE, b] = s.v_bogie[r, b] + h * w[A_BOGIE, b]
     v_old = s.v_body[r]
     f_res = c.mass * G * (c.c0 + c.c2 * (v_old * v_old)) if v_old > 0.0 else 0.0
-    a_body = (coupler - f_res - (f_secondary[0] + f_secondary[1])) / c.m_body
+    a_body = (coupler - f_res - (w[F_SECONDARY, 0] + w[F_SECONDARY, 1])) / c.m_body
     v_body = v_old + h * a_body
-    if c.track_energy:
-        _account(s, c, r, h, held, f_creep, M_f, omega, v_wheelset, v_bogie, v_body,
-                 dv_guidance, dv_secondary, f_res, coupler)
+    _account(s, c, r, h, w, v_body, f_res, coupler)
     stopping = v_body <= 0.0
     if stopping:
         frac = v_old / max(v_old - v_body, 1e-12)
@@ -252,14 +249,15 @@ def substep(s, c, offset, f, cleaning, coupler_t, coupler_f, command, p_h, r, t,
         s.stop_x[r] = s.x_body[r] + 0.5 * v_old * frac * h
         s.stopped[r] = True
     for a in range(4):
-        s.a_wheelset[r, a] = (v_wheelset[a] - s.v_wheelset[r, a]) / h
-        s.d_wheelset[r, a] = s.d_wheelset[r, a] + h * (v_bogie[a // 2] - v_wheelset[a])
-        s.v_wheelset[r, a] = v_wheelset[a]
-        s.omega[r, a], s.locked[r, a], s.f_creep[r, a] = omega[a], held[a], f_creep[a]
+        s.a_wheelset[r, a] = (w[V_WHEELSET, a] - s.v_wheelset[r, a]) / h
+        s.d_wheelset[r, a] = s.d_wheelset[r, a] + h * (w[V_BOGIE, a // 2] - w[V_WHEELSET, a])
+        s.v_wheelset[r, a] = w[V_WHEELSET, a]
+        s.omega[r, a], s.f_creep[r, a] = w[OMEGA, a], w[F_CREEP, a]
+        s.locked[r, a] = w[HELD, a] != 0.0
     for b in range(2):
-        s.d_bogie[r, b] = s.d_bogie[r, b] + h * (v_body - v_bogie[b])
-        s.v_bogie[r, b] = v_bogie[b]
-        s.a_bogie[r, b] = a_bogie[b]
+        s.d_bogie[r, b] = s.d_bogie[r, b] + h * (v_body - w[V_BOGIE, b])
+        s.v_bogie[r, b] = w[V_BOGIE, b]
+        s.a_bogie[r, b] = w[A_BOGIE, b]
     s.x_body[r] = s.stop_x[r] if stopping else s.x_body[r] + h * v_body
     s.v_body[r], s.a_body[r] = v_body, a_body
     for a in range(4):
@@ -272,8 +270,7 @@ def substep(s, c, offset, f, cleaning, coupler_t, coupler_f, command, p_h, r, t,
 
 
 @jit
-def _account(s, c, r, h, held, f_creep, M_f, omega, v_wheelset, v_bogie, v_body, dv_guidance,
-             dv_secondary, f_res, coupler):
+def _account(s, c, r, h, w, v_body, f_res, coupler):
     """Energy bookkeeping of a substep with its mean velocities (exact for the kinetic
     energy): the moment the disc really exerted is the kinetic M_f while turning, else the
     holding moment."""
@@ -281,16 +278,21 @@ def _account(s, c, r, h, held, f_creep, M_f, omega, v_wheelset, v_bogie, v_body,
     v_body_mean = 0.5 * (s.v_body[r] + v_body)
     for a in range(4):
         b = a // 2
-        moment = c.R * f_creep[a] + c.J * s.omega[r, a] / h if held[a] else M_f[a]
-        omega_mean = 0.5 * (s.omega[r, a] + omega[a])
-        v_wheelset_mean = 0.5 * (s.v_wheelset[r, a] + v_wheelset[a])
-        v_bogie_mean = 0.5 * (s.v_bogie[r, b] + v_bogie[b])
+        if w[HELD, a] != 0.0:
+            moment = c.R * w[F_CREEP, a] + c.J * s.omega[r, a] / h
+        else:
+            moment = w[M_F, a]
+        omega_mean = 0.5 * (s.omega[r, a] + w[OMEGA, a])
+        v_wheelset_mean = 0.5 * (s.v_wheelset[r, a] + w[V_WHEELSET, a])
+        v_bogie_mean = 0.5 * (s.v_bogie[r, b] + w[V_BOGIE, b])
         disc += moment * omega_mean
-        creep += f_creep[a] * (v_wheelset_mean - c.R * omega_mean)
-        damping_guidance += c.c_guidance * dv_guidance[a] * (v_bogie_mean - v_wheelset_mean)
+        creep += w[F_CREEP, a] * (v_wheelset_mean - c.R * omega_mean)
+        damping_guidance += (c.c_guidance * w[DV_GUIDANCE, a]
+                             * (v_bogie_mean - v_wheelset_mean))
     for b in range(2):
-        v_bogie_mean = 0.5 * (s.v_bogie[r, b] + v_bogie[b])
-        damping_secondary += c.c_secondary * dv_secondary[b] * (v_body_mean - v_bogie_mean)
+        v_bogie_mean = 0.5 * (s.v_bogie[r, b] + w[V_BOGIE, b])
+        damping_secondary += (c.c_secondary * w[DV_SECONDARY, b]
+                              * (v_body_mean - v_bogie_mean))
     e = s.energy
     e[r, 0] += h * disc
     e[r, 1] += h * creep
@@ -300,25 +302,29 @@ def _account(s, c, r, h, held, f_creep, M_f, omega, v_wheelset, v_bogie, v_body,
 
 
 @jit
-def advance_period(s, c, offset, f, load_field, cleaning, coupler_t, coupler_f, command, p_h,
-                   t, dt, substeps, lag):
+def advance_period(s, c, offset, f, load_field, cleaning, coupler, command, p_h, t, dt,
+                   substeps, lag):
     """Advance every run that still moves by one control period ``dt`` in ``substeps`` from
-    time ``t``; returns the time at its end. Runs at rest keep their state (and loads)."""
+    time ``t`` (``coupler`` [N]: the coupler force at each substep); returns the time at its
+    end. Runs at rest keep their state (and loads)."""
     h = dt / substeps
-    work = np.empty((13, 5))
-    held = np.empty(4, np.bool_)
-    load, omega_start = work[12, :4], np.empty(4)
+    w = np.empty((WORK_ROWS, 4))
+    p = np.empty(5)
+    relative = np.empty(1)
+    omega_start = np.empty(4)
     for r in range(s.x_body.size):
-        omega_start[:] = s.omega[r]
-        if not s.stopped[r]:
-            wheel_loads(s, c, offset, load_field, r, load)
-            s.wheel_load[r] = load
+        for a in range(4):
+            omega_start[a] = s.omega[r, a]
+            s.ang_acc[r, a] = 0.0
+        if s.stopped[r]:
+            continue
+        wheel_loads(s, c, offset, load_field, r, relative)
         tr = t
-        for _ in range(substeps):
-            if not s.stopped[r]:
-                substep(s, c, offset, f, cleaning, coupler_t, coupler_f, command, p_h, r, tr, h,
-                        lag, work, held)
+        for i in range(substeps):
+            substep(s, c, offset, f, cleaning, coupler[i], command, p_h, r, tr, h, lag, w, p)
             tr += h
+            if s.stopped[r]:
+                break
         for a in range(4):
             s.ang_acc[r, a] = (s.omega[r, a] - omega_start[a]) / dt
     end = t

@@ -67,7 +67,7 @@ class RailCleaning:
         out = np.empty(x.shape)
         for r in range(x.shape[0]):
             for a in range(x.shape[1]):
-                out[r, a] = remaining_at(self.energy[r], a, x[r, a], self.x0, self.cell,
+                out[r, a] = remaining_at(self.energy, r, a, x[r, a], self.x0, self.cell,
                                          self.scale, self.max_cleaned)
         return out
 
@@ -79,18 +79,21 @@ def cell_index(x, x0, cell, n):
 
 
 @jit
-def remaining_at(energy, axle, x, x0, cell, scale, max_cleaned):
-    """Share of the contaminant left at ``x`` for wheelset ``axle`` by the wheelsets ahead of it,
-    from one run's ``energy`` (axles, cells) [J/m] (the kernel; a fixed order of addition)."""
-    c = cell_index(x, x0, cell, energy.shape[1])
+def remaining_at(energy, r, axle, x, x0, cell, scale, max_cleaned):
+    """Share of the contaminant left at ``x`` for wheelset ``axle`` of run ``r`` by the
+    wheelsets ahead of it, from ``energy`` (runs, axles, cells) [J/m] (the kernel; a fixed order
+    of addition); a single row serves every run."""
+    c = cell_index(x, x0, cell, energy.shape[2])
+    row = r if energy.shape[0] > 1 else 0
     e = 0.0
     for b in range(axle):
-        e = e + energy[b, c]
+        e = e + energy[row, b, c]
     return 1.0 - max_cleaned * -np.expm1(-e / scale)
 
 
 @jit
-def deposit_at(energy, axle, x, x0, cell, creep_energy):
-    """Add the creep energy [J] wheelset ``axle`` dissipated at ``x`` to one run's ``energy``."""
-    c = cell_index(x, x0, cell, energy.shape[1])
-    energy[axle, c] += creep_energy / cell
+def deposit_at(energy, r, axle, x, x0, cell, creep_energy):
+    """Add the creep energy [J] wheelset ``axle`` of run ``r`` dissipated at ``x`` to
+    ``energy`` (a single row serves every run)."""
+    c = cell_index(x, x0, cell, energy.shape[2])
+    energy[r if energy.shape[0] > 1 else 0, axle, c] += creep_energy / cell

@@ -126,7 +126,8 @@ class TribologyGrid:
                  else np.ascontiguousarray(np.broadcast_to(remaining, x.shape), float)
                  .reshape(flat.shape))
         out = np.empty(flat.shape + (len(self.names),))
-        _sample_batch(self.segments, self.x0, self.dx, self.fixed, self.drawn, flat, share, out)
+        _sample_batch(self.segments, self.fixed, np.ascontiguousarray(self.drawn, float),
+                      float(self.x0), float(self.dx), flat, share, out)
         return out.reshape(x.shape + (len(self.names),))
 
     @cached_property
@@ -139,11 +140,11 @@ class TribologyGrid:
 
     @cached_property
     def fixed(self):
-        """The shared patches as rows (m, 3 + P) in :data:`PATCH_COLUMNS` order (with
+        """The shared patches as rows (1, m, 3 + P) in :data:`PATCH_COLUMNS` order (with
         :attr:`names` for the parameters)."""
         columns = ("start_m", "length_m", "edge_m") + tuple(self.names)
         return np.array([[float(p[k]) for k in columns] for p in self.patches],
-                        dtype=float).reshape(len(self.patches), len(columns))
+                        dtype=float).reshape(1, len(self.patches), len(columns))
 
     def run(self, k: int) -> TribologyGrid:
         """The single-run field of batch row ``k``."""
@@ -193,39 +194,41 @@ def patch_weight(x, start, length, edge):
 
 
 @jit
-def blend_patches(rows, x, remaining, p):
-    """Blend the patches ``rows`` (m, 3 + P), in order, into ``p`` (P,) at ``x``: each by its
-    weight times ``remaining`` (a patch of weight 0 leaves ``p`` as it is)."""
-    for j in range(rows.shape[0]):
-        w = patch_weight(x, rows[j, 0], rows[j, 1], rows[j, 2])
+def blend_patches(rows, row, x, remaining, p):
+    """Blend the patches ``rows[row]`` (m, 3 + P), in order, into ``p`` (P,) at ``x``: each by
+    its weight times ``remaining`` (a patch of weight 0 leaves ``p`` as it is)."""
+    for j in range(rows.shape[1]):
+        w = patch_weight(x, rows[row, j, 0], rows[row, j, 1], rows[row, j, 2])
         if w != 0.0:
             w = w * remaining
             for k in range(p.size):
-                p[k] = p[k] + w * (rows[j, 3 + k] - p[k])
+                p[k] = p[k] + w * (rows[row, j, 3 + k] - p[k])
 
 
 @jit
-def sample_point(segments, x0, dx, fixed, drawn, x, remaining, p):
-    """The field of one run at ``x`` into ``p`` (P,): the grid ``segments`` (n, 2, P)
-    interpolated, then the ``fixed`` and the run's ``drawn`` patches (rows (m, 3 + P))."""
-    n = segments.shape[0]
+def sample_point(segments, fixed, drawn, x0, dx, r, x, remaining, p):
+    """The field of run ``r`` at ``x`` into ``p`` (P,): the grid ``segments`` (runs or 1, n, 2,
+    P) interpolated, then the ``fixed`` (1, m, 3 + P) and the run's ``drawn`` patches (runs or 1,
+    m, 3 + P). Indices only, no views: the kernel's innermost call."""
+    g = r if segments.shape[0] > 1 else 0
+    n = segments.shape[1]
     u = min(max((x - x0) / dx, 0.0), n - 1.000001)
     i = int(u)
     frac = u - np.floor(u)
     for k in range(p.size):
-        p[k] = segments[i, 0, k] + frac * segments[i, 1, k]
-    blend_patches(fixed, x, remaining, p)
-    blend_patches(drawn, x, remaining, p)
+        p[k] = segments[g, i, 0, k] + frac * segments[g, i, 1, k]
+    blend_patches(fixed, 0, x, remaining, p)
+    blend_patches(drawn, r if drawn.shape[0] > 1 else 0, x, remaining, p)
 
 
 @jit
-def _sample_batch(segments, x0, dx, fixed, drawn, x, remaining, out):
+def _sample_batch(segments, fixed, drawn, x0, dx, x, remaining, out):
     """:func:`sample_point` over positions ``x`` (runs, k) into ``out`` (runs, k, P)."""
+    p = np.empty(out.shape[2])
     for r in range(x.shape[0]):
-        grid = segments[r if segments.shape[0] > 1 else 0]
-        own = drawn[r if drawn.shape[0] > 1 else 0]
         for j in range(x.shape[1]):
-            sample_point(grid, x0, dx, fixed, own, x[r, j], remaining[r, j], out[r, j])
+            sample_point(segments, fixed, drawn, x0, dx, r, x[r, j], remaining[r, j], p)
+            out[r, j] = p
 
 
 def draw_patches(contamination: dict, end_m: float, seed: int) -> tuple[np.ndarray, np.ndarray]:

@@ -160,7 +160,7 @@ class Coach:
     ``R`` wheel radius, ``M_f`` disc friction moment, ``F_guid`` guidance force, ``h`` substep.
     """
 
-    def __init__(self, scenario, grid: TribologyGrid, seeds, track_energy: bool = True):
+    def __init__(self, scenario, grid: TribologyGrid, seeds):
         vehicle, brake = scenario.vehicle, scenario.brake
         n_runs = len(seeds)
         self.grid = grid
@@ -192,11 +192,9 @@ class Coach:
         self.substeps = scenario.run["substeps"]
         self.h = scenario.run["dt"] / self.substeps
         """Integration substep [s]; :meth:`advance` sets it from its control period."""
-        self.track_energy = track_energy
-        """Account the energy dissipated (disc, creep, resistance, damping) and coupler work."""
         self._start_state(n_runs, scenario.run["v0"])
         self.initial_kinetic = self.kinetic_energy()
-        self._kernel_constants = self._constants(track_energy)
+        self._kernel_constants = self._constants()
         self._kernel_state = self._state()
         self._kernel_field = self._field(grid)
         self._kernel_load_field = self._field(self.load_field)
@@ -258,7 +256,7 @@ class Coach:
         return self.grid.sample(x, remaining)
 
     # --- the step ---------------------------------------------------------------------------
-    def _constants(self, track_energy):
+    def _constants(self):
         vehicle, cylinder = self.vehicle, self.cylinders
         return kernel.Constants(
             self.R, self.J_wheelset, self.m_wheelset, self.m_bogie, self.m_body, self.mass,
@@ -267,7 +265,7 @@ class Coach:
             vehicle["h_secondary"], vehicle["h_bogie"], vehicle["bogie_distance"],
             vehicle["axle_spacing"], self.q_static, self.moment_per_pa, self.return_pressure,
             self.static_hold, self.contact_stiffness, self.v_min, *self.resistance,
-            cylinder.vent_rate, cylinder.refill_rate, cylinder.litres_per_pa, bool(track_energy))
+            cylinder.vent_rate, cylinder.refill_rate, cylinder.litres_per_pa)
 
     def _state(self):
         c = self.cylinders
@@ -284,10 +282,21 @@ class Coach:
 
     def _cleaning(self):
         if self.cleaning is None:
-            return kernel.Cleaning(False, np.zeros((1, 4, 1)), 0.0, 1.0, 1.0, 0.0)
+            return kernel.Cleaning(np.zeros((1, 4, 1)), 0.0, 1.0, 1.0, 0.0)
         c = self.cleaning
-        return kernel.Cleaning(True, c.energy, float(c.x0), float(c.cell), float(c.scale),
+        return kernel.Cleaning(c.energy, float(c.x0), float(c.cell), float(c.scale),
                                float(c.max_cleaned))
+
+    def _coupler_forces(self):
+        """The coupler force [N] at the start of each substep of the coming period."""
+        t_coupler, f_coupler = self.coupler
+        forces = np.zeros(self.substeps)
+        if t_coupler.size:
+            t = self.t
+            for i in range(self.substeps):
+                forces[i] = np.interp(t, t_coupler, f_coupler)
+                t += self.h
+        return forces
 
     def advance(self, command, p_h, dt):
         """Advance one control period ``dt`` with cylinder ``command`` (runs, 4) and ``p_h``
@@ -299,10 +308,9 @@ class Coach:
         command = np.ascontiguousarray(np.broadcast_to(np.asarray(command, float),
                                                        self.omega.shape))
         p_h = np.ascontiguousarray(np.broadcast_to(np.asarray(p_h, float), self.x_body.shape))
-        t_coupler, f_coupler = self.coupler
         self.t = kernel.advance_period(
             self._kernel_state, self._kernel_constants, self.axle_offset, self._kernel_field,
-            self._kernel_load_field, self._kernel_cleaning, t_coupler, f_coupler, command, p_h,
+            self._kernel_load_field, self._kernel_cleaning, self._coupler_forces(), command, p_h,
             self.t, float(dt), self.substeps, self.cylinders.lag(self.h))
 
     def observe(self, with_peak: bool = True) -> Observation:
