@@ -1,8 +1,15 @@
-"""Speed of the node graph: lock-step real-time factor and cost per control step on the default
-stop, beside a bare rclpy ping-pong round trip measured in the same run; the CPU time each process
-spends per lock-step step; real-time mode's p99 period jitter at 100 Hz.
+"""Speed of the node graph against the goals: the lock-step step's wall time, in bare rclpy
+ping-pong round trips measured in the same run, the real-time factor and the CPU time per step
+summed over the processes and per process; then real-time mode's p99 period jitter at 100 Hz.
 
-    python bench/bench_graph.py [--executor events|single] [--record] [--realtime-s 10]
+    python bench/bench_graph.py [--executor events|single] [--record] [--runs 3]
+                                [--realtime-s 10] [--json]
+
+The table has one row per figure: measured | goal | met?. With ``--runs N`` the lock-step stop
+runs N times and each figure is the median over the runs. The load average (``os.getloadavg``)
+before and after the lock-step runs stands beside the figures: the machine has 2 cores and other
+work may run on it. ``--json`` prints the figures as one JSON object instead; ``--realtime-s 0``
+leaves out the real-time runs.
 
 CPU time is the scheduler's account of every thread of a process (/proc/PID/task/*/schedstat),
 sampled every 0.1 s; the lock-step stretch is the longest run of samples in which the controller
@@ -17,6 +24,7 @@ Every process runs on loopback in a free ROS domain, held under the tests' file 
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import statistics
 import subprocess
@@ -169,54 +177,119 @@ def external_realtime(scenario, executor: str) -> dict:
     return report["timing"]
 
 
+GOALS = {"ms_per_step": ("<=", 1.0), "round_trips": ("<=", 4.0),
+         "real_time_factor": (">=", 10.0), "cpu_ms_per_step": ("<=", 1.5)}
+"""The lock-step graph's goals: figure -> (comparison, bound)."""
+ROWS = (("ms_per_step", "wall time per step [ms]"),
+        ("round_trips", "ping-pong round trips per step"),
+        ("real_time_factor", "real-time factor"),
+        ("cpu_ms_per_step", "CPU per step, summed over the processes [ms]"),
+        ("ping_pong_ms", "ping-pong round trip, mean [ms]"))
+
+
+def lockstep_figures(scenario, runs: int, executor: str, record: bool) -> dict:
+    """The lock-step figures of ``runs`` default stops (medians), the load average around them."""
+    mean = ping_pong()[1]
+    load = [os.getloadavg()[0]]
+    per_run = []
+    for _ in range(runs):
+        with tempfile.TemporaryDirectory() as rec:
+            report, cpu = graph_run(scenario, executor=executor,
+                                    record_dir=rec if record else None)
+        ms = report["timing"]["ms_per_step"]
+        per_run.append({"ms_per_step": ms, "round_trips": ms / mean,
+                        "real_time_factor": report["timing"]["real_time_factor"],
+                        "cpu_ms_per_step": 1e-3 * sum(cpu.values()) if cpu else None,
+                        "cpu": {n: 1e-3 * v for n, v in cpu.items()},
+                        "steps": report["timing"]["steps"],
+                        "stopping_distance_m": report["kpi"]["stopping_distance_m"]})
+    load.append(os.getloadavg()[0])
+    out = {k: statistics.median(r[k] for r in per_run)
+           for k in ("ms_per_step", "round_trips", "real_time_factor")}
+    cpu_runs = [r for r in per_run if r["cpu_ms_per_step"] is not None]
+    out["cpu_ms_per_step"] = (statistics.median(r["cpu_ms_per_step"] for r in cpu_runs)
+                              if cpu_runs else None)
+    names = {n for r in cpu_runs for n in r["cpu"]}
+    out["cpu_ms_per_step_by_process"] = {
+        n: statistics.median(r["cpu"][n] for r in cpu_runs if n in r["cpu"]) for n in sorted(
+            names, key=lambda n: (n != "plant", n))}
+    out.update(ping_pong_ms=mean, load_average=load, runs=per_run, executor=executor,
+               recording=record, steps=per_run[0]["steps"],
+               stopping_distance_m=per_run[0]["stopping_distance_m"])
+    return out
+
+
+def goal_table(fig: dict) -> str:
+    """The plain table figure | measured | goal | met?."""
+    rows = [("figure", "measured", "goal", "met?")]
+    for key, text in ROWS:
+        value = fig[key]
+        goal = GOALS.get(key)
+        met = "" if goal is None or value is None else (
+            "yes" if (value <= goal[1] if goal[0] == "<=" else value >= goal[1]) else "no")
+        rows.append((text, "-" if value is None else f"{value:.3f}",
+                     f"{goal[0]} {goal[1]:g}" if goal else "", met))
+    for name, value in fig["cpu_ms_per_step_by_process"].items():
+        rows.append((f"  CPU per step, {name} [ms]", f"{value:.3f}", "", ""))
+    widths = [max(len(r[i]) for r in rows) for i in range(4)]
+    lines = [" | ".join(c.ljust(w) for c, w in zip(r, widths, strict=True)).rstrip()
+             for r in rows]
+    lines.insert(1, "-+-".join("-" * w for w in widths))
+    return "\n".join(lines)
+
+
+def realtime_figures(scenario, seconds: float, executor: str) -> dict:
+    run = scenario.replace(run={"max_time": seconds})
+    return {"graph": graph_run(run, mode="realtime", executor=executor)[0]["timing"],
+            "external": external_realtime(run, executor)}
+
+
+def print_realtime(rt: dict, seconds: float, dt_ms: float) -> None:
+    t = rt["graph"]
+    lat = ", ".join(f"{a} {v['median']:.2f}/{v['p99']:.2f}"
+                    for a, v in t["latency_ms"].items() if v["n"])
+    print(f"real-time graph at {1e3 / dt_ms:g} Hz for {seconds:g} s: period jitter p99 "
+          f"{t['period_jitter_p99_ms']:.3f} ms (the state's publication; the tick itself: "
+          f"lateness p99 {t['tick_lateness_p99_ms']:.3f} ms), state published p99 "
+          f"{t['start_lateness_p99_ms']:.3f} ms after its tick, missed deadlines "
+          f"{sum(t['missed_deadlines'].values())}, command latency median/p99 [ms]: {lat}")
+    ext = rt["external"]
+    a2 = ext["latency_ms"]["axle2"]
+    print(f"real-time graph, axle 2 served by {EXAMPLE.relative_to(ROOT)} for "
+          f"{seconds:g} s: commands received for {a2['n']} of {ext['steps']} steps "
+          f"({100 * a2['n'] / ext['steps']:.0f} %), real-time factor "
+          f"{ext['real_time_factor']:.3f}, command latency median/p99 "
+          f"{a2['median']:.2f}/{a2['p99']:.2f} ms")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--executor", choices=("events", "single"), default="events")
     parser.add_argument("--record", action="store_true", help="also record (mcap_recorder)")
+    parser.add_argument("--runs", type=int, default=1, help="lock-step stops (medians)")
     parser.add_argument("--realtime-s", type=float, default=10.0,
-                        help="simulated seconds in real time")
+                        help="simulated seconds in real time (0: no real-time runs)")
+    parser.add_argument("--json", action="store_true", help="the figures as one JSON object")
     args = parser.parse_args()
+    if args.runs < 1 or args.realtime_s < 0:
+        parser.error("--runs must be at least 1 and --realtime-s not negative")
     from antislip_ros.core.scenario import load_scenario
 
-    median, mean = ping_pong()
-    print(f"rclpy ping-pong round trip (FluidPressure, events executor): median {median:.3f} ms, "
-          f"mean {mean:.3f} ms")
-
     scenario = load_scenario(None)
-    with tempfile.TemporaryDirectory() as rec:
-        report, cpu = graph_run(scenario, executor=args.executor,
-                                record_dir=rec if args.record else None)
-    t = report["timing"]
-    kpi = report["kpi"]
+    fig = lockstep_figures(scenario, args.runs, args.executor, args.record)
+    rt = realtime_figures(scenario, args.realtime_s, args.executor) if args.realtime_s else None
+    if args.json:
+        print(json.dumps({"lockstep": fig, "realtime": rt, "goals": GOALS}, indent=1))
+        return
     dt_ms = 1e3 * scenario.run["dt"]
-    print(f"lock-step graph, default stop ({kpi['stopping_distance_m']:.2f} m, {t['steps']} "
-          f"steps of {dt_ms:g} ms, executor {t['executor']}"
-          f"{', recording' if args.record else ''}): {t['ms_per_step']:.3f} ms per step = "
-          f"{t['ms_per_step'] / mean:.1f} ping-pong round trips, real-time factor "
-          f"{t['real_time_factor']:.2f} (goal >= 10)")
-    if cpu:
-        total = sum(cpu.values())
-        cores = os.cpu_count() or 1
-        print(f"CPU time per lock-step step [us]: total {total:.0f} (= {1e-3 * total / cores:.3f} "
-              f"ms on {cores} cores); " + ", ".join(f"{n} {v:.0f}" for n, v in cpu.items()))
-
-    rt = graph_run(scenario.replace(run={"max_time": args.realtime_s}), mode="realtime",
-                   executor=args.executor)[0]["timing"]
-    lat = ", ".join(f"{a} {v['median']:.2f}/{v['p99']:.2f}"
-                    for a, v in rt["latency_ms"].items() if v["n"])
-    print(f"real-time graph at {1e3 / dt_ms:g} Hz for {args.realtime_s:g} s: period jitter p99 "
-          f"{rt['period_jitter_p99_ms']:.3f} ms (the state's publication; the tick itself: "
-          f"lateness p99 {rt['tick_lateness_p99_ms']:.3f} ms), state published p99 "
-          f"{rt['start_lateness_p99_ms']:.3f} ms after its tick, missed deadlines "
-          f"{sum(rt['missed_deadlines'].values())}, command latency median/p99 [ms]: {lat}")
-
-    ext = external_realtime(scenario.replace(run={"max_time": args.realtime_s}), args.executor)
-    a2 = ext["latency_ms"]["axle2"]
-    print(f"real-time graph, axle 2 served by {EXAMPLE.relative_to(ROOT)} for "
-          f"{args.realtime_s:g} s: commands received for {a2['n']} of {ext['steps']} steps "
-          f"({100 * a2['n'] / ext['steps']:.0f} %), real-time factor "
-          f"{ext['real_time_factor']:.3f}, command latency median/p99 "
-          f"{a2['median']:.2f}/{a2['p99']:.2f} ms")
+    print(f"lock-step graph, default stop ({fig['stopping_distance_m']:.2f} m, {fig['steps']} "
+          f"steps of {dt_ms:g} ms), executor {args.executor}"
+          f"{', recording' if args.record else ''}, {args.runs} run(s), medians; load average "
+          f"{fig['load_average'][0]:.2f} before, {fig['load_average'][1]:.2f} after, "
+          f"{os.cpu_count()} cores")
+    print(goal_table(fig))
+    if rt is not None:
+        print_realtime(rt, args.realtime_s, dt_ms)
 
 
 if __name__ == "__main__":
