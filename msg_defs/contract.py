@@ -320,7 +320,7 @@ BRAKE_DEMAND = Topic(
     "/brake_demand", "sensor_msgs/msg/FluidPressure",
     ("fluid_pressure = demanded cylinder pressure [Pa, gauge]",),
     STEP_QOS, PLANT, (DISTRIBUTOR, RECORDER),
-    "t_k; lock-step: once the step's commands are in; real-time: right after the state; "
+    "t_k, right after the state (the demand does not depend on the commands); "
     "header.frame_id = the run id",
     "The driver's (scenario's) brake demand at t_k, which the distributor valve follows.")
 
@@ -479,10 +479,10 @@ HANDSHAKE = (
     "publishers and command subscriptions matched with every peer it has discovered) and it "
     "holds the tribology grid, the patches and p_h(t_0). When it expects a recorder, it also "
     "waits for /recorder/ready and for the recorder's subscription on each of its step topics.",
-    "Step k, lock-step: the plant, once it holds p_h(t_k), publishes /wheelsets/slip, "
-    "/wheelsets/joint_states (both with p_h(t_k) as effort), /axleN/cylinder_pressure and "
-    "/wheelsets/adhesion_peak stamped t_k (a topic only the recorder reads after the outputs of "
-    "step k-1).",
+    "Step k, lock-step: the plant, once it holds p_h(t_k), publishes /axleN/cylinder_pressure, "
+    "/wheelsets/adhesion_peak, /wheelsets/joint_states and /wheelsets/slip (both with p_h(t_k) "
+    "as effort) stamped t_k, then /brake_demand stamped t_k (a topic only the recorder reads "
+    "after the outputs of step k-1).",
     "Each axle controller, once it holds its inputs stamped t_k (/wheelsets/slip, or "
     "/wheelsets/joint_states when it estimates the reference speed itself; its "
     "/axleN/cylinder_pressure; /wheelsets/adhesion_peak for the adaptive_oracle strategy), "
@@ -490,15 +490,15 @@ HANDSHAKE = (
     "/axleN/cylinder_pressure_command. It subscribes to its inputs transient_local with depth 1, "
     "so that it gets the current state even when it matches the plant after it was sent.",
     "The plant, once it holds a valid command stamped t_k from every axle not in fail-safe, "
-    "publishes /brake_demand stamped t_k and advances to t_{k+1}; /clock and "
+    "advances to t_{k+1}; /clock and "
     "/plant/diagnostics stamped t_k follow while it waits for the "
     "commands of step k+1 (at the end, before /run/end). An axle whose command has not come "
     "within the wall-time timeout brakes at p_h (fail-safe) until a valid command from its "
     "controller arrives again.",
     "The distributor valve, on /brake_demand stamped t_k, publishes p_h(t_{k+1}) stamped t_{k+1} "
-    "(while the plant advances).",
+    "(while the controllers answer and the plant advances).",
     "Real-time: the plant steps on a wall-clock timer at the control period, takes the latest "
-    "p_h it holds, publishes /brake_demand right after the state, applies the latest valid "
+    "p_h it holds, applies the latest valid "
     "command of each axle (zero-order hold) and measures each command's age; an axle silent for "
     "longer than the timeout goes fail-safe the same way.",
     "At standstill or max time the plant publishes /run/end with the run id and exits; "

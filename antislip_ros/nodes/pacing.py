@@ -1,9 +1,8 @@
 """When the plant's steps happen: one pacing class per ``timing_mode`` (contract.TIMING_MODES).
 
 ``Lockstep`` waits for p_h(t_k) and for every expected command, within ``command_timeout`` of wall
-time, so the run is deterministic. ``Realtime`` starts step k on the wall-clock tick ``k * dt``,
-sends the brake demand with the state (the distributor has the period for p_h(t_{k+1})) and takes
-what has come by the next tick. Both spin the node's executor while they wait.
+time, so the run is deterministic. ``Realtime`` starts step k on the wall-clock tick ``k * dt``
+and takes what has come by the next tick. Both spin the node's executor while they wait.
 """
 from __future__ import annotations
 
@@ -18,7 +17,6 @@ class Lockstep:
     """Deterministic pacing: a step waits for its inputs."""
 
     name = "lockstep"
-    demand_with_state = False
     zero_order_hold = False
 
     def __init__(self, spin, dt: float, steps: int, command_timeout: float):
@@ -68,7 +66,6 @@ class Realtime(Lockstep):
     """Wall-clock pacing at the control period, with the period jitter and tick lateness."""
 
     name = "realtime"
-    demand_with_state = True
     zero_order_hold = True
 
     def __init__(self, spin, dt: float, steps: int, command_timeout: float):

@@ -50,8 +50,9 @@ from .sources import InputWait, Sources
 
 INPUTS_NODE = contract.PLANT + "_inputs"
 """The node of the plant's input subscriptions, which no executor spins."""
-SERVE_PERIOD_S = 0.005
-"""Wall time between two turns of the plant node's own executor while it waits for inputs."""
+SERVE_PERIOD_S = 0.02
+"""Wall time between two turns of the plant node's own executor while inputs come (its timers,
+the track, parameter services); a turn costs about as much as a lock-step step's inputs."""
 
 
 class Plant(GraphNode):
@@ -150,6 +151,7 @@ class Plant(GraphNode):
             self.executor.spin_once(timeout_sec=0.0)
 
     def destroy_node(self) -> None:
+        self.input_wait.close()
         self.inputs.destroy_node()
         super().destroy_node()
 
@@ -261,8 +263,8 @@ class Plant(GraphNode):
         self.gate.state_sent(k, wall)
         self.pacing.state_sent(k, wall)
         self.topics.send_state(t_ns, obs, p_h[0], self.with_peak)
-        if self.pacing.demand_with_state:  # the distributor has the period for p_h(t_{k+1})
-            self.topics.send_demand(t_ns, demand)
+        # the demand does not wait for the commands: p_h(t_{k+1}) comes while they are computed
+        self.topics.send_demand(t_ns, demand)
 
     def send_late(self, k: int, obs) -> None:
         self.topics.send_late(k * self.dt_ns, obs)
@@ -274,8 +276,7 @@ class Plant(GraphNode):
         return command[None, :]
 
     def send_demand(self, k: int, demand: float) -> None:
-        if not self.pacing.demand_with_state:  # p_h(t_{k+1}) comes while the coach advances
-            self.topics.send_demand(k * self.dt_ns, demand)
+        """Sent with the state (:meth:`send_state`)."""
 
     def outputs(self, k: int, obs, command: np.ndarray, p_h: np.ndarray) -> None:
         self.topics.send_outputs(k, k * self.dt_ns, obs, command[0], p_h[0],

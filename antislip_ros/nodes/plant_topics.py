@@ -1,9 +1,9 @@
 """What the plant publishes each step, from prebuilt CDR templates (:class:`.common.StepOutput`).
 
-The state (/wheelsets/slip, /wheelsets/joint_states with p_h(t_k) as effort, the cylinder
-pressures and the adhesion peak) goes out first; /clock and /plant/diagnostics of step k follow
-while the controllers answer step k+1. A topic only the recorder reads is sent after the topics a
-controller waits for.
+The state (the cylinder pressures, the adhesion peak, /wheelsets/joint_states and
+/wheelsets/slip with p_h(t_k) as effort) goes out first, then the brake demand; /clock and
+/plant/diagnostics of step k follow while the controllers answer step k+1. A topic only the
+recorder reads is sent after the topics a controller waits for.
 """
 from __future__ import annotations
 
@@ -59,30 +59,32 @@ class PlantTopics:
         return out.pub.get_subscription_count() > self.recorder_readers.get(out.name, 0)
 
     def send_state(self, t_ns: int, obs, p_h: float, with_peak: bool) -> None:
-        """/wheelsets/slip, the cylinder pressures, and /wheelsets/joint_states and the adhesion
-        peak (``with_peak``) where a controller may wait for them; the others go out with
+        """The cylinder pressures, the adhesion peak (``with_peak``), /wheelsets/joint_states
+        where a controller may wait for it, and /wheelsets/slip last: each controller's last input
+        is one of the topics it shares with the others, so that none of them computes (and takes
+        a core from the plant) before the plant has sent the whole state. The others go out with
         :meth:`send_late`."""
-        for out, fields, values in ((self.slip, ("position", "velocity", "effort"),
-                                     (obs.creepage[0], obs.ang_acc[0], p_h)),
-                                    (self.joint, ("velocity", "effort"), (obs.omega[0], p_h))):
-            out.set_stamp(t_ns)
-            for field, value in zip(fields, values, strict=True):
-                out.view(field)[:] = value
-        self.slip.send()
         for i, out in enumerate(self.cylinders):
             out.set_stamp(t_ns)
             out.view("fluid_pressure")[0] = obs.p_cyl[0, i]
             out.send()
         self._late = []
-        if self.read_by_others(self.joint):
-            self.joint.send()
-        else:
-            self._late.append(self.joint)
         if with_peak:
             self._set_peak(t_ns, obs)
             self.peak.send()
         else:
             self._late.append(self.peak)
+        for out, fields, values in ((self.joint, ("velocity", "effort"), (obs.omega[0], p_h)),
+                                    (self.slip, ("position", "velocity", "effort"),
+                                     (obs.creepage[0], obs.ang_acc[0], p_h))):
+            out.set_stamp(t_ns)
+            for field, value in zip(fields, values, strict=True):
+                out.view(field)[:] = value
+        if self.read_by_others(self.joint):
+            self.joint.send()
+        else:
+            self._late.append(self.joint)
+        self.slip.send()
 
     def send_late(self, t_ns: int, obs) -> None:
         """What :meth:`send_state` held back; ``obs`` now holds the adhesion peak."""

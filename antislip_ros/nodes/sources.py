@@ -101,35 +101,45 @@ class InputWait:
     """The plant's input subscriptions, read without an executor: :meth:`spin_once` waits until
     one has data, then hands every message with its ``MessageInfo`` to its callback. rclpy's
     events executor does not deliver ``MessageInfo``; its SingleThreadedExecutor rebuilds its
-    wait set and a task per message, which doubles the cost of a lock-step step."""
+    wait set and a task per message, which doubles the cost of a lock-step step. The wait set is
+    built once, on the first wait, and holds the subscriptions until :meth:`close`."""
 
     def __init__(self, context, subscriptions):
         self.context = context
         self.subscriptions = list(subscriptions)
+        self.handles = ExitStack()
+        self.wait_set = None
+
+    def _open(self):
+        for sub in self.subscriptions:
+            self.handles.enter_context(sub.handle)
+        self.handles.enter_context(self.context.handle)
+        self.wait_set = _rclpy.WaitSet(len(self.subscriptions), 0, 0, 0, 0, 0,
+                                       self.context.handle)
+        return self.wait_set
+
+    def close(self) -> None:
+        """Let the subscriptions go (before their node is destroyed)."""
+        self.wait_set = None
+        self.handles.close()
 
     def spin_once(self, timeout: float) -> int:
         """Wait up to ``timeout`` s (at most :data:`WAIT_S`, so that a signal's shutdown is
         seen); the number of messages handled."""
         if not self.context.ok():
             raise ExternalShutdownException()
-        with ExitStack() as stack:
-            for sub in self.subscriptions:
-                stack.enter_context(sub.handle)
-            stack.enter_context(self.context.handle)
-            wait_set = _rclpy.WaitSet(len(self.subscriptions), 0, 0, 0, 0, 0,
-                                      self.context.handle)
-            wait_set.clear_entities()
-            for sub in self.subscriptions:
-                wait_set.add_subscription(sub.handle)
-            wait_set.wait(max(0, int(min(timeout, WAIT_S) * 1e9)))
-            ready = wait_set.get_ready_entities("subscription")
+        wait_set = self.wait_set or self._open()
+        wait_set.clear_entities()
+        for sub in self.subscriptions:
+            wait_set.add_subscription(sub.handle)
+        wait_set.wait(max(0, int(min(timeout, WAIT_S) * 1e9)))
+        ready = wait_set.get_ready_entities("subscription")
         handled = 0
         for sub in self.subscriptions:
             if sub.handle.pointer in ready:
-                with sub.handle:
-                    while (taken := sub.handle.take_message(sub.msg_type, sub.raw)) is not None:
-                        sub.callback(*taken)
-                        handled += 1
+                while (taken := sub.handle.take_message(sub.msg_type, sub.raw)) is not None:
+                    sub.callback(*taken)
+                    handled += 1
         return handled
 
 
