@@ -61,6 +61,33 @@ def test_read_vector_equals_rclpy(n_names):
             np.testing.assert_array_equal(getattr(got, field), want)
 
 
+def test_vector_reader_equals_read_vector_when_the_layout_changes():
+    """A stream of states, of runs and names that change (some of equal size), big-endian too:
+    the reader that keeps the last layout reads each as read_vector does, and refuses the same
+    bad bytes."""
+    reader = cdr.VectorReader()
+    axles = list(contract.AXLE_NAMES)
+    layouts = [(axles, "run-a"), (axles, "run-a"), (axles, "run-b"), (axles[::-1], "run-b"),
+               (["wx1", "wx2", "wx3", "wx4"], "run-b"), (axles[:3], "run-b"), (axles, "run-a")]
+    for names, frame in layouts:
+        for size in (len(names), 0):
+            for _ in range(2):
+                msg = _joint_state(names, int(RNG.integers(0, 10**12)),
+                                   *(RNG.normal(size=size) for _ in range(3)))
+                msg.header.frame_id = frame
+                data = serialize_message(msg)
+                got, want = reader(data), cdr.read_vector(data)
+                assert (got.stamp_ns, got.name, got.frame_id) == (want.stamp_ns, want.name,
+                                                                   want.frame_id)
+                for field in ("position", "velocity", "effort"):
+                    np.testing.assert_array_equal(getattr(got, field), getattr(want, field))
+    good = serialize_message(_joint_state(axles, 5, [1.0] * 4, [2.0] * 4, []))
+    reader(good)
+    for bad in (good[:-9], good[:-8] + b"\xff" * 8):
+        with pytest.raises(ValueError):
+            reader(bad)
+
+
 def test_malformed_bytes_raise_value_error():
     good = serialize_message(_joint_state(contract.AXLE_NAMES, 5, [1.0] * 4, [2.0] * 4, []))
     for bad in (good[:20], good[:-9], b"\x00\x01\x00\x00" + b"\xff" * 40):

@@ -54,6 +54,9 @@ class AxleControllerNode(GraphNode):
         self.inputs.append(contract.CYLINDER)
         if self.needs_peak:
             self.inputs.append(contract.ADHESION_PEAK)
+        self.readers = {t.name: cdr.VectorReader() for t in self.inputs
+                        if t is not contract.CYLINDER}
+        """The reader of each named-vector input, which keeps its layout."""
         self.current_ns = -1
         self.answered_ns = -1
         self.held: dict[str, object] = {}
@@ -77,7 +80,7 @@ class AxleControllerNode(GraphNode):
     def _on_input(self, key: str, data: bytes) -> None:
         try:
             msg = (_Pressure(*cdr.read_pressure(data)) if key == contract.CYLINDER.name
-                   else cdr.read_vector(data))
+                   else self.readers[key](data))
         except ValueError as exc:
             self.ignored += 1
             self._bad_input(f"{key}: {exc}")

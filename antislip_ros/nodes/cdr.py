@@ -3,7 +3,8 @@
 rclpy turns every received message into Python objects and every published one back; for the few
 stamped messages a node handles each control step that costs more than the node's own work.
 :func:`read_pressure` and :func:`read_vector` read a sensor_msgs/FluidPressure and a
-sensor_msgs/JointState from the bytes of a raw subscription; :class:`Template` holds a message
+sensor_msgs/JointState from the bytes of a raw subscription (:class:`VectorReader` the latter once
+per layout); :class:`Template` holds a message
 serialized once by rclpy and overwrites its stamp and numbers in place, for ``publish(bytes)``.
 Classic CDR (XCDR1) of either byte order is read directly, any other encapsulation through rclpy's
 deserializer. Alignment is counted from the end of the 4-byte encapsulation header.
@@ -121,6 +122,44 @@ def read_vector(data) -> Vector:
                                      for offset, n in fields.values()), frame_id)
     except (struct.error, UnicodeDecodeError, RuntimeError) as exc:
         raise ValueError(f"not a serialized JointState: {exc}") from None
+
+
+class VectorReader:
+    """:func:`read_vector` for a stream of one topic's messages: one whose bytes besides the stamp
+    and the numbers (encapsulation, frame_id, names, sizes) equal the previous message's is read
+    with the previous layout, without parsing its strings again."""
+
+    def __init__(self):
+        self.size = -1
+        self.skeleton: list[tuple[int, int, bytes]] = []
+        self.fields: tuple[tuple[int, int], ...] = ()
+        self.names: tuple[str, ...] = ()
+        self.frame_id = ""
+        self.order = "<"
+
+    def __call__(self, data) -> Vector:
+        if len(data) == self.size and all(data[a:b] == ref for a, b, ref in self.skeleton):
+            sec, nanosec = struct.unpack_from(self.order + "iI", data, 4)
+            dtype = np.dtype(self.order + "f8")
+            return Vector(sec * NS_PER_S + nanosec, self.names,
+                          *(np.frombuffer(data, dtype, n, offset) for offset, n in self.fields),
+                          self.frame_id)
+        vector = read_vector(data)
+        order = _order(data)
+        if order is not None:
+            self._learn(data, order)
+        return vector
+
+    def _learn(self, data, order: str) -> None:
+        _, self.names, fields, end, self.frame_id = _vector_layout(data, order)
+        self.fields = tuple(fields.values())
+        cuts = [(0, 4), (12, self.fields[0][0])]
+        for (offset, n), (following, _) in zip(self.fields, [*self.fields[1:], (end, 0)],
+                                                strict=True):
+            cuts.append((offset + 8 * n, following))
+        cuts.append((end, len(data)))
+        self.skeleton = [(a, b, bytes(data[a:b])) for a, b in cuts if b > a]
+        self.order, self.size = order, len(data)
 
 
 class Template:
