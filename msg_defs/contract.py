@@ -498,9 +498,9 @@ HANDSHAKE = (
     "The distributor valve, on /brake_demand stamped t_k, publishes p_h(t_{k+1}) stamped t_{k+1} "
     "(while the controllers answer and the plant advances).",
     "Real-time: the plant steps on a wall-clock timer at the control period, takes the latest "
-    "p_h it holds, applies the latest valid "
-    "command of each axle (zero-order hold) and measures each command's age; an axle silent for "
-    "longer than the timeout goes fail-safe the same way.",
+    "p_h it holds, publishes the state and /brake_demand as in lock-step, applies the latest "
+    "valid command of each axle (zero-order hold) and measures each command's age; an axle "
+    "silent for longer than the timeout goes fail-safe the same way.",
     "At standstill or max time the plant publishes /run/end with the run id and exits; "
     "the other nodes of the run exit on it.",
     "Run identity and source binding: every node gets the run id (parameter run_id). The plant "
