@@ -50,9 +50,10 @@ from .sources import InputWait, Sources
 
 INPUTS_NODE = contract.PLANT + "_inputs"
 """The node of the plant's input subscriptions, which no executor spins."""
-SERVE_PERIOD_S = 0.02
+SERVE_PERIOD_S = 0.1
 """Wall time between two turns of the plant node's own executor while inputs come (its timers,
-the track, parameter services); a turn costs about as much as a lock-step step's inputs."""
+the track, parameter services): a turn of rclpy's events executor costs more wall time than
+the inputs of a lock-step step."""
 
 
 class Plant(GraphNode):
