@@ -18,3 +18,18 @@ def ros_env() -> dict:
             yield env
     except NoFreeDomain as exc:
         pytest.fail(str(exc), pytrace=False)
+
+
+@pytest.fixture(scope="session", autouse=True)
+def compiled_kernels() -> None:
+    """The core's kernels compiled into their on-disk cache once, before any test starts a
+    process (a node, a Dask worker) that would otherwise compile them itself."""
+    from antislip_ros.core.scenario import load_scenario
+    from antislip_ros.core.simulate import simulate
+    from antislip_ros.core.strategies import STRATEGIES
+
+    short = load_scenario("random_contamination").replace(run={"max_time": 0.1})
+    for strategy in STRATEGIES:
+        for measurement in ("true", "estimated"):
+            simulate(short.replace(control={"strategy": strategy, "q": {},
+                                            "measurement": measurement}), record=True)
