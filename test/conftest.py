@@ -28,7 +28,7 @@ def compiled_kernels() -> None:
     from antislip_ros.core.simulate import simulate
     from antislip_ros.core.strategies import STRATEGIES
 
-    short = load_scenario("random_contamination").replace(run={"max_time": 0.1})
+    short = load_scenario("random_contamination").replace(run={"max_time": 1.0})
     for strategy in STRATEGIES:
         for measurement in ("true", "estimated"):
             simulate(short.replace(control={"strategy": strategy, "q": {},
