@@ -96,9 +96,10 @@ class DistributorValve:
 
     def step(self, demand, dt):
         """Advance ``dt`` toward ``demand`` [Pa] (clipped to 0..p_max); returns the new ``p_h``."""
-        target = np.clip(demand, 0.0, self.p_max)
+        target = np.minimum(np.maximum(demand, 0.0), self.p_max)
         gap = target - self.p_h
-        self.p_h = self.p_h + np.clip(gap, -self.release_rate * dt, self.fill_rate * dt)
+        self.p_h = self.p_h + np.minimum(np.maximum(gap, -self.release_rate * dt),
+                                         self.fill_rate * dt)
         return self.p_h
 
 

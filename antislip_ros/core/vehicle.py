@@ -128,6 +128,14 @@ BRAKE_SPECS = {
 }
 
 
+def _contiguous(values, shape):
+    """``values`` as a C-contiguous float array of ``shape`` (itself when it is one already)."""
+    if (isinstance(values, np.ndarray) and values.shape == shape and values.dtype == np.float64
+            and values.flags.c_contiguous):
+        return values
+    return np.ascontiguousarray(np.broadcast_to(np.asarray(values, float), shape))
+
+
 @dataclass
 class Observation:
     """The coach's state at a control instant (arrays over runs, axles last)."""
@@ -199,6 +207,8 @@ class Coach:
         self._kernel_field = self._field(grid)
         self._kernel_load_field = self._field(self.load_field)
         self._kernel_cleaning = self._cleaning()
+        self._no_coupler = np.zeros(self.substeps)
+        self._lag_dt = self._lag_share = None
 
     def _start_state(self, n_runs, v0):
         """All bodies and wheels moving at ``v0`` [m/s] at ``x = 0``, springs relaxed."""
@@ -290,13 +300,20 @@ class Coach:
     def _coupler_forces(self):
         """The coupler force [N] at the start of each substep of the coming period."""
         t_coupler, f_coupler = self.coupler
-        forces = np.zeros(self.substeps)
-        if t_coupler.size:
-            t = self.t
-            for i in range(self.substeps):
-                forces[i] = np.interp(t, t_coupler, f_coupler)
-                t += self.h
+        if not t_coupler.size:
+            return self._no_coupler
+        forces = np.empty(self.substeps)
+        t = self.t
+        for i in range(self.substeps):
+            forces[i] = np.interp(t, t_coupler, f_coupler)
+            t += self.h
         return forces
+
+    def _lag(self, dt):
+        """The cylinders' first-order lag share over a substep of the period ``dt``."""
+        if dt != self._lag_dt:
+            self._lag_dt, self._lag_share = dt, self.cylinders.lag(dt / self.substeps)
+        return self._lag_share
 
     def advance(self, command, p_h, dt):
         """Advance one control period ``dt`` with cylinder ``command`` (runs, 4) and ``p_h``
@@ -305,13 +322,11 @@ class Coach:
         Runs that have come to a standstill stay frozen at their stopping state.
         """
         self.h = dt / self.substeps
-        command = np.ascontiguousarray(np.broadcast_to(np.asarray(command, float),
-                                                       self.omega.shape))
-        p_h = np.ascontiguousarray(np.broadcast_to(np.asarray(p_h, float), self.x_body.shape))
         self.t = kernel.advance_period(
             self._kernel_state, self._kernel_constants, self.axle_offset, self._kernel_field,
-            self._kernel_load_field, self._kernel_cleaning, self._coupler_forces(), command, p_h,
-            self.t, float(dt), self.substeps, self.cylinders.lag(self.h))
+            self._kernel_load_field, self._kernel_cleaning, self._coupler_forces(),
+            _contiguous(command, self.omega.shape), _contiguous(p_h, self.x_body.shape), self.t,
+            float(dt), self.substeps, self._lag(dt))
 
     def observe(self, with_peak: bool = True) -> Observation:
         """The state at this instant; ``with_peak`` adds the local adhesion peak (costly)."""
