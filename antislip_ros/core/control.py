@@ -23,6 +23,7 @@ from collections.abc import Mapping
 
 import numpy as np
 
+from .kernel import jit
 from .params import BAR, Spec, check
 from .strategies import (
     DEFAULT_STRATEGY,
@@ -30,9 +31,10 @@ from .strategies import (
     P_FULL,
     REGISTRY,
     STRATEGIES,
-    Period,
     Strategy,
     default_q,
+    maximum,
+    minimum,
     q_specs,
     strategy,
     validate_q,
@@ -56,6 +58,29 @@ REDUCTION_TOLERANCE = 0.01 * BAR
 pressure venting, for the watchdog."""
 
 
+@jit
+def _observe(nu, eps, p_cyl, mu, mu_peak, nu_peak, moment_per_pa, return_pressure, inertia,
+             wheel_radius, axle_load, alpha, decay):
+    """One element of :class:`AdhesionObserver` that learns this period: ``(mu, mu_peak,
+    nu_peak)`` after it."""
+    moment = moment_per_pa * maximum(p_cyl - return_pressure, 0.0)
+    raw = (moment + inertia * eps) / (wheel_radius * axle_load)
+    mu = raw if np.isnan(mu) else mu + alpha * (raw - mu)
+    decayed = mu_peak if nu < nu_peak else mu_peak * decay
+    if mu >= decayed:
+        return mu, mu, minimum(nu, 0.0)
+    return mu, decayed, nu_peak
+
+
+@jit
+def _observe_all(nu, eps, p_cyl, update, mu, mu_peak, nu_peak, params):
+    """:func:`_observe` on the ``update`` elements of flat arrays; the state in place."""
+    for i in range(nu.size):
+        if update[i]:
+            mu[i], mu_peak[i], nu_peak[i] = _observe(nu[i], eps[i], p_cyl[i], mu[i], mu_peak[i],
+                                                     nu_peak[i], *params)
+
+
 class AdhesionObserver:
     """The classic on-line adhesion observer of a wheelset, from what the device measures.
 
@@ -71,8 +96,10 @@ class AdhesionObserver:
 
     def __init__(self, q: Mapping, dt: float, shape):
         self.q = q
-        self._alpha = dt / (q["mu_filter_time"] + dt)
-        self._decay = float(np.exp(-dt / q["peak_memory"]))
+        self.params = (q["brake_moment_per_pa"], q["return_pressure"], q["inertia"],
+                       q["wheel_radius"], q["axle_load"], dt / (q["mu_filter_time"] + dt),
+                       float(np.exp(-dt / q["peak_memory"])))
+        """What :func:`_observe` reads of ``q``; the filter factor and the decay per period."""
         self.shape = shape
         self.reset()
 
@@ -81,19 +108,71 @@ class AdhesionObserver:
         """Filtered adhesion estimate [1]; NaN before the first sample."""
         self.mu_peak = np.zeros(self.shape)
         self.nu_peak = np.zeros(self.shape)
+        self.state = (self.mu.reshape(-1), self.mu_peak.reshape(-1), self.nu_peak.reshape(-1))
+        """Flat views of ``mu``, ``mu_peak``, ``nu_peak``, which the kernels update in place."""
 
     def step(self, nu, eps, p_cyl, update):
         """``(nu_peak, mu_peak)`` estimated after this period; only ``update`` elements learn."""
-        q = self.q
-        moment = q["brake_moment_per_pa"] * np.maximum(p_cyl - q["return_pressure"], 0.0)
-        raw = (moment + q["inertia"] * eps) / (q["wheel_radius"] * q["axle_load"])
-        mu = np.where(np.isnan(self.mu), raw, self.mu + self._alpha * (raw - self.mu))
-        self.mu = np.where(update, mu, self.mu)
-        decayed = np.where(nu < self.nu_peak, self.mu_peak, self.mu_peak * self._decay)
-        new_peak = update & (self.mu >= decayed)
-        self.mu_peak = np.where(update, np.where(new_peak, self.mu, decayed), self.mu_peak)
-        self.nu_peak = np.where(new_peak, np.minimum(nu, 0.0), self.nu_peak)
-        return self.nu_peak, self.mu_peak
+        nu, eps, p_cyl = (_flat(x, float, self.shape) for x in (nu, eps, p_cyl))
+        _observe_all(nu, eps, p_cyl, _flat(update, bool, self.shape), *self.state, self.params)
+        return self.nu_peak.copy(), self.mu_peak.copy()
+
+
+def _flat(x, dtype, shape):
+    """``x`` broadcast to ``shape``, as a flat contiguous array of ``dtype``."""
+    x = np.asarray(x, dtype=dtype)
+    if x.shape != shape or not x.flags.c_contiguous:
+        x = np.ascontiguousarray(np.broadcast_to(x, shape))
+    return x.reshape(-1)
+
+
+@jit
+def _prepare(nu, eps, p_h, per_run, p_cyl, nu_peak, mu_peak, needs_peak, observes, locked_out,
+             observed, observer, valid, active, nu_ok, eps_ok, p_ok, fail_safe, nu_pk, mu_pk):
+    """Validity, quiet stand-ins for invalid elements, and the observer's step where it learns
+    (``observed`` its state, ``observer`` its params), into the arrays from ``valid`` on; flat
+    arrays, ``p_h`` one per ``per_run`` elements."""
+    mu, mu_est, nu_est = observed
+    for i in range(nu.size):
+        p = p_h[i // per_run]
+        ok = np.isfinite(nu[i]) and np.isfinite(eps[i]) and np.isfinite(p) and p >= 0.0
+        if observes:
+            ok = ok and np.isfinite(p_cyl[i])
+        if needs_peak:
+            ok = ok and np.isfinite(nu_peak[i]) and np.isfinite(mu_peak[i])
+        valid[i] = ok
+        active[i] = ok and not locked_out[i]
+        nu_ok[i] = nu[i] if ok else 0.0
+        eps_ok[i] = eps[i] if ok else 0.0
+        p_ok[i] = p if ok else 0.0
+        fail_safe[i] = maximum(p, 0.0) if np.isfinite(p) else P_FULL
+        if observes:
+            if active[i]:
+                mu[i], mu_est[i], nu_est[i] = _observe(nu_ok[i], eps_ok[i], p_cyl[i], mu[i],
+                                                       mu_est[i], nu_est[i], *observer)
+            nu_pk[i] = nu_est[i] if ok else -1.0
+            mu_pk[i] = mu_est[i] if ok else 0.0
+        else:
+            nu_pk[i] = nu_peak[i] if ok else -1.0
+            mu_pk[i] = mu_peak[i] if ok else 0.0
+
+
+@jit
+def _supervise(command, valid, active, fail_safe, p_ok, p_cyl, venting_steps, locked_out,
+               invalid_inputs, lockout_steps):
+    """Fail-safe for invalid elements, the watchdog and the lock-out (state in place); the
+    command [Pa] of every element."""
+    out = np.empty(command.size)
+    for i in range(command.size):
+        c = command[i] if valid[i] else fail_safe[i]
+        reducing = active[i] and c < p_ok[i] - REDUCTION_TOLERANCE
+        venting = reducing and (c < p_cyl[i] - REDUCTION_TOLERANCE or c < REDUCTION_TOLERANCE)
+        venting_steps[i] = venting_steps[i] + 1 if venting else 0
+        locked_out[i] = locked_out[i] or venting_steps[i] > lockout_steps
+        if not valid[i]:
+            invalid_inputs[i] += 1
+        out[i] = fail_safe[i] if locked_out[i] else c
+    return out
 
 
 class AxleController:
@@ -104,7 +183,8 @@ class AxleController:
     at standstill or for a new run). Without a cylinder-pressure measurement the device takes
     its cylinder to be at its previous command. A non-finite input or a negative ``p_h`` is no
     valid measurement: that element commands ``p_h`` (or ``P_FULL`` when ``p_h`` itself is not
-    finite), keeps its state and counts it in ``invalid_inputs``.
+    finite), keeps its state and counts it in ``invalid_inputs``. The state arrays are updated
+    in place.
     """
 
     def __init__(self, strategy: str, q: Mapping | None = None, dt: float = 0.01, shape=(1,),
@@ -112,6 +192,8 @@ class AxleController:
         self.q = validate_q(strategy, q)
         self.strategy = strategy
         self.record: Strategy = REGISTRY[strategy]
+        self.params = self.record.params(self.q)
+        """What the record's law reads of ``q``."""
         self.dt = check("control.dt", dt, CONTROLLER_SPECS["dt"])
         self.safety_timer_s = check("control.safety_timer_s", safety_timer_s,
                                     CONTROLLER_SPECS["safety_timer_s"])
@@ -119,6 +201,12 @@ class AxleController:
         self._lockout_steps = int(round(self.safety_timer_s / self.dt))
         self.observer = (AdhesionObserver(self.q, self.dt, self.shape)
                          if self.record.observes else None)
+        n = int(np.prod(self.shape))
+        self._quiet = np.zeros(n)
+        """Stand-in for inputs the strategy does not read (peak, observer state)."""
+        self._work = (*np.zeros((2, n), dtype=bool), *np.zeros((6, n)))
+        """One period's ``valid``, ``active`` and the law's inputs (see :func:`_prepare`)."""
+        self._needs_peak, self._observes = self.record.needs_peak, self.record.observes
         self.reset()
 
     def reset(self) -> None:
@@ -131,6 +219,8 @@ class AxleController:
         self.invalid_inputs = np.zeros(self.shape, dtype=np.int64)
         self.last_command = np.full(self.shape, np.inf)
         """The previous command [Pa]: the cylinder pressure taken when none is measured."""
+        self._state = tuple(a.reshape(-1) for a in (self.reduction, self.venting_steps,
+                                                    self.locked_out, self.invalid_inputs))
         if self.observer is not None:
             self.observer.reset()
 
@@ -141,10 +231,17 @@ class AxleController:
 
     def _input(self, name, x):
         try:
-            return np.ascontiguousarray(np.broadcast_to(np.asarray(x, dtype=float), self.shape))
+            return _flat(x, float, self.shape)
         except ValueError:
             raise ValueError(f"{name}: shape {np.shape(x)} does not fit the controller's "
                              f"{self.shape}") from None
+
+    def _distributor(self, p_h):
+        """``p_h`` flat and how many elements share each value (one distributor per run)."""
+        p_h = np.asarray(p_h, dtype=float)
+        if len(self.shape) > 1 and p_h.ndim and p_h.shape == self.shape[:-1]:
+            return np.ascontiguousarray(p_h).reshape(-1), self.shape[-1]
+        return self._input("p_h", p_h), 1
 
     def step(self, creepage, ang_acc, p_h, nu_peak=None, mu_peak=None,
              p_cyl=None) -> np.ndarray:
@@ -152,52 +249,29 @@ class AxleController:
         (one distributor per run). ``p_cyl`` is the measured cylinder pressure [Pa] at this
         instant. A strategy that ``needs_peak`` needs ``nu_peak`` and ``mu_peak``, one that
         ``observes`` needs ``p_cyl``; the others ignore the peak."""
-        p_h = np.asarray(p_h, dtype=float)
-        if len(self.shape) > 1 and p_h.ndim and p_h.shape == self.shape[:-1]:
-            p_h = p_h[..., None]
-        p_h = self._input("p_h", p_h)
+        p_h, per_run = self._distributor(p_h)
         nu, eps = self._input("creepage", creepage), self._input("ang_acc", ang_acc)
-        valid = np.isfinite(nu) & np.isfinite(eps) & np.isfinite(p_h) & (p_h >= 0.0)
         if p_cyl is None:
-            if self.record.observes:
+            if self._observes:
                 raise ValueError(f"the {self.strategy} strategy needs p_cyl")
             p_cyl = self.last_command
         p_cyl = self._input("p_cyl", p_cyl)
-        if self.record.observes:
-            valid &= np.isfinite(p_cyl)
-        peak = {}
-        if self.record.needs_peak:
+        peak = (self._quiet, self._quiet)
+        if self._needs_peak:
             if nu_peak is None or mu_peak is None:
                 raise ValueError(f"the {self.strategy} strategy needs nu_peak and mu_peak")
-            nu_peak, mu_peak = self._input("nu_peak", nu_peak), self._input("mu_peak", mu_peak)
-            valid &= np.isfinite(nu_peak) & np.isfinite(mu_peak)
-        nu, eps = np.where(valid, nu, 0.0), np.where(valid, eps, 0.0)
-        if self.observer is not None:
-            nu_peak, mu_peak = self.observer.step(nu, eps, np.where(valid, p_cyl, 0.0),
-                                                  valid & ~self.locked_out)
-        if nu_peak is not None:
-            peak = {"nu_peak": np.where(valid, nu_peak, -1.0),
-                    "mu_peak": np.where(valid, mu_peak, 0.0)}
-        fail_safe = np.where(np.isfinite(p_h), np.maximum(p_h, 0.0), P_FULL)
-        p_ok = np.where(valid, p_h, 0.0)
-        command = np.where(valid, self._command(Period(nu, eps, p_ok, self.reduction, self.dt,
-                                                       **peak), valid), fail_safe)
-
-        reducing = valid & ~self.locked_out & (command < p_ok - REDUCTION_TOLERANCE)
-        venting = reducing & ((command < p_cyl - REDUCTION_TOLERANCE)
-                              | (command < REDUCTION_TOLERANCE))
-        self.venting_steps = np.where(venting, self.venting_steps + 1, 0)
-        self.locked_out = self.locked_out | (self.venting_steps > self._lockout_steps)
-        self.invalid_inputs = self.invalid_inputs + ~valid
-        command = np.where(self.locked_out, fail_safe, command)
-        self.last_command = command
-        return command
-
-    def _command(self, x: Period, valid):
-        """The record's command; a stateful one first steps the held reduction of every valid
-        element that is not locked out."""
-        if self.record.stateful:
-            active = valid & ~self.locked_out
-            self.reduction = np.where(active, self.record.step(x, self.q), self.reduction)
-            x = x._replace(held=self.reduction)
-        return self.record.command(x, self.q)
+            peak = (self._input("nu_peak", nu_peak), self._input("mu_peak", mu_peak))
+        observer = self.observer
+        observed, observer_params = ((observer.state, observer.params) if observer is not None
+                                     else ((self._quiet,) * 3, (0.0,) * 7))
+        reduction, venting_steps, locked_out, invalid_inputs = self._state
+        work = self._work
+        _prepare(nu, eps, p_h, per_run, p_cyl, *peak, self._needs_peak, self._observes,
+                 locked_out, observed, observer_params, *work)
+        valid, active, nu, eps, p_ok, fail_safe, nu_peak, mu_peak = work
+        command = self.record.law(nu, eps, p_ok, reduction, active, nu_peak, mu_peak, self.dt,
+                                  self.params)
+        command = _supervise(command, valid, active, fail_safe, p_ok, p_cyl, venting_steps,
+                             locked_out, invalid_inputs, self._lockout_steps)
+        self.last_command = command.reshape(self.shape)
+        return self.last_command

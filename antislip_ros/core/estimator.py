@@ -18,7 +18,9 @@ from __future__ import annotations
 import numpy as np
 
 from .control import CONTROLLER_SPECS, q_specs
+from .kernel import jit
 from .params import Spec, check
+from .strategies import maximum, minimum
 
 MAX_FALL_RATIO = 2.0
 """Largest ratio of reference to fastest wheel speed by which a wheel's fall is scaled up to the
@@ -71,6 +73,72 @@ ESTIMATOR_SPECS = {
 }
 
 
+@jit
+def _measured(omega, wheel_radius, resolution):
+    """A wheel peripheral speed [m/s] as the speed sensor reads it (quantised)."""
+    speed = wheel_radius * omega
+    if resolution > 0.0:
+        speed = np.rint(speed / resolution) * resolution
+    return speed
+
+
+@jit
+def _measure_all(omega, wheel_radius, resolution):
+    out = np.empty(omega.size)
+    for i in range(omega.size):
+        out[i] = _measured(omega[i], wheel_radius, resolution)
+    return out
+
+
+@jit
+def _estimate(omega, constants, v_ref, decel, fastest_before, omega_before, acc):
+    """:meth:`ReferenceSpeedEstimator.step` on ``omega`` (runs, axles); the state (``v_ref``,
+    ``decel``, ``fastest_before`` (runs,), ``omega_before``, ``acc`` (runs, axles)) in place.
+    Returns ``(creepage, ang_acc)``."""
+    (radius, resolution, dt, min_decel, max_decel, margin, quantum_rate, alpha, beta,
+     min_speed) = constants
+    runs, axles = omega.shape
+    creepage = np.empty((runs, axles))
+    ang_acc = np.empty((runs, axles))
+    speed = np.empty(axles)
+    for r in range(runs):
+        fastest = -np.inf
+        for a in range(axles):
+            speed[a] = _measured(omega[r, a], radius, resolution)
+            if np.isfinite(speed[a]):
+                fastest = maximum(fastest, speed[a])
+        wheel_fall = (fastest_before[r] - fastest) / dt
+        bound = minimum(maximum(decel[r] + margin, min_decel), max_decel)
+        plausible = np.isfinite(wheel_fall) and wheel_fall <= bound + quantum_rate
+        # a wheel sliding at steady creepage nu falls (1 + nu) times as fast as the vehicle
+        known = np.isfinite(v_ref[r]) and fastest_before[r] > 0.0
+        ratio = (v_ref[r] if known else 1.0) / (fastest_before[r] if known else 1.0)
+        ratio = minimum(maximum(ratio, 1.0), MAX_FALL_RATIO)
+        if plausible:
+            sample = maximum(wheel_fall, 0.0) * ratio
+            decel[r] = decel[r] + beta * (sample - decel[r])
+        fastest_before[r] = fastest if np.isfinite(fastest) else np.nan
+        v_ref[r] = maximum(maximum(fastest, v_ref[r] - bound * dt), 0.0)
+        moving = v_ref[r] >= min_speed and v_ref[r] > 0.0
+        for a in range(axles):
+            valid = np.isfinite(speed[a])
+            omega_q = speed[a] / radius
+            if valid and np.isfinite(omega_before[r, a]):
+                raw = (omega_q - omega_before[r, a]) / dt
+                acc[r, a] = acc[r, a] + alpha * (raw - acc[r, a])
+            else:
+                acc[r, a] = 0.0
+            omega_before[r, a] = omega_q if valid else np.nan
+            if not valid:
+                creepage[r, a] = ang_acc[r, a] = np.nan
+            elif moving:
+                creepage[r, a] = (speed[a] - v_ref[r]) / v_ref[r]
+                ang_acc[r, a] = acc[r, a]
+            else:
+                creepage[r, a] = ang_acc[r, a] = 0.0
+    return creepage, ang_acc
+
+
 class ReferenceSpeedEstimator:
     """Per-axle creepage and angular acceleration from wheel speeds of ``shape = (..., axles)``."""
 
@@ -98,6 +166,10 @@ class ReferenceSpeedEstimator:
         self._quantum_rate = self.speed_resolution / self.dt
         """One speed quantum per period [m/s^2]: a wheel sample that falls faster than the
         reference's bound by more than that is sliding and teaches nothing."""
+        self._constants = (self.wheel_radius, self.speed_resolution, self.dt,
+                           self.min_ref_decel, self.max_ref_decel, self.decel_margin,
+                           self._quantum_rate, self._alpha, self._beta, self.min_speed)
+        """What :func:`_estimate` reads of the configuration."""
         self.reset()
 
     def reset(self) -> None:
@@ -109,14 +181,16 @@ class ReferenceSpeedEstimator:
         self._fastest = np.full(self.shape[:-1], np.nan)
         self._omega = np.full(self.shape, np.nan)
         self._acc = np.zeros(self.shape)
+        axles = self.shape[-1]
+        self._state = (self.v_ref.reshape(-1), self.decel.reshape(-1), self._fastest.reshape(-1),
+                       self._omega.reshape(-1, axles), self._acc.reshape(-1, axles))
+        """Flat views of the state, which :func:`_estimate` updates in place."""
 
     def measure(self, omega) -> np.ndarray:
         """Wheel peripheral speeds [m/s] as the speed sensors read them (quantised)."""
         omega = np.ascontiguousarray(np.broadcast_to(np.asarray(omega, dtype=float), self.shape))
-        speed = self.wheel_radius * omega
-        if self.speed_resolution > 0.0:
-            speed = np.rint(speed / self.speed_resolution) * self.speed_resolution
-        return speed
+        return _measure_all(omega.reshape(-1), self.wheel_radius,
+                            self.speed_resolution).reshape(self.shape)
 
     def step(self, omega):
         """``(creepage, ang_acc, v_ref)`` from the wheel angular speeds [rad/s] of this period.
@@ -125,31 +199,9 @@ class ReferenceSpeedEstimator:
         controller treats it as fail-safe), is left out of the reference, and restarts that axle's
         filter at its next valid sample. With no valid wheel the reference is extrapolated.
         """
-        speed = self.measure(omega)
-        valid = np.isfinite(speed)
-        omega_q = speed / self.wheel_radius
-        fastest = np.where(valid, speed, -np.inf).max(axis=-1)
-        wheel_fall = (self._fastest - fastest) / self.dt
-        bound = np.clip(self.decel + self.decel_margin, self.min_ref_decel, self.max_ref_decel)
-        plausible = np.isfinite(wheel_fall) & (wheel_fall <= bound + self._quantum_rate)
-        # a wheel sliding at steady creepage nu falls (1 + nu) times as fast as the vehicle
-        known = np.isfinite(self.v_ref) & (self._fastest > 0.0)
-        ratio = np.clip(np.where(known, self.v_ref, 1.0) / np.where(known, self._fastest, 1.0),
-                        1.0, MAX_FALL_RATIO)
-        sample = np.maximum(np.where(plausible, wheel_fall, 0.0), 0.0) * ratio
-        learnt = self.decel + self._beta * (sample - self.decel)
-        self.decel = np.where(plausible, learnt, self.decel)
-        self._fastest = np.where(np.isfinite(fastest), fastest, np.nan)
-        self.v_ref = np.maximum(np.maximum(fastest, self.v_ref - bound * self.dt), 0.0)
-
-        known = valid & np.isfinite(self._omega)
-        raw = np.where(known, omega_q - np.where(known, self._omega, 0.0), 0.0) / self.dt
-        self._acc = np.where(known, self._acc + self._alpha * (raw - self._acc), 0.0)
-        self._omega = np.where(valid, omega_q, np.nan)
-
-        moving = (self.v_ref >= self.min_speed)[..., None] & (self.v_ref > 0.0)[..., None]
-        v_ref = np.where(moving, self.v_ref[..., None], 1.0)
-        creepage = np.where(moving, (np.where(valid, speed, 0.0) - v_ref) / v_ref, 0.0)
-        ang_acc = np.where(moving, self._acc, 0.0)
-        return (np.where(valid, creepage, np.nan), np.where(valid, ang_acc, np.nan),
-                self.v_ref.copy())
+        omega = np.asarray(omega, dtype=float)
+        if omega.shape != self.shape or not omega.flags.c_contiguous:
+            omega = np.ascontiguousarray(np.broadcast_to(omega, self.shape))
+        creepage, ang_acc = _estimate(omega.reshape(-1, self.shape[-1]), self._constants,
+                                      *self._state)
+        return creepage.reshape(self.shape), ang_acc.reshape(self.shape), self.v_ref.copy()

@@ -12,8 +12,10 @@ from __future__ import annotations
 
 import numpy as np
 
+from .kernel import jit
 from .params import Spec
 from .pneumatics import demand_started, dumped_free_air_l
+from .strategies import maximum
 
 CREEPAGE_MIN_SPEED = 0.5
 """Vehicle speed [m/s] below which creepage figures are not accumulated: near standstill creepage
@@ -40,7 +42,8 @@ WORST_AXLE = ("longest_lock_s", "longest_lock_m", "longest_slide_s", "longest_sl
 
 class Episodes:
     """The longest uninterrupted episode of a per-axle condition, in time and in distance (each
-    its own longest: the two may come from different episodes)."""
+    its own longest: the two may come from different episodes); :func:`_accumulate` updates it
+    in place."""
 
     def __init__(self, shape):
         self.time = np.zeros(shape)
@@ -48,12 +51,57 @@ class Episodes:
         self.longest_time = np.zeros(shape)
         self.longest_distance = np.zeros(shape)
 
-    def update(self, active, dt: float, ds) -> None:
-        """One period of ``dt`` [s] over which the coach travels ``ds`` [m]."""
-        self.time = np.where(active, self.time + dt, 0.0)
-        self.distance = np.where(active, self.distance + ds, 0.0)
-        self.longest_time = np.maximum(self.longest_time, self.time)
-        self.longest_distance = np.maximum(self.longest_distance, self.distance)
+    @property
+    def arrays(self) -> tuple:
+        return self.time, self.distance, self.longest_time, self.longest_distance
+
+
+@jit
+def _episode(active, dt, ds, r, a, time, distance, longest_time, longest_distance):
+    """One period of ``dt`` [s] over which the coach travels ``ds`` [m], at element (r, a)."""
+    time[r, a] = time[r, a] + dt if active else 0.0
+    distance[r, a] = distance[r, a] + ds if active else 0.0
+    longest_time[r, a] = maximum(longest_time[r, a], time[r, a])
+    longest_distance[r, a] = maximum(longest_distance[r, a], distance[r, a])
+
+
+@jit
+def _accumulate(v, creepage, nu_peak, mu_used, mu_peak, wheel_load, locked_obs, stopped, p_h,
+                dt, low_mu, axle, slides, locks, used, available):
+    """One period of :meth:`KpiAccumulator.update` after the air count, state in place: ``axle``
+    the per-axle sums, ``slides`` and ``locks`` the episodes, ``used``, ``available`` (runs,)."""
+    (max_abs_creepage, beyond_peak, locked_time, locked_distance, low_distance, low_used,
+     low_available) = axle
+    runs, axles = creepage.shape
+    for r in range(runs):
+        running = not stopped[r]
+        rolling = running and abs(v[r]) >= CREEPAGE_MIN_SPEED
+        ds = abs(v[r]) * dt
+        braking = running and p_h[r] > 0.0
+        used_sum = available_sum = 0.0
+        for a in range(axles):
+            if rolling:
+                max_abs_creepage[r, a] = maximum(max_abs_creepage[r, a], abs(creepage[r, a]))
+            sliding = rolling and creepage[r, a] < nu_peak[r, a]
+            beyond_peak[r, a] += dt if sliding else 0.0
+            _episode(sliding, dt, ds, r, a, *slides)
+            locked = running and locked_obs[r, a]
+            locked_time[r, a] += dt if locked else 0.0
+            locked_distance[r, a] += ds if locked else 0.0
+            _episode(locked, dt, ds, r, a, *locks)
+            u, av = mu_used[r, a] * wheel_load[r, a], mu_peak[r, a] * wheel_load[r, a]
+            used_sum = u if a == 0 else used_sum + u
+            available_sum = av if a == 0 else available_sum + av
+            low = braking and mu_peak[r, a] < low_mu
+            low_distance[r, a] += ds if low else 0.0
+            low_used[r, a] += u * ds if low else 0.0
+            low_available[r, a] += av * ds if low else 0.0
+        used[r] += used_sum if braking else 0.0
+        available[r] += available_sum if braking else 0.0
+
+
+def _floats(x):
+    return np.ascontiguousarray(x, dtype=float)
 
 
 class KpiAccumulator:
@@ -84,6 +132,10 @@ class KpiAccumulator:
         self.low_distance = np.zeros(shape)
         self.low_used = np.zeros(shape)
         self.low_available = np.zeros(shape)
+        self._axle_sums = (self.max_abs_creepage, self.beyond_peak, self.locked_time,
+                           self.locked_distance, self.low_distance, self.low_used,
+                           self.low_available)
+        """The per-axle figures :func:`_accumulate` updates in place."""
         self.x_start = np.full(n_runs, np.nan)
         self.v_start = np.full(n_runs, np.nan)
         self.last = None
@@ -105,29 +157,12 @@ class KpiAccumulator:
                                              self.cylinder_volume)
         self.last = (np.asarray(obs.p_cyl, float).copy(), np.asarray(p_cmd, float).copy(),
                      p_h.copy())
-        running = ~np.asarray(obs.stopped, bool)
-        axle_running = running[:, None]
-        rolling = axle_running & (np.abs(obs.v) >= CREEPAGE_MIN_SPEED)[:, None]
-        self.max_abs_creepage = np.where(
-            rolling, np.maximum(self.max_abs_creepage, np.abs(obs.creepage)),
-            self.max_abs_creepage)
-        dt = self.dt
-        ds = np.abs(np.asarray(obs.v, float))[:, None] * dt
-        sliding = rolling & (obs.creepage < obs.nu_peak)
-        self.beyond_peak += np.where(sliding, dt, 0.0)
-        self.slides.update(sliding, dt, ds)
-        locked = axle_running & np.asarray(obs.locked, bool)
-        self.locked_time += np.where(locked, dt, 0.0)
-        self.locked_distance += np.where(locked, ds, 0.0)
-        self.locks.update(locked, dt, ds)
-        braking = running & (p_h > 0.0)
-        used, available = obs.mu_used * obs.wheel_load, obs.mu_peak * obs.wheel_load
-        self.used += np.where(braking, used.sum(-1), 0.0)
-        self.available += np.where(braking, available.sum(-1), 0.0)
-        low = braking[:, None] & (obs.mu_peak < self.low_adhesion_mu)
-        self.low_distance += np.where(low, ds, 0.0)
-        self.low_used += np.where(low, used * ds, 0.0)
-        self.low_available += np.where(low, available * ds, 0.0)
+        _accumulate(_floats(obs.v), *(_floats(getattr(obs, name)) for name in (
+            "creepage", "nu_peak", "mu_used", "mu_peak", "wheel_load")),
+            np.ascontiguousarray(obs.locked, dtype=bool),
+            np.ascontiguousarray(obs.stopped, dtype=bool), _floats(p_h), self.dt,
+            self.low_adhesion_mu, self._axle_sums, self.slides.arrays, self.locks.arrays,
+            self.used, self.available)
         self.stop_time = np.asarray(obs.stop_time, float)
         self.stop_x = np.asarray(obs.stop_x, float)
         self.t_end, self.x_end = obs.t, np.asarray(obs.x, float)

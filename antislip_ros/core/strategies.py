@@ -9,10 +9,12 @@ braking); the axle's command is ``max(0, p_h - g)``. The two- and three-tact str
 with thresholds that follow the adhesion peak (section 3, before 3.1) as the device's adhesion
 observer estimates it; ``adaptive_oracle`` reads the plant's true local peak instead, an upper
 bound that no device can reach. The default creepage thresholds are derived from the model's
-creep curves on contaminated rail (``NU_ACT``, ``antislip thresholds``). Every function works
-elementwise on arrays of any shape, so a batch of axles gives bit for bit what separate
-single-axle controllers give. A stateless feedback strategy is one :func:`feedback_strategy`
-record appended to ``REGISTRY``.
+creep curves on contaminated rail (``NU_ACT``, ``antislip thresholds``). Every law works
+elementwise, so a batch of axles gives bit for bit what separate single-axle controllers give.
+The laws are kernels on scalars, compiled by numba (:mod:`.kernel`), which each record steps
+over the elements of a period in one loop (:attr:`Strategy.law`); ``g_*`` and
+:func:`adaptive_thresholds` apply them to arrays of any shape. A stateless feedback strategy is
+one :func:`feedback_strategy` record appended to ``REGISTRY``.
 """
 from __future__ import annotations
 
@@ -23,6 +25,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from .kernel import jit
 from .params import BAR, G, ParameterError, Spec, check_all
 from .vehicle import BRAKE_SPECS, VEHICLE_SPECS
 
@@ -46,7 +49,7 @@ class Period(NamedTuple):
     p_h: np.ndarray
     """Distributor pressure [Pa], >= 0."""
     held: np.ndarray
-    """Held reduction [Pa] of a stateful strategy: before its ``step``, after it in ``command``."""
+    """Held reduction [Pa] of a stateful strategy before the period."""
     dt: float
     """Control period [s]."""
     nu_peak: np.ndarray | None = None
@@ -61,8 +64,14 @@ class Strategy:
     section: str
     """The paper's section, e.g. ``"3.1.3"``."""
     q_specs: Mapping[str, Spec]
-    command: Callable[[Period, dict], np.ndarray]
-    """``command(x, q)``: the commanded cylinder pressure [Pa] of period ``x``, ``0..p_h``."""
+    law: Callable
+    """``law(nu, eps, p_h, held, active, nu_peak, mu_peak, dt, params)``: the commanded cylinder
+    pressure [Pa], ``0..p_h``, of one period for every element of flat float arrays (``active``
+    a bool array); a stateful law first steps ``held`` in place where ``active``. The paper's
+    laws are compiled kernels (:func:`.kernel.jit`); ``nu_peak``, ``mu_peak`` are stand-ins for
+    a strategy that reads no peak."""
+    params: Callable[[dict], object]
+    """``params(q)``: what ``law`` reads of ``q``, unpacked once (floats for a kernel)."""
     creepage_thresholds: Callable[[dict, object, object], dict]
     """``(q, nu_peak, mu_peak) -> {name: creepage}``: where the device acts, for the plots."""
     inputs: tuple[str, ...] = ()
@@ -70,9 +79,8 @@ class Strategy:
     without: ``PEAK_INPUTS`` or ``OBSERVER_INPUTS``."""
     check_q: Callable[[str, dict, Mapping[str, Spec]], None] | None = None
     """``check_q(section, q, specs)`` raises ParameterError for bad relations between keys."""
-    step: Callable[[Period, dict], np.ndarray] | None = None
-    """``step(x, q)``: the held reduction [Pa] after period ``x`` (section 3.2); None if the
-    strategy is stateless."""
+    stateful: bool = False
+    """Whether the strategy holds a reduction from one period to the next (section 3.2)."""
     g: Callable | None = None
     """The section 3.1 reduction ``g(nu, eps, q)`` [Pa] of a feedback strategy."""
 
@@ -86,10 +94,15 @@ class Strategy:
         """Whether the adhesion peak comes from the device's observer (needs ``p_cyl``)."""
         return all(name in self.inputs for name in OBSERVER_INPUTS) and not self.needs_peak
 
-    @property
-    def stateful(self) -> bool:
-        """Whether the strategy holds a reduction from one period to the next."""
-        return self.step is not None
+    def command(self, x: Period, q: Mapping) -> np.ndarray:
+        """The commanded cylinder pressure [Pa] of period ``x`` for every element, as the device
+        commands it; a stateful strategy first steps (a copy of) ``x.held``."""
+        peak = (x.nu_peak, x.mu_peak) if x.nu_peak is not None else (-1.0, 0.0)
+        arrays = np.broadcast_arrays(*(np.asarray(a, dtype=float)
+                                       for a in (x.nu, x.eps, x.p_h, x.held, *peak)))
+        nu, eps, p_h, held, nu_peak, mu_peak = (np.array(a, dtype=float).ravel() for a in arrays)
+        return self.law(nu, eps, p_h, held, np.ones(nu.size, dtype=bool), nu_peak, mu_peak,
+                        float(x.dt), self.params(q)).reshape(arrays[0].shape)
 
     def validate_q(self, q: Mapping[str, object] | None) -> dict:
         """``q`` with defaults filled in, checked key by key and for the relations between keys."""
@@ -312,100 +325,236 @@ def _check_tact(section, q, specs):
                              f"{specs['c_2'].range_text()})")
 
 
+# ---- the kernels' elementwise helpers ----
+
+@jit
+def maximum(a, b):
+    """``np.maximum`` of two floats (NaN if either is NaN), for the kernels."""
+    return a if a >= b or a != a else b
+
+
+@jit
+def minimum(a, b):
+    """``np.minimum`` of two floats (NaN if either is NaN), for the kernels."""
+    return a if a <= b or a != a else b
+
+
+def _pointwise(kernel, width, *args):
+    """The scalar ``kernel`` on every element of the broadcast ``args``, shaped
+    ``(..., width)``: the array face of a compiled law, for analysis and tests."""
+    arrays = np.broadcast_arrays(*(np.asarray(a, dtype=float) for a in args))
+    values = [kernel(*point) for point in zip(*(a.ravel().tolist() for a in arrays), strict=True)]
+    return np.array(values, dtype=float).reshape(arrays[0].shape + (width,))
+
+
 # ---- section 3.1: the feedback functions g(nu, eps, q) ----
 
-def _combine(a, b, q):
+@jit
+def _combine(a, b, p_hmax):
     """The outer ``min(p_hmax, max(max(0, a), max(0, b)))`` common to section 3.1."""
-    return np.minimum(q["c"] * P_FULL, np.maximum(np.maximum(0.0, a), np.maximum(0.0, b)))
+    return minimum(p_hmax, maximum(maximum(0.0, a), maximum(0.0, b)))
 
 
-def _beyond(x, x0, value):
-    """``(1 - U(x - x0)) * value``: ``value`` where ``x < x0``, else 0 (also for infinite
-    ``value``)."""
-    return np.where(np.asarray(x) < x0, value, 0.0)
+@jit
+def _linear(nu, eps, nu_0, eps_0, lambda_nu, lambda_eps, p_hmax):
+    """Section 3.1.1 at one point: ``min(p_hmax, max(0, l_nu (nu - nu_0), l_eps (eps -
+    eps_0)))``, the slopes ``l`` negative."""
+    return _combine(lambda_nu * (nu - nu_0), lambda_eps * (eps - eps_0), p_hmax)
 
 
-def g_piecewise_linear(nu, eps, q):
-    """Section 3.1.1: ``min(p_hmax, max(0, l_nu (nu - nu_0), l_eps (eps - eps_0)))``, the
-    slopes ``l`` negative."""
-    return _combine(q["lambda_nu"] * (nu - q["nu_0"]), q["lambda_eps"] * (eps - q["eps_0"]), q)
+@jit
+def _quadratic(nu, eps, nu_0, eps_0, lambda_nu, lambda_eps, p_hmax):
+    """Section 3.1.2 at one point: ``l (1 - U(x - x_0)) (x - x_0)^2`` per branch, joining zero
+    smoothly."""
+    a = (nu - nu_0) * (nu - nu_0) if nu < nu_0 else 0.0
+    b = (eps - eps_0) * (eps - eps_0) if eps < eps_0 else 0.0
+    return _combine(lambda_nu * a, lambda_eps * b, p_hmax)
 
 
-def g_quadratic(nu, eps, q):
-    """Section 3.1.2: ``l (1 - U(x - x_0)) (x - x_0)^2`` per branch, joining zero smoothly."""
-    return _combine(q["lambda_nu"] * _beyond(nu, q["nu_0"], (nu - q["nu_0"]) ** 2),
-                    q["lambda_eps"] * _beyond(eps, q["eps_0"], (eps - q["eps_0"]) ** 2), q)
+@jit
+def _root_branch(x, x0, inv_n):
+    """``(1 - U(x - x_0)) |x - x_0|^(1/n)``; the square root exactly for ``n = 2``."""
+    if not x < x0:
+        return 0.0
+    return np.sqrt(abs(x - x0)) if inv_n == 0.5 else abs(x - x0) ** inv_n
 
 
-def g_root(nu, eps, q):
-    """Section 3.1.3 (read as in the notes): ``l (1 - U(x - x_0)) |x - x_0|^(1/n)`` per branch."""
-    inv_n = 1.0 / q["n"]
-    a = q["lambda_nu"] * _beyond(nu, q["nu_0"], np.abs(nu - q["nu_0"]) ** inv_n)
-    b = q["lambda_eps"] * _beyond(eps, q["eps_0"], np.abs(eps - q["eps_0"]) ** inv_n)
-    return _combine(a, b, q)
+@jit
+def _root(nu, eps, nu_0, eps_0, lambda_nu, lambda_eps, inv_n, p_hmax):
+    """Section 3.1.3 at one point (read as in the notes): ``l (1 - U(x - x_0))
+    |x - x_0|^(1/n)`` per branch."""
+    return _combine(lambda_nu * _root_branch(nu, nu_0, inv_n),
+                    lambda_eps * _root_branch(eps, eps_0, inv_n), p_hmax)
 
 
-def g_exponential(nu, eps, q):
-    """Section 3.1.4: ``l (1 - U(x - x_0)) (1 - exp((x - x_0) / T))`` per branch."""
-    def branch(x, x0, lam, scale):  # the exponent is clipped at 0 where U = 1, against overflow
-        return lam * _beyond(x, x0, 1.0 - np.exp(np.minimum(x - x0, 0.0) / scale))
-    return _combine(branch(nu, q["nu_0"], q["lambda_nu"], q["T_nu"]),
-                    branch(eps, q["eps_0"], q["lambda_eps"], q["T_eps"]), q)
+@jit
+def _exponential(nu, eps, nu_0, eps_0, lambda_nu, lambda_eps, T_nu, T_eps, p_hmax):
+    """Section 3.1.4 at one point: ``l (1 - U(x - x_0)) (1 - exp((x - x_0) / T))`` per
+    branch."""
+    a = 1.0 - np.exp((nu - nu_0) / T_nu) if nu < nu_0 else 0.0
+    b = 1.0 - np.exp((eps - eps_0) / T_eps) if eps < eps_0 else 0.0
+    return _combine(lambda_nu * a, lambda_eps * b, p_hmax)
+
+
+def _thresholds(q):
+    return q["nu_0"], q["eps_0"], q["lambda_nu"], q["lambda_eps"]
+
+
+def _linear_params(q):
+    return (*_thresholds(q), q["c"] * P_FULL)
+
+
+def _root_params(q):
+    return (*_thresholds(q), 1.0 / q["n"], q["c"] * P_FULL)
+
+
+def _exponential_params(q):
+    return (*_thresholds(q), q["T_nu"], q["T_eps"], q["c"] * P_FULL)
+
+
+def _g(kernel, params):
+    """The public ``g(nu, eps, q)`` of a scalar kernel; ``q`` values may be arrays too."""
+    def g(nu, eps, q):
+        return _pointwise(kernel, 1, nu, eps, *params(q))[..., 0]
+    g.__doc__ = kernel.__doc__
+    return g
+
+
+g_piecewise_linear = _g(_linear, _linear_params)
+g_quadratic = _g(_quadratic, _linear_params)
+g_root = _g(_root, _root_params)
+g_exponential = _g(_exponential, _exponential_params)
+
+
+# The laws of the feedback records: one loop each, as numba compiles no function passed in.
+
+@jit
+def _linear_law(nu, eps, p_h, held, active, nu_peak, mu_peak, dt, params):
+    out = np.empty(nu.size)
+    for i in range(nu.size):
+        out[i] = maximum(0.0, p_h[i] - _linear(nu[i], eps[i], *params))
+    return out
+
+
+@jit
+def _quadratic_law(nu, eps, p_h, held, active, nu_peak, mu_peak, dt, params):
+    out = np.empty(nu.size)
+    for i in range(nu.size):
+        out[i] = maximum(0.0, p_h[i] - _quadratic(nu[i], eps[i], *params))
+    return out
+
+
+@jit
+def _root_law(nu, eps, p_h, held, active, nu_peak, mu_peak, dt, params):
+    out = np.empty(nu.size)
+    for i in range(nu.size):
+        out[i] = maximum(0.0, p_h[i] - _root(nu[i], eps[i], *params))
+    return out
+
+
+@jit
+def _exponential_law(nu, eps, p_h, held, active, nu_peak, mu_peak, dt, params):
+    out = np.empty(nu.size)
+    for i in range(nu.size):
+        out[i] = maximum(0.0, p_h[i] - _exponential(nu[i], eps[i], *params))
+    return out
 
 
 def feedback_strategy(name: str, g, q_specs: Mapping[str, Spec], section: str,
-                      check_q=None) -> Strategy:
+                      check_q=None, law=None, params=None) -> Strategy:
     """The record of a stateless section 3.1 feedback ``g(nu, eps, q)``: the command is
-    ``max(0, p_h - g)``; ``q_specs`` holds ``nu_0`` (e.g. from ``THRESHOLD_SPECS``)."""
-    return Strategy(name, section, q_specs,
-                    command=lambda x, q: np.maximum(0.0, x.p_h - g(x.nu, x.eps, q)),
+    ``max(0, p_h - g)``; ``q_specs`` holds ``nu_0`` (e.g. from ``THRESHOLD_SPECS``). ``law``
+    and ``params`` give the same law compiled; without them the record steps ``g`` itself
+    (numpy, with ``q`` as its params)."""
+    if law is None:
+        def law(nu, eps, p_h, held, active, nu_peak, mu_peak, dt, q):
+            return np.maximum(0.0, p_h - g(nu, eps, q))
+        params = dict
+    return Strategy(name, section, q_specs, law=law, params=params,
                     creepage_thresholds=lambda q, nu_peak, mu_peak: {"nu_0": q["nu_0"]},
                     check_q=check_q, g=g)
 
 
 # ---- section 3.2: the tact strategies ----
 
-def _tact_step(raising: bool):
-    """Section 3.2, one step of the held reduction: hold (two-tact) or raise the pressure by
-    ``c_3 dp`` (three-tact, ``raising``) when ``nu > nu_1``; lower it by ``c_1 dp`` for
-    ``nu_2 <= nu <= nu_1`` and by ``c_2 dp`` for ``nu < nu_2``; ``dp = dp_rate dt``; the
-    reduction stays in ``0..p_hmax``, so the command never exceeds ``p_h``. The paper writes the
-    rules on the cylinder pressure with the distributor pressure fixed; holding the reduction
-    below a time-varying ``p_h`` keeps the rules and lets the cylinder fill with the distributor,
-    where a held pressure would keep a cylinder empty through the filling."""
-    def step(x, q):
-        dp = q["dp_rate"] * x.dt
-        above = -q["c_3"] * dp if raising else 0.0
-        change = np.where(x.nu > q["nu_1"], above,
-                          np.where(x.nu >= q["nu_2"], q["c_1"] * dp, q["c_2"] * dp))
-        return np.clip(x.held + change, 0.0, q["c"] * P_FULL)
-    return step
+@jit
+def _tact_law(nu, eps, p_h, held, active, nu_peak, mu_peak, dt, params):
+    """Section 3.2, one step of the held reduction where ``active``: hold (two-tact, ``c_3 =
+    0``) or raise the pressure by ``c_3 dp`` (three-tact) when ``nu > nu_1``; lower it by
+    ``c_1 dp`` for ``nu_2 <= nu <= nu_1`` and by ``c_2 dp`` for ``nu < nu_2``; ``dp = dp_rate
+    dt``; the reduction stays in ``0..p_hmax``, so the command ``max(0, p_h - held)`` never
+    exceeds ``p_h``. The paper writes the rules on the cylinder pressure with the distributor
+    pressure fixed; holding the reduction below a time-varying ``p_h`` keeps the rules and
+    lets the cylinder fill with the distributor, where a held pressure would keep a cylinder
+    empty through the filling."""
+    nu_1, nu_2, c_1, c_2, c_3, dp_rate, p_hmax = params
+    dp = dp_rate * dt
+    out = np.empty(nu.size)
+    for i in range(nu.size):
+        if active[i]:
+            if nu[i] > nu_1:
+                change = -c_3 * dp
+            else:
+                change = c_1 * dp if nu[i] >= nu_2 else c_2 * dp
+            held[i] = minimum(maximum(held[i] + change, 0.0), p_hmax)
+        out[i] = maximum(0.0, p_h[i] - held[i])
+    return out
 
 
 def _tact_strategy(name, q_specs, raising):
-    return Strategy(name, "3.2", q_specs,
-                    command=lambda x, q: np.maximum(0.0, x.p_h - x.held),
+    """``raising``: three-tact raises the pressure above ``nu_1`` by ``c_3 dp``; two-tact
+    holds it (``c_3 = 0``)."""
+    def params(q):
+        return (q["nu_1"], q["nu_2"], q["c_1"], q["c_2"], q["c_3"] if raising else 0.0,
+                q["dp_rate"], q["c"] * P_FULL)
+    return Strategy(name, "3.2", q_specs, law=_tact_law, params=params,
                     creepage_thresholds=lambda q, nu_peak, mu_peak: {"nu_1": q["nu_1"],
                                                                      "nu_2": q["nu_2"]},
-                    check_q=_check_tact, step=_tact_step(raising))
+                    check_q=_check_tact, stateful=True)
 
 
 # ---- section 3, before 3.1: adaptive thresholds ----
+
+@jit
+def _adaptive_threshold(nu_peak, mu_peak, k_nu, k_eps, nu_0_min, nu_0_max, eps_0_max,
+                        wheel_radius):
+    """``(nu_0, eps_0)`` at one point: ``nu_0 = k_nu nu_peak`` kept in ``nu_0_min..nu_0_max``,
+    ``eps_0 = -k_eps mu_peak G / R`` at or beyond ``eps_0_max``."""
+    nu_0 = minimum(maximum(k_nu * nu_peak, nu_0_min), nu_0_max)
+    eps_0 = minimum(-k_eps * mu_peak * G / wheel_radius, eps_0_max)
+    return nu_0, eps_0
+
+
+def _adaptive_params(q):
+    return (q["k_nu"], q["k_eps"], q["nu_0_min"], q["nu_0_max"], q["eps_0_max"],
+            q["wheel_radius"], q["lambda_nu"], q["lambda_eps"], 1.0 / q["n"], q["c"] * P_FULL)
+
 
 def adaptive_thresholds(nu_peak, mu_peak, q):
     """Section 3 (adaptive): ``nu_0 = k_nu nu_peak`` kept in ``nu_0_min..nu_0_max``,
     ``eps_0 = -k_eps mu_peak G / R`` at or beyond ``eps_0_max`` (a non-physical peak, e.g.
     positive, falls back to the bound)."""
-    nu_0 = np.clip(q["k_nu"] * np.asarray(nu_peak, dtype=float), q["nu_0_min"], q["nu_0_max"])
-    eps_0 = np.minimum(-q["k_eps"] * np.asarray(mu_peak, dtype=float) * G / q["wheel_radius"],
-                       q["eps_0_max"])
-    return nu_0, eps_0
+    out = _pointwise(_adaptive_threshold, 2, nu_peak, mu_peak, *_adaptive_params(q)[:6])
+    return out[..., 0], out[..., 1]
 
 
-def _adaptive_command(x, q):
+@jit
+def _adaptive_law(nu, eps, p_h, held, active, nu_peak, mu_peak, dt, params):
     """The root feedback (3.1.3) with :func:`adaptive_thresholds` from the peak."""
-    nu_0, eps_0 = adaptive_thresholds(x.nu_peak, x.mu_peak, q)
-    return np.maximum(0.0, x.p_h - g_root(x.nu, x.eps, {**q, "nu_0": nu_0, "eps_0": eps_0}))
+    k_nu, k_eps, nu_0_min, nu_0_max, eps_0_max, radius, l_nu, l_eps, inv_n, p_hmax = params
+    out = np.empty(nu.size)
+    for i in range(nu.size):
+        nu_0, eps_0 = _adaptive_threshold(nu_peak[i], mu_peak[i], k_nu, k_eps, nu_0_min,
+                                          nu_0_max, eps_0_max, radius)
+        out[i] = maximum(0.0, p_h[i] - _root(nu[i], eps[i], nu_0, eps_0, l_nu, l_eps, inv_n,
+                                          p_hmax))
+    return out
+
+
+@jit
+def _none_law(nu, eps, p_h, held, active, nu_peak, mu_peak, dt, params):
+    """Without the device: the distributor pressure."""
+    return p_h.copy()
 
 
 def _oracle_thresholds(q, nu_peak, mu_peak):
@@ -421,19 +570,24 @@ def _adaptive_strategy(name, q_specs, inputs, thresholds):
     """``adaptive``: the peak from the device's adhesion observer (``OBSERVER_INPUTS``);
     ``adaptive_oracle``: the plant's true local peak (``PEAK_INPUTS``), which no device can
     measure, an upper bound of what adaptation can give."""
-    return Strategy(name, "3 (adaptive), 3.1.3", q_specs, command=_adaptive_command,
-                    creepage_thresholds=thresholds, inputs=inputs, check_q=_check_adaptive)
+    return Strategy(name, "3 (adaptive), 3.1.3", q_specs, law=_adaptive_law,
+                    params=_adaptive_params, creepage_thresholds=thresholds, inputs=inputs,
+                    check_q=_check_adaptive)
 
 
 # ---- the registry ----
 
 REGISTRY: dict[str, Strategy] = {s.name: s for s in (
-    Strategy("none", "5 (without the device)", {}, command=lambda x, q: x.p_h,
+    Strategy("none", "5 (without the device)", {}, law=_none_law, params=lambda q: (),
              creepage_thresholds=lambda q, nu_peak, mu_peak: {}),
-    feedback_strategy("piecewise_linear", g_piecewise_linear, _LINEAR_Q, "3.1.1"),
-    feedback_strategy("quadratic", g_quadratic, _QUADRATIC_Q, "3.1.2"),
-    feedback_strategy("root", g_root, _ROOT_Q, "3.1.3", check_q=_check_root),
-    feedback_strategy("exponential", g_exponential, _EXPONENTIAL_Q, "3.1.4"),
+    feedback_strategy("piecewise_linear", g_piecewise_linear, _LINEAR_Q, "3.1.1",
+                      law=_linear_law, params=_linear_params),
+    feedback_strategy("quadratic", g_quadratic, _QUADRATIC_Q, "3.1.2", law=_quadratic_law,
+                      params=_linear_params),
+    feedback_strategy("root", g_root, _ROOT_Q, "3.1.3", check_q=_check_root, law=_root_law,
+                      params=_root_params),
+    feedback_strategy("exponential", g_exponential, _EXPONENTIAL_Q, "3.1.4",
+                      law=_exponential_law, params=_exponential_params),
     _tact_strategy("two_tact", _TACT_Q, raising=False),
     _tact_strategy("three_tact", _THREE_TACT_Q, raising=True),
     _adaptive_strategy("adaptive", _OBSERVER_Q, OBSERVER_INPUTS, _observer_bounds),
