@@ -66,14 +66,18 @@ def _episode(active, dt, ds, r, a, time, distance, longest_time, longest_distanc
 
 
 @jit
-def _accumulate(v, creepage, nu_peak, mu_used, mu_peak, wheel_load, locked_obs, stopped, p_h,
-                dt, low_mu, axle, slides, locks, used, available):
-    """One period of :meth:`KpiAccumulator.update` after the air count, state in place: ``axle``
-    the per-axle sums, ``slides`` and ``locks`` the episodes, ``used``, ``available`` (runs,)."""
+def _accumulate(started, x, v, creepage, nu_peak, mu_used, mu_peak, wheel_load, locked_obs,
+                stopped, p_h, dt, low_mu, axle, slides, locks, run):
+    """One period of :meth:`KpiAccumulator.update` after the air count (``started``: the
+    brake demand is on), state in place: ``axle`` the per-axle sums, ``slides`` and ``locks``
+    the episodes, ``run`` the sums and start values per run."""
     (max_abs_creepage, beyond_peak, locked_time, locked_distance, low_distance, low_used,
      low_available) = axle
+    used, available, x_start, v_start = run
     runs, axles = creepage.shape
     for r in range(runs):
+        if started and np.isnan(x_start[r]):
+            x_start[r], v_start[r] = x[r], v[r]
         running = not stopped[r]
         rolling = running and abs(v[r]) >= CREEPAGE_MIN_SPEED
         ds = abs(v[r]) * dt
@@ -138,6 +142,8 @@ class KpiAccumulator:
         """The per-axle figures :func:`_accumulate` updates in place."""
         self.x_start = np.full(n_runs, np.nan)
         self.v_start = np.full(n_runs, np.nan)
+        self._run_sums = (self.used, self.available, self.x_start, self.v_start)
+        """The figures per run :func:`_accumulate` updates in place."""
         self.last = None
         self.stop_time = np.full(n_runs, np.nan)
         self.stop_x = np.full(n_runs, np.nan)
@@ -147,22 +153,19 @@ class KpiAccumulator:
     def update(self, obs, p_cmd, p_h) -> None:
         """Account for one control period. ``p_cmd`` (runs, 4), ``p_h`` (runs,) [Pa]."""
         p_h = np.asarray(p_h, float)
-        if demand_started(obs.t, self.demand_start):
-            first = np.isnan(self.x_start)
-            self.x_start = np.where(first, obs.x, self.x_start)
-            self.v_start = np.where(first, obs.v, self.v_start)
         if self.last is not None:
             p_prev, cmd_prev, p_h_prev = self.last
             self.vented += dumped_free_air_l(p_prev, obs.p_cyl, cmd_prev, p_h_prev[:, None],
                                              self.cylinder_volume)
         self.last = (np.asarray(obs.p_cyl, float).copy(), np.asarray(p_cmd, float).copy(),
                      p_h.copy())
-        _accumulate(_floats(obs.v), *(_floats(getattr(obs, name)) for name in (
-            "creepage", "nu_peak", "mu_used", "mu_peak", "wheel_load")),
-            np.ascontiguousarray(obs.locked, dtype=bool),
-            np.ascontiguousarray(obs.stopped, dtype=bool), _floats(p_h), self.dt,
-            self.low_adhesion_mu, self._axle_sums, self.slides.arrays, self.locks.arrays,
-            self.used, self.available)
+        _accumulate(bool(demand_started(obs.t, self.demand_start)), _floats(obs.x),
+                    *(_floats(getattr(obs, name)) for name in (
+                        "v", "creepage", "nu_peak", "mu_used", "mu_peak", "wheel_load")),
+                    np.ascontiguousarray(obs.locked, dtype=bool),
+                    np.ascontiguousarray(obs.stopped, dtype=bool), _floats(p_h), self.dt,
+                    self.low_adhesion_mu, self._axle_sums, self.slides.arrays,
+                    self.locks.arrays, self._run_sums)
         self.stop_time = np.asarray(obs.stop_time, float)
         self.stop_x = np.asarray(obs.stop_x, float)
         self.t_end, self.x_end = obs.t, np.asarray(obs.x, float)

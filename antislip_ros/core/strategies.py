@@ -388,12 +388,20 @@ def _root(nu, eps, nu_0, eps_0, lambda_nu, lambda_eps, inv_n, p_hmax):
 
 
 @jit
-def _exponential(nu, eps, nu_0, eps_0, lambda_nu, lambda_eps, T_nu, T_eps, p_hmax):
+def _exponential(nu, eps, nu_0, eps_0, lambda_nu, lambda_eps, exp_nu, exp_eps, p_hmax):
     """Section 3.1.4 at one point: ``l (1 - U(x - x_0)) (1 - exp((x - x_0) / T))`` per
-    branch."""
-    a = 1.0 - np.exp((nu - nu_0) / T_nu) if nu < nu_0 else 0.0
-    b = 1.0 - np.exp((eps - eps_0) / T_eps) if eps < eps_0 else 0.0
+    branch, ``exp_nu``, ``exp_eps`` the exponentials (from :func:`_exponentials`)."""
+    a = 1.0 - exp_nu if nu < nu_0 else 0.0
+    b = 1.0 - exp_eps if eps < eps_0 else 0.0
     return _combine(lambda_nu * a, lambda_eps * b, p_hmax)
+
+
+def _exponentials(nu, eps, nu_0, eps_0, T_nu, T_eps):
+    """``exp((x - x_0) / T)`` of both branches, the exponent clipped at 0 where ``U = 1``
+    against overflow. numpy's exp, not the C library's that a kernel calls: the two differ in
+    the last bit, and the law keeps the same results with and without numba."""
+    return (np.exp(np.minimum(np.subtract(nu, nu_0), 0.0) / T_nu),
+            np.exp(np.minimum(np.subtract(eps, eps_0), 0.0) / T_eps))
 
 
 def _thresholds(q):
@@ -423,7 +431,14 @@ def _g(kernel, params):
 g_piecewise_linear = _g(_linear, _linear_params)
 g_quadratic = _g(_quadratic, _linear_params)
 g_root = _g(_root, _root_params)
-g_exponential = _g(_exponential, _exponential_params)
+
+
+def g_exponential(nu, eps, q):
+    """Section 3.1.4: ``l (1 - U(x - x_0)) (1 - exp((x - x_0) / T))`` per branch."""
+    nu_0, eps_0, lambda_nu, lambda_eps, T_nu, T_eps, p_hmax = _exponential_params(q)
+    exp_nu, exp_eps = _exponentials(nu, eps, nu_0, eps_0, T_nu, T_eps)
+    return _pointwise(_exponential, 1, nu, eps, nu_0, eps_0, lambda_nu, lambda_eps, exp_nu,
+                      exp_eps, p_hmax)[..., 0]
 
 
 # The laws of the feedback records: one loop each, as numba compiles no function passed in.
@@ -453,11 +468,19 @@ def _root_law(nu, eps, p_h, held, active, nu_peak, mu_peak, dt, params):
 
 
 @jit
-def _exponential_law(nu, eps, p_h, held, active, nu_peak, mu_peak, dt, params):
+def _exponential_loop(nu, eps, p_h, exp_nu, exp_eps, params):
+    nu_0, eps_0, lambda_nu, lambda_eps, _, _, p_hmax = params
     out = np.empty(nu.size)
     for i in range(nu.size):
-        out[i] = maximum(0.0, p_h[i] - _exponential(nu[i], eps[i], *params))
+        out[i] = maximum(0.0, p_h[i] - _exponential(nu[i], eps[i], nu_0, eps_0, lambda_nu,
+                                                    lambda_eps, exp_nu[i], exp_eps[i], p_hmax))
     return out
+
+
+def _exponential_law(nu, eps, p_h, held, active, nu_peak, mu_peak, dt, params):
+    nu_0, eps_0, _, _, T_nu, T_eps, _ = params
+    return _exponential_loop(nu, eps, p_h, *_exponentials(nu, eps, nu_0, eps_0, T_nu, T_eps),
+                             params)
 
 
 def feedback_strategy(name: str, g, q_specs: Mapping[str, Spec], section: str,
