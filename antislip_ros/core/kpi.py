@@ -57,12 +57,12 @@ class Episodes:
 
 
 @jit
-def _episode(active, dt, ds, r, a, time, distance, longest_time, longest_distance):
-    """One period of ``dt`` [s] over which the coach travels ``ds`` [m], at element (r, a)."""
-    time[r, a] = time[r, a] + dt if active else 0.0
-    distance[r, a] = distance[r, a] + ds if active else 0.0
-    longest_time[r, a] = maximum(longest_time[r, a], time[r, a])
-    longest_distance[r, a] = maximum(longest_distance[r, a], distance[r, a])
+def _episode(active, dt, ds, time, distance, longest_time, longest_distance):
+    """One period of ``dt`` [s] over which the coach travels ``ds`` [m], at one element: its
+    ``(time, distance, longest_time, longest_distance)`` after it."""
+    time = time + dt if active else 0.0
+    distance = distance + ds if active else 0.0
+    return time, distance, maximum(longest_time, time), maximum(longest_distance, distance)
 
 
 @jit
@@ -74,6 +74,8 @@ def _accumulate(started, x, v, creepage, nu_peak, mu_used, mu_peak, wheel_load, 
     (max_abs_creepage, beyond_peak, locked_time, locked_distance, low_distance, low_used,
      low_available) = axle
     used, available, x_start, v_start = run
+    slide_t, slide_d, slide_longest_t, slide_longest_d = slides
+    lock_t, lock_d, lock_longest_t, lock_longest_d = locks
     runs, axles = creepage.shape
     for r in range(runs):
         if started and np.isnan(x_start[r]):
@@ -88,11 +90,15 @@ def _accumulate(started, x, v, creepage, nu_peak, mu_used, mu_peak, wheel_load, 
                 max_abs_creepage[r, a] = maximum(max_abs_creepage[r, a], abs(creepage[r, a]))
             sliding = rolling and creepage[r, a] < nu_peak[r, a]
             beyond_peak[r, a] += dt if sliding else 0.0
-            _episode(sliding, dt, ds, r, a, *slides)
+            (slide_t[r, a], slide_d[r, a], slide_longest_t[r, a],
+             slide_longest_d[r, a]) = _episode(sliding, dt, ds, slide_t[r, a], slide_d[r, a],
+                                               slide_longest_t[r, a], slide_longest_d[r, a])
             locked = running and locked_obs[r, a]
             locked_time[r, a] += dt if locked else 0.0
             locked_distance[r, a] += ds if locked else 0.0
-            _episode(locked, dt, ds, r, a, *locks)
+            (lock_t[r, a], lock_d[r, a], lock_longest_t[r, a],
+             lock_longest_d[r, a]) = _episode(locked, dt, ds, lock_t[r, a], lock_d[r, a],
+                                              lock_longest_t[r, a], lock_longest_d[r, a])
             u, av = mu_used[r, a] * wheel_load[r, a], mu_peak[r, a] * wheel_load[r, a]
             used_sum = u if a == 0 else used_sum + u
             available_sum = av if a == 0 else available_sum + av
@@ -152,18 +158,17 @@ class KpiAccumulator:
 
     def update(self, obs, p_cmd, p_h) -> None:
         """Account for one control period. ``p_cmd`` (runs, 4), ``p_h`` (runs,) [Pa]."""
-        p_h = np.asarray(p_h, float)
+        p_h, p_cyl = _floats(p_h), _floats(obs.p_cyl)
         if self.last is not None:
             p_prev, cmd_prev, p_h_prev = self.last
-            self.vented += dumped_free_air_l(p_prev, obs.p_cyl, cmd_prev, p_h_prev[:, None],
+            self.vented += dumped_free_air_l(p_prev, p_cyl, cmd_prev, p_h_prev[:, None],
                                              self.cylinder_volume)
-        self.last = (np.asarray(obs.p_cyl, float).copy(), np.asarray(p_cmd, float).copy(),
-                     p_h.copy())
+        self.last = (p_cyl.copy(), np.array(p_cmd, dtype=float), p_h.copy())
         _accumulate(bool(demand_started(obs.t, self.demand_start)), _floats(obs.x),
-                    *(_floats(getattr(obs, name)) for name in (
-                        "v", "creepage", "nu_peak", "mu_used", "mu_peak", "wheel_load")),
+                    _floats(obs.v), _floats(obs.creepage), _floats(obs.nu_peak),
+                    _floats(obs.mu_used), _floats(obs.mu_peak), _floats(obs.wheel_load),
                     np.ascontiguousarray(obs.locked, dtype=bool),
-                    np.ascontiguousarray(obs.stopped, dtype=bool), _floats(p_h), self.dt,
+                    np.ascontiguousarray(obs.stopped, dtype=bool), p_h, self.dt,
                     self.low_adhesion_mu, self._axle_sums, self.slides.arrays,
                     self.locks.arrays, self._run_sums)
         self.stop_time = np.asarray(obs.stop_time, float)
