@@ -208,6 +208,7 @@ class AxleController:
         """One period's ``valid``, ``active`` and the law's inputs (see :func:`_prepare`)."""
         self._needs_peak, self._observes = self.record.needs_peak, self.record.observes
         self.reset()
+        self._load_kernels()
 
     def reset(self) -> None:
         """Clear held reductions, watchdog state, lock-outs, the observer and the invalid-input
@@ -261,17 +262,26 @@ class AxleController:
             if nu_peak is None or mu_peak is None:
                 raise ValueError(f"the {self.strategy} strategy needs nu_peak and mu_peak")
             peak = (self._input("nu_peak", nu_peak), self._input("mu_peak", mu_peak))
-        observer = self.observer
-        observed, observer_params = ((observer.state, observer.params) if observer is not None
-                                     else ((self._quiet,) * 3, (0.0,) * 7))
-        reduction, venting_steps, locked_out, invalid_inputs = self._state
-        work = self._work
+        observed = self.observer.state if self.observer is not None else (self._quiet,) * 3
+        command = self._period(nu, eps, p_h, per_run, p_cyl, peak, self._state, self._work,
+                               observed)
+        self.last_command = command.reshape(self.shape)
+        return self.last_command
+
+    def _period(self, nu, eps, p_h, per_run, p_cyl, peak, state, work, observed):
+        """The kernels of one period on flat arrays (see :meth:`step`): the command [Pa]."""
+        observer_params = self.observer.params if self.observer is not None else (0.0,) * 7
+        reduction, venting_steps, locked_out, invalid_inputs = state
         _prepare(nu, eps, p_h, per_run, p_cyl, *peak, self._needs_peak, self._observes,
                  locked_out, observed, observer_params, *work)
         valid, active, nu, eps, p_ok, fail_safe, nu_peak, mu_peak = work
         command = self.record.law(nu, eps, p_ok, reduction, active, nu_peak, mu_peak, self.dt,
                                   self.params)
-        command = _supervise(command, valid, active, fail_safe, p_ok, p_cyl, venting_steps,
-                             locked_out, invalid_inputs, self._lockout_steps)
-        self.last_command = command.reshape(self.shape)
-        return self.last_command
+        return _supervise(command, valid, active, fail_safe, p_ok, p_cyl, venting_steps,
+                          locked_out, invalid_inputs, self._lockout_steps)
+
+    def _load_kernels(self) -> None:
+        """One period of no element: the kernels are loaded (compiled on the first run after an
+        install) while the controller is built, not in its first period."""
+        f, b, i = np.empty(0), np.empty(0, dtype=bool), np.empty(0, dtype=np.int64)
+        self._period(f, f, f, 1, f, (f, f), (f, i, b, i), (b, b, f, f, f, f, f, f), (f, f, f))

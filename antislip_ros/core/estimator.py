@@ -171,6 +171,10 @@ class ReferenceSpeedEstimator:
                            self._quantum_rate, self._alpha, self._beta, self.min_speed)
         """What :func:`_estimate` reads of the configuration."""
         self.reset()
+        # one period of no run: the kernel is loaded (compiled on the first run after an
+        # install) while the estimator is built, not in its first period
+        none, no_axles = np.empty(0), np.empty((0, self.shape[-1]))
+        _estimate(no_axles, self._constants, none, none, none, no_axles, no_axles)
 
     def reset(self) -> None:
         """Forget the past: the next sample initialises the reference and the filter."""

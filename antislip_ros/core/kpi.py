@@ -155,6 +155,12 @@ class KpiAccumulator:
         self.stop_x = np.full(n_runs, np.nan)
         self.t_end = 0.0
         self.x_end = np.zeros(n_runs)
+        # one period of no run: the kernel is loaded (compiled on the first run after an
+        # install) while the accumulator is built, not in its first period
+        runs, axles = np.empty(0), np.empty((0, 4))
+        _accumulate(False, runs, runs, axles, axles, axles, axles, axles, np.empty((0, 4), bool),
+                    np.empty(0, bool), runs, float(dt), float(low_adhesion_mu), (axles,) * 7,
+                    (axles,) * 4, (axles,) * 4, (runs,) * 4)
 
     def update(self, obs, p_cmd, p_h) -> None:
         """Account for one control period. ``p_cmd`` (runs, 4), ``p_h`` (runs,) [Pa]."""
@@ -168,8 +174,8 @@ class KpiAccumulator:
                     _floats(obs.v), _floats(obs.creepage), _floats(obs.nu_peak),
                     _floats(obs.mu_used), _floats(obs.mu_peak), _floats(obs.wheel_load),
                     np.ascontiguousarray(obs.locked, dtype=bool),
-                    np.ascontiguousarray(obs.stopped, dtype=bool), p_h, self.dt,
-                    self.low_adhesion_mu, self._axle_sums, self.slides.arrays,
+                    np.ascontiguousarray(obs.stopped, dtype=bool), p_h, float(self.dt),
+                    float(self.low_adhesion_mu), self._axle_sums, self.slides.arrays,
                     self.locks.arrays, self._run_sums)
         self.stop_time = np.asarray(obs.stop_time, float)
         self.stop_x = np.asarray(obs.stop_x, float)
