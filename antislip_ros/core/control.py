@@ -75,10 +75,12 @@ def _observe(nu, eps, p_cyl, mu, mu_peak, nu_peak, moment_per_pa, return_pressur
 @jit
 def _observe_all(nu, eps, p_cyl, update, mu, mu_peak, nu_peak, params):
     """:func:`_observe` on the ``update`` elements of flat arrays; the state in place."""
+    moment_per_pa, return_pressure, inertia, wheel_radius, axle_load, alpha, decay = params
     for i in range(nu.size):
         if update[i]:
-            mu[i], mu_peak[i], nu_peak[i] = _observe(nu[i], eps[i], p_cyl[i], mu[i], mu_peak[i],
-                                                     nu_peak[i], *params)
+            mu[i], mu_peak[i], nu_peak[i] = _observe(
+                nu[i], eps[i], p_cyl[i], mu[i], mu_peak[i], nu_peak[i], moment_per_pa,
+                return_pressure, inertia, wheel_radius, axle_load, alpha, decay)
 
 
 class AdhesionObserver:
@@ -133,6 +135,7 @@ def _prepare(nu, eps, p_h, per_run, p_cyl, nu_peak, mu_peak, needs_peak, observe
     (``observed`` its state, ``observer`` its params), into the arrays from ``valid`` on; flat
     arrays, ``p_h`` one per ``per_run`` elements."""
     mu, mu_est, nu_est = observed
+    moment_per_pa, return_pressure, inertia, wheel_radius, axle_load, alpha, decay = observer
     for i in range(nu.size):
         p = p_h[i // per_run]
         ok = np.isfinite(nu[i]) and np.isfinite(eps[i]) and np.isfinite(p) and p >= 0.0
@@ -148,8 +151,9 @@ def _prepare(nu, eps, p_h, per_run, p_cyl, nu_peak, mu_peak, needs_peak, observe
         fail_safe[i] = maximum(p, 0.0) if np.isfinite(p) else P_FULL
         if observes:
             if active[i]:
-                mu[i], mu_est[i], nu_est[i] = _observe(nu_ok[i], eps_ok[i], p_cyl[i], mu[i],
-                                                       mu_est[i], nu_est[i], *observer)
+                mu[i], mu_est[i], nu_est[i] = _observe(
+                    nu_ok[i], eps_ok[i], p_cyl[i], mu[i], mu_est[i], nu_est[i], moment_per_pa,
+                    return_pressure, inertia, wheel_radius, axle_load, alpha, decay)
             nu_pk[i] = nu_est[i] if ok else -1.0
             mu_pk[i] = mu_est[i] if ok else 0.0
         else:

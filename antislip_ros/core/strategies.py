@@ -441,29 +441,36 @@ def g_exponential(nu, eps, q):
                       exp_eps, p_hmax)[..., 0]
 
 
-# The laws of the feedback records: one loop each, as numba compiles no function passed in.
+# The laws of the feedback records: one loop each, as numba compiles no function passed in
+# (and inlines no call with *args).
 
 @jit
 def _linear_law(nu, eps, p_h, held, active, nu_peak, mu_peak, dt, params):
+    nu_0, eps_0, lambda_nu, lambda_eps, p_hmax = params
     out = np.empty(nu.size)
     for i in range(nu.size):
-        out[i] = maximum(0.0, p_h[i] - _linear(nu[i], eps[i], *params))
+        g = _linear(nu[i], eps[i], nu_0, eps_0, lambda_nu, lambda_eps, p_hmax)
+        out[i] = maximum(0.0, p_h[i] - g)
     return out
 
 
 @jit
 def _quadratic_law(nu, eps, p_h, held, active, nu_peak, mu_peak, dt, params):
+    nu_0, eps_0, lambda_nu, lambda_eps, p_hmax = params
     out = np.empty(nu.size)
     for i in range(nu.size):
-        out[i] = maximum(0.0, p_h[i] - _quadratic(nu[i], eps[i], *params))
+        g = _quadratic(nu[i], eps[i], nu_0, eps_0, lambda_nu, lambda_eps, p_hmax)
+        out[i] = maximum(0.0, p_h[i] - g)
     return out
 
 
 @jit
 def _root_law(nu, eps, p_h, held, active, nu_peak, mu_peak, dt, params):
+    nu_0, eps_0, lambda_nu, lambda_eps, inv_n, p_hmax = params
     out = np.empty(nu.size)
     for i in range(nu.size):
-        out[i] = maximum(0.0, p_h[i] - _root(nu[i], eps[i], *params))
+        g = _root(nu[i], eps[i], nu_0, eps_0, lambda_nu, lambda_eps, inv_n, p_hmax)
+        out[i] = maximum(0.0, p_h[i] - g)
     return out
 
 
