@@ -570,14 +570,17 @@ def adaptive_thresholds(nu_peak, mu_peak, q):
 
 @jit
 def _adaptive_law(nu, eps, p_h, held, active, nu_peak, mu_peak, dt, params):
-    """The root feedback (3.1.3) with :func:`adaptive_thresholds` from the peak."""
+    """The root feedback (3.1.3) with :func:`adaptive_thresholds` from the peak (two loops:
+    numba vectorises each, not the two fused)."""
     k_nu, k_eps, nu_0_min, nu_0_max, eps_0_max, radius, l_nu, l_eps, inv_n, p_hmax = params
+    nu_0, eps_0 = np.empty(nu.size), np.empty(nu.size)
+    for i in range(nu.size):
+        nu_0[i], eps_0[i] = _adaptive_threshold(nu_peak[i], mu_peak[i], k_nu, k_eps, nu_0_min,
+                                                nu_0_max, eps_0_max, radius)
     out = np.empty(nu.size)
     for i in range(nu.size):
-        nu_0, eps_0 = _adaptive_threshold(nu_peak[i], mu_peak[i], k_nu, k_eps, nu_0_min,
-                                          nu_0_max, eps_0_max, radius)
-        out[i] = maximum(0.0, p_h[i] - _root(nu[i], eps[i], nu_0, eps_0, l_nu, l_eps, inv_n,
-                                          p_hmax))
+        g = _root(nu[i], eps[i], nu_0[i], eps_0[i], l_nu, l_eps, inv_n, p_hmax)
+        out[i] = maximum(0.0, p_h[i] - g)
     return out
 
 
