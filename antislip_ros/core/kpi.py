@@ -12,8 +12,10 @@ from __future__ import annotations
 
 import numpy as np
 
+from .kernel import jit
 from .params import Spec
 from .pneumatics import demand_started, dumped_free_air_l
+from .strategies import maximum
 
 CREEPAGE_MIN_SPEED = 0.5
 """Vehicle speed [m/s] below which creepage figures are not accumulated: near standstill creepage
@@ -40,7 +42,8 @@ WORST_AXLE = ("longest_lock_s", "longest_lock_m", "longest_slide_s", "longest_sl
 
 class Episodes:
     """The longest uninterrupted episode of a per-axle condition, in time and in distance (each
-    its own longest: the two may come from different episodes)."""
+    its own longest: the two may come from different episodes); :func:`_accumulate` updates it
+    in place."""
 
     def __init__(self, shape):
         self.time = np.zeros(shape)
@@ -48,12 +51,67 @@ class Episodes:
         self.longest_time = np.zeros(shape)
         self.longest_distance = np.zeros(shape)
 
-    def update(self, active, dt: float, ds) -> None:
-        """One period of ``dt`` [s] over which the coach travels ``ds`` [m]."""
-        self.time = np.where(active, self.time + dt, 0.0)
-        self.distance = np.where(active, self.distance + ds, 0.0)
-        self.longest_time = np.maximum(self.longest_time, self.time)
-        self.longest_distance = np.maximum(self.longest_distance, self.distance)
+    @property
+    def arrays(self) -> tuple:
+        return self.time, self.distance, self.longest_time, self.longest_distance
+
+
+@jit
+def _episode(active, dt, ds, time, distance, longest_time, longest_distance):
+    """One period of ``dt`` [s] over which the coach travels ``ds`` [m], at one element: its
+    ``(time, distance, longest_time, longest_distance)`` after it."""
+    time = time + dt if active else 0.0
+    distance = distance + ds if active else 0.0
+    return time, distance, maximum(longest_time, time), maximum(longest_distance, distance)
+
+
+@jit
+def _accumulate(started, x, v, creepage, nu_peak, mu_used, mu_peak, wheel_load, locked_obs,
+                stopped, p_h, dt, low_mu, axle, slides, locks, run):
+    """One period of :meth:`KpiAccumulator.update` after the air count (``started``: the
+    brake demand is on), state in place: ``axle`` the per-axle sums, ``slides`` and ``locks``
+    the episodes, ``run`` the sums and start values per run."""
+    (max_abs_creepage, beyond_peak, locked_time, locked_distance, low_distance, low_used,
+     low_available) = axle
+    used, available, x_start, v_start = run
+    slide_t, slide_d, slide_longest_t, slide_longest_d = slides
+    lock_t, lock_d, lock_longest_t, lock_longest_d = locks
+    runs, axles = creepage.shape
+    for r in range(runs):
+        if started and np.isnan(x_start[r]):
+            x_start[r], v_start[r] = x[r], v[r]
+        running = not stopped[r]
+        rolling = running and abs(v[r]) >= CREEPAGE_MIN_SPEED
+        ds = abs(v[r]) * dt
+        braking = running and p_h[r] > 0.0
+        used_sum = available_sum = 0.0
+        for a in range(axles):
+            if rolling:
+                max_abs_creepage[r, a] = maximum(max_abs_creepage[r, a], abs(creepage[r, a]))
+            sliding = rolling and creepage[r, a] < nu_peak[r, a]
+            beyond_peak[r, a] += dt if sliding else 0.0
+            (slide_t[r, a], slide_d[r, a], slide_longest_t[r, a],
+             slide_longest_d[r, a]) = _episode(sliding, dt, ds, slide_t[r, a], slide_d[r, a],
+                                               slide_longest_t[r, a], slide_longest_d[r, a])
+            locked = running and locked_obs[r, a]
+            locked_time[r, a] += dt if locked else 0.0
+            locked_distance[r, a] += ds if locked else 0.0
+            (lock_t[r, a], lock_d[r, a], lock_longest_t[r, a],
+             lock_longest_d[r, a]) = _episode(locked, dt, ds, lock_t[r, a], lock_d[r, a],
+                                              lock_longest_t[r, a], lock_longest_d[r, a])
+            u, av = mu_used[r, a] * wheel_load[r, a], mu_peak[r, a] * wheel_load[r, a]
+            used_sum = u if a == 0 else used_sum + u
+            available_sum = av if a == 0 else available_sum + av
+            low = braking and mu_peak[r, a] < low_mu
+            low_distance[r, a] += ds if low else 0.0
+            low_used[r, a] += u * ds if low else 0.0
+            low_available[r, a] += av * ds if low else 0.0
+        used[r] += used_sum if braking else 0.0
+        available[r] += available_sum if braking else 0.0
+
+
+def _floats(x):
+    return np.ascontiguousarray(x, dtype=float)
 
 
 class KpiAccumulator:
@@ -84,50 +142,41 @@ class KpiAccumulator:
         self.low_distance = np.zeros(shape)
         self.low_used = np.zeros(shape)
         self.low_available = np.zeros(shape)
+        self._axle_sums = (self.max_abs_creepage, self.beyond_peak, self.locked_time,
+                           self.locked_distance, self.low_distance, self.low_used,
+                           self.low_available)
+        """The per-axle figures :func:`_accumulate` updates in place."""
         self.x_start = np.full(n_runs, np.nan)
         self.v_start = np.full(n_runs, np.nan)
+        self._run_sums = (self.used, self.available, self.x_start, self.v_start)
+        """The figures per run :func:`_accumulate` updates in place."""
         self.last = None
         self.stop_time = np.full(n_runs, np.nan)
         self.stop_x = np.full(n_runs, np.nan)
         self.t_end = 0.0
         self.x_end = np.zeros(n_runs)
+        # one period of no run: the kernel is loaded (compiled on the first run after an
+        # install) while the accumulator is built, not in its first period
+        runs, axles = np.empty(0), np.empty((0, 4))
+        _accumulate(False, runs, runs, axles, axles, axles, axles, axles, np.empty((0, 4), bool),
+                    np.empty(0, bool), runs, float(dt), float(low_adhesion_mu), (axles,) * 7,
+                    (axles,) * 4, (axles,) * 4, (runs,) * 4)
 
     def update(self, obs, p_cmd, p_h) -> None:
         """Account for one control period. ``p_cmd`` (runs, 4), ``p_h`` (runs,) [Pa]."""
-        p_h = np.asarray(p_h, float)
-        if demand_started(obs.t, self.demand_start):
-            first = np.isnan(self.x_start)
-            self.x_start = np.where(first, obs.x, self.x_start)
-            self.v_start = np.where(first, obs.v, self.v_start)
+        p_h, p_cyl = _floats(p_h), _floats(obs.p_cyl)
         if self.last is not None:
             p_prev, cmd_prev, p_h_prev = self.last
-            self.vented += dumped_free_air_l(p_prev, obs.p_cyl, cmd_prev, p_h_prev[:, None],
+            self.vented += dumped_free_air_l(p_prev, p_cyl, cmd_prev, p_h_prev[:, None],
                                              self.cylinder_volume)
-        self.last = (np.asarray(obs.p_cyl, float).copy(), np.asarray(p_cmd, float).copy(),
-                     p_h.copy())
-        running = ~np.asarray(obs.stopped, bool)
-        axle_running = running[:, None]
-        rolling = axle_running & (np.abs(obs.v) >= CREEPAGE_MIN_SPEED)[:, None]
-        self.max_abs_creepage = np.where(
-            rolling, np.maximum(self.max_abs_creepage, np.abs(obs.creepage)),
-            self.max_abs_creepage)
-        dt = self.dt
-        ds = np.abs(np.asarray(obs.v, float))[:, None] * dt
-        sliding = rolling & (obs.creepage < obs.nu_peak)
-        self.beyond_peak += np.where(sliding, dt, 0.0)
-        self.slides.update(sliding, dt, ds)
-        locked = axle_running & np.asarray(obs.locked, bool)
-        self.locked_time += np.where(locked, dt, 0.0)
-        self.locked_distance += np.where(locked, ds, 0.0)
-        self.locks.update(locked, dt, ds)
-        braking = running & (p_h > 0.0)
-        used, available = obs.mu_used * obs.wheel_load, obs.mu_peak * obs.wheel_load
-        self.used += np.where(braking, used.sum(-1), 0.0)
-        self.available += np.where(braking, available.sum(-1), 0.0)
-        low = braking[:, None] & (obs.mu_peak < self.low_adhesion_mu)
-        self.low_distance += np.where(low, ds, 0.0)
-        self.low_used += np.where(low, used * ds, 0.0)
-        self.low_available += np.where(low, available * ds, 0.0)
+        self.last = (p_cyl.copy(), np.array(p_cmd, dtype=float), p_h.copy())
+        _accumulate(bool(demand_started(obs.t, self.demand_start)), _floats(obs.x),
+                    _floats(obs.v), _floats(obs.creepage), _floats(obs.nu_peak),
+                    _floats(obs.mu_used), _floats(obs.mu_peak), _floats(obs.wheel_load),
+                    np.ascontiguousarray(obs.locked, dtype=bool),
+                    np.ascontiguousarray(obs.stopped, dtype=bool), p_h, float(self.dt),
+                    float(self.low_adhesion_mu), self._axle_sums, self.slides.arrays,
+                    self.locks.arrays, self._run_sums)
         self.stop_time = np.asarray(obs.stop_time, float)
         self.stop_x = np.asarray(obs.stop_x, float)
         self.t_end, self.x_end = obs.t, np.asarray(obs.x, float)
