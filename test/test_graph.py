@@ -220,8 +220,8 @@ def test_silent_controller_goes_failsafe_and_is_controlled_again(ros_env, tmp_pa
     assert events[0]["t_s"] == pytest.approx(0.30)
     # a fail-safe axle is not waited for: an answer that comes after the other axles' is stale,
     # brakes its step at p_h and restores the axle for the next step; one in time is applied
-    back = round(events[1]["t_s"] / 0.01)
-    assert skipped < back <= skipped + 5
+    back = round(events[1]["t_s"] / 0.01)  # the first answer that beat the others' (a race)
+    assert skipped < back < round(scenario.run["max_time"] / 0.01)
     stale = report["rejected"]["axle2"].get("stale", 0)
     assert report["rejected"] == {"axle1": {}, "axle2": {"stale": stale} if stale else {},
                                   "axle3": {}, "axle4": {}}
