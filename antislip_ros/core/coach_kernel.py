@@ -24,6 +24,14 @@ NEWTON_ITERATIONS = 1
 CROSSING_ITERATIONS = 6
 
 
+RUN_ROWS = ("x_body", "v_body", "a_body", "stop_time", "stop_x")
+BOGIE_ROWS = ("d_bogie", "v_bogie", "a_bogie")
+AXLE_ROWS = ("d_wheelset", "v_wheelset", "a_wheelset", "omega", "ang_acc", "f_creep",
+             "wheel_load", "p_cyl", "vented", "refill")
+"""The rows of the state blocks, (5, runs), (3, runs, 2) and (10, runs, 4), of which
+:func:`_state` builds the :class:`State`."""
+
+
 class Constants(NamedTuple):
     """The coach's fixed figures, as the kernel reads them (see :class:`.vehicle.Coach`)."""
 
@@ -302,8 +310,8 @@ def _account(s, c, r, h, w, v_body, f_res, coupler):
 
 
 @jit
-def advance_period(s, c, offset, f, load_field, cleaning, coupler, command, p_h, t, dt,
-                   substeps, lag):
+def _advance(s, c, offset, f, load_field, cleaning, coupler, command, p_h, t, dt, substeps,
+             lag):
     """Advance every run that still moves by one control period ``dt`` in ``substeps`` from
     time ``t`` (``coupler`` [N]: the coupler force at each substep); returns the time at its
     end. Runs at rest keep their state (and loads)."""
@@ -334,26 +342,89 @@ def advance_period(s, c, offset, f, load_field, cleaning, coupler, command, p_h,
 
 
 @jit
-def observe_axles(s, c, offset, f, cleaning, with_peak, search, axle_x, creepage, mu_peak,
-                  nu_peak):
-    """Per wheelset of every run: its position, creepage (-1 for a locked wheel that slides)
-    and, ``with_peak``, the local adhesion peak (``search``: the creepages, their logarithms and
-    the log step of :func:`.adhesion.peak_at`); else NaN."""
-    creepages, log_creepages, log_step = search
+def _state(runs, bogies, axles, locked, stopped, energy):
+    """The :class:`State` of the blocks (:data:`RUN_ROWS`, :data:`BOGIE_ROWS`,
+    :data:`AXLE_ROWS`), as views."""
+    return State(runs[0], runs[1], runs[2], bogies[0], bogies[1], bogies[2], axles[0], axles[1],
+                 axles[2], axles[3], axles[4], locked, axles[5], axles[6], stopped, runs[3],
+                 runs[4], axles[7], axles[8], axles[9], energy)
+
+
+@jit
+def _constants(v):
+    """The :class:`Constants` of their array ``v`` (the fields in order)."""
+    return Constants(v[0], v[1], v[2], v[3], v[4], v[5], v[6], v[7], v[8], v[9], v[10], v[11],
+                     v[12], v[13], v[14], v[15], v[16], v[17], v[18], v[19], v[20], v[21], v[22],
+                     v[23], v[24], v[25], v[26])
+
+
+@jit
+def advance_period(runs, bogies, axles, locked, stopped, energy, constants, offset, segments,
+                   fixed, drawn, x0, dx, load_segments, load_fixed, load_drawn, load_x0, load_dx,
+                   cleaning_energy, cleaning_x0, cell, scale, max_cleaned, coupler, command, p_h,
+                   t, dt, substeps, lag):
+    """Advance every run that still moves by one control period ``dt`` in ``substeps`` from
+    time ``t`` (``coupler`` [N]: the coupler force at each substep); returns the time at its
+    end. Runs at rest keep their state (and loads).
+
+    The state comes as blocks and the records as their fields, because a call's cost grows with
+    the number of arrays it passes (a :class:`State` of 21 arrays costs 3 us, its 3 blocks
+    0.8 us)."""
+    return _advance(_state(runs, bogies, axles, locked, stopped, energy), _constants(constants),
+                    offset, Field(segments, x0, dx, fixed, drawn),
+                    Field(load_segments, load_x0, load_dx, load_fixed, load_drawn),
+                    Cleaning(cleaning_energy, cleaning_x0, cell, scale, max_cleaned), coupler,
+                    command, p_h, t, dt, substeps, lag)
+
+
+OBSERVED_AXLE_ROWS = ("omega", "ang_acc", "p_cyl", "wheel_load", "axle_x", "creepage",
+                      "mu_used", "mu_peak", "nu_peak")
+OBSERVED_RUN_ROWS = ("x", "v", "stop_time", "stop_x")
+"""The rows of the blocks :func:`observe_axles` fills, (9, runs, 4) and (4, runs)."""
+
+
+@jit
+def observe_axles(runs, bogies, axles, locked, stopped, energy, constants, offset, segments,
+                  fixed, drawn, x0, dx, cleaning_energy, cleaning_x0, cell, scale, max_cleaned,
+                  with_peak, creepages, log_creepages, log_step, out_axles, out_runs,
+                  out_locked, out_stopped):
+    """The observation of every run into fresh blocks: a copy of the state
+    (:data:`OBSERVED_AXLE_ROWS`, :data:`OBSERVED_RUN_ROWS`, locks, stops), each wheelset's
+    position, creepage (-1 for a locked wheel that slides), force-connection coefficient and,
+    ``with_peak``, its local adhesion peak (:func:`.adhesion.peak_at`); else NaN."""
+    s = _state(runs, bogies, axles, locked, stopped, energy)
+    c = _constants(constants)
+    o = out_axles
+    for r in range(s.x_body.size):
+        out_runs[0, r], out_runs[1, r] = s.x_body[r], s.v_body[r]
+        out_runs[2, r], out_runs[3, r] = s.stop_time[r], s.stop_x[r]
+        out_stopped[r] = s.stopped[r]
+        for a in range(4):
+            v = s.v_wheelset[r, a]
+            o[0, r, a], o[1, r, a], o[2, r, a] = s.omega[r, a], s.ang_acc[r, a], s.p_cyl[r, a]
+            o[3, r, a] = s.wheel_load[r, a]
+            o[4, r, a] = axle_position(s, offset, r, a)
+            if s.locked[r, a] and abs(v) > c.v_min:
+                o[5, r, a] = -1.0
+            else:
+                o[5, r, a] = (c.R * s.omega[r, a] - v) / max(abs(v), c.v_min)
+            o[6, r, a] = s.f_creep[r, a] / s.wheel_load[r, a]
+            o[7, r, a] = o[8, r, a] = np.nan
+            out_locked[r, a] = s.locked[r, a]
+    if with_peak:
+        _peaks(s, c, Field(segments, x0, dx, fixed, drawn),
+               Cleaning(cleaning_energy, cleaning_x0, cell, scale, max_cleaned), creepages,
+               log_creepages, log_step, o)
+
+
+@jit
+def _peaks(s, c, f, cleaning, creepages, log_creepages, log_step, o):
+    """The local adhesion peak of every wheelset at its observed position into ``o[7:9]``."""
     p = np.empty(5)
     mu = np.empty(creepages.size)
     for r in range(s.x_body.size):
         for a in range(4):
-            x = axle_position(s, offset, r, a)
-            v = s.v_wheelset[r, a]
-            axle_x[r, a] = x
-            if s.locked[r, a] and abs(v) > c.v_min:
-                creepage[r, a] = -1.0
-            else:
-                creepage[r, a] = (c.R * s.omega[r, a] - v) / max(abs(v), c.v_min)
-            mu_peak[r, a] = nu_peak[r, a] = np.nan
-            if with_peak:
-                tribology_at(f, cleaning, r, a, x, p)
-                mu_peak[r, a], nu_peak[r, a] = peak_at(v, s.wheel_load[r, a], p,
-                                                       c.contact_stiffness, c.v_min, creepages,
-                                                       log_creepages, log_step, mu)
+            tribology_at(f, cleaning, r, a, o[4, r, a], p)
+            o[7, r, a], o[8, r, a] = peak_at(s.v_wheelset[r, a], s.wheel_load[r, a], p,
+                                             c.contact_stiffness, c.v_min, creepages,
+                                             log_creepages, log_step, mu)

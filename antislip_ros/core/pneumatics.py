@@ -106,8 +106,6 @@ class DistributorValve:
 class AxleCylinders:
     """Cylinder pressures driven toward min(command, p_h); dump-valve air is counted."""
 
-    _STATE = ("p", "vented_free_air_l", "refill_free_air_l")
-
     def __init__(self, params: dict, shape):
         self.volume = params["volume"]
         self.vent_rate = params["vent_rate"]
@@ -119,14 +117,10 @@ class AxleCylinders:
         self.vented_free_air_l = np.zeros(shape)
         self.refill_free_air_l = np.zeros(shape)
 
-    def snapshot(self, rows):
-        """Copies of the state (pressure and air counts) of the runs in ``rows``."""
-        return {k: getattr(self, k)[rows].copy() for k in self._STATE}
-
-    def restore(self, rows, saved):
-        """Put back the state of the runs in ``rows`` taken by :meth:`snapshot`."""
-        for k in self._STATE:
-            getattr(self, k)[rows] = saved[k]
+    def hold_in(self, p, vented, refill):
+        """Keep the state in these arrays (views of a block the coach's kernel updates)."""
+        p[:], vented[:], refill[:] = self.p, self.vented_free_air_l, self.refill_free_air_l
+        self.p, self.vented_free_air_l, self.refill_free_air_l = p, vented, refill
 
     def lag(self, dt):
         """The share of the gap to the target closed in ``dt`` by the first-order lag."""

@@ -202,34 +202,39 @@ class Coach:
         """Integration substep [s]; :meth:`advance` sets it from its control period."""
         self._start_state(n_runs, scenario.run["v0"])
         self.initial_kinetic = self.kinetic_energy()
-        self._kernel_constants = self._constants()
-        self._kernel_state = self._state()
-        self._kernel_field = self._field(grid)
-        self._kernel_load_field = self._field(self.load_field)
-        self._kernel_cleaning = self._cleaning()
+        state = (self._runs, self._bogies, self._axles, self.locked, self.stopped, self._energy,
+                 self._constants(), self.axle_offset)
+        field, cleaning = self._field(grid), self._cleaning()
+        self._advance_args = state + field + self._field(self.load_field) + cleaning
+        """The arguments of :func:`.coach_kernel.advance_period` that stay the same."""
+        self._observe_args = state + field + cleaning
+        """The arguments of :func:`.coach_kernel.observe_axles` that stay the same."""
         self._no_coupler = np.zeros(self.substeps)
         self._lag_dt = self._lag_share = None
 
     def _start_state(self, n_runs, v0):
-        """All bodies and wheels moving at ``v0`` [m/s] at ``x = 0``, springs relaxed."""
+        """All bodies and wheels moving at ``v0`` [m/s] at ``x = 0``, springs relaxed.
+
+        The state lives in three blocks (:data:`.coach_kernel.RUN_ROWS`, ``BOGIE_ROWS``,
+        ``AXLE_ROWS``) that the kernels take whole; the attributes are views of their rows."""
         self.t = 0.0
-        self.x_body = np.zeros(n_runs)
-        self.v_body = np.full(n_runs, v0)
-        self.d_bogie = np.zeros((n_runs, 2))
-        self.v_bogie = np.full((n_runs, 2), v0)
-        self.d_wheelset = np.zeros((n_runs, 4))
-        self.v_wheelset = np.full((n_runs, 4), v0)
-        self.omega = np.full((n_runs, 4), v0 / self.R)
+        self._runs = np.zeros((len(kernel.RUN_ROWS), n_runs))
+        self._bogies = np.zeros((len(kernel.BOGIE_ROWS), n_runs, 2))
+        self._axles = np.zeros((len(kernel.AXLE_ROWS), n_runs, 4))
+        self.x_body, self.v_body, self.a_body, self.stop_time, self.stop_x = self._runs
+        self.d_bogie, self.v_bogie, self.a_bogie = self._bogies
+        (self.d_wheelset, self.v_wheelset, self.a_wheelset, self.omega, self.ang_acc,
+         self.f_creep, self.wheel_load, p_cyl, vented, refill) = self._axles
+        self.cylinders.hold_in(p_cyl, vented, refill)
+        self.v_body[:] = v0
+        self.v_bogie[:] = v0
+        self.v_wheelset[:] = v0
+        self.omega[:] = v0 / self.R
+        self.stop_time[:] = np.nan
+        self.stop_x[:] = np.nan
+        self.wheel_load[:] = self.q_static
         self.locked = np.zeros((n_runs, 4), bool)
         self.stopped = np.zeros(n_runs, bool)
-        self.stop_time = np.full(n_runs, np.nan)
-        self.stop_x = np.full(n_runs, np.nan)
-        self.a_body = np.zeros(n_runs)
-        self.a_bogie = np.zeros((n_runs, 2))
-        self.a_wheelset = np.zeros((n_runs, 4))
-        self.f_creep = np.zeros((n_runs, 4))
-        self.wheel_load = np.full((n_runs, 4), self.q_static)
-        self.ang_acc = np.zeros((n_runs, 4))
         self._energy = np.zeros((n_runs, len(ENERGY_TERMS)))
         self.energy = {k: self._energy[:, i] for i, k in enumerate(ENERGY_TERMS)}
         """Energy dissipated (disc, creep, resistance, damping) and coupler work per run [J],
@@ -268,34 +273,25 @@ class Coach:
     # --- the step ---------------------------------------------------------------------------
     def _constants(self):
         vehicle, cylinder = self.vehicle, self.cylinders
-        return kernel.Constants(
+        return np.array(kernel.Constants(
             self.R, self.J_wheelset, self.m_wheelset, self.m_bogie, self.m_body, self.mass,
             self.slip_mass, vehicle["k_guidance"], vehicle["c_guidance"],
             vehicle["k_secondary"], vehicle["c_secondary"], vehicle["h_body"],
             vehicle["h_secondary"], vehicle["h_bogie"], vehicle["bogie_distance"],
             vehicle["axle_spacing"], self.q_static, self.moment_per_pa, self.return_pressure,
             self.static_hold, self.contact_stiffness, self.v_min, *self.resistance,
-            cylinder.vent_rate, cylinder.refill_rate, cylinder.litres_per_pa)
-
-    def _state(self):
-        c = self.cylinders
-        return kernel.State(
-            self.x_body, self.v_body, self.a_body, self.d_bogie, self.v_bogie, self.a_bogie,
-            self.d_wheelset, self.v_wheelset, self.a_wheelset, self.omega, self.ang_acc,
-            self.locked, self.f_creep, self.wheel_load, self.stopped, self.stop_time,
-            self.stop_x, c.p, c.vented_free_air_l, c.refill_free_air_l, self._energy)
+            cylinder.vent_rate, cylinder.refill_rate, cylinder.litres_per_pa), dtype=float)
 
     @staticmethod
     def _field(grid: TribologyGrid):
-        return kernel.Field(grid.segments, float(grid.x0), float(grid.dx), grid.fixed,
-                            np.ascontiguousarray(grid.drawn, float))
+        return (grid.segments, grid.fixed, np.ascontiguousarray(grid.drawn, float),
+                float(grid.x0), float(grid.dx))
 
     def _cleaning(self):
         if self.cleaning is None:
-            return kernel.Cleaning(np.zeros((1, 4, 1)), 0.0, 1.0, 1.0, 0.0)
+            return (np.zeros((1, 4, 1)), 0.0, 1.0, 1.0, 0.0)
         c = self.cleaning
-        return kernel.Cleaning(c.energy, float(c.x0), float(c.cell), float(c.scale),
-                               float(c.max_cleaned))
+        return (c.energy, float(c.x0), float(c.cell), float(c.scale), float(c.max_cleaned))
 
     def _coupler_forces(self):
         """The coupler force [N] at the start of each substep of the coming period."""
@@ -323,22 +319,20 @@ class Coach:
         """
         self.h = dt / self.substeps
         self.t = kernel.advance_period(
-            self._kernel_state, self._kernel_constants, self.axle_offset, self._kernel_field,
-            self._kernel_load_field, self._kernel_cleaning, self._coupler_forces(),
-            _contiguous(command, self.omega.shape), _contiguous(p_h, self.x_body.shape), self.t,
-            float(dt), self.substeps, self._lag(dt))
+            *self._advance_args, self._coupler_forces(), _contiguous(command, self.omega.shape),
+            _contiguous(p_h, self.x_body.shape), self.t, float(dt), self.substeps, self._lag(dt))
 
     def observe(self, with_peak: bool = True) -> Observation:
         """The state at this instant; ``with_peak`` adds the local adhesion peak (costly)."""
-        shape = self.omega.shape
-        axle_x, creepage, mu_peak, nu_peak = (np.empty(shape) for _ in range(4))
-        kernel.observe_axles(self._kernel_state, self._kernel_constants, self.axle_offset,
-                             self._kernel_field, self._kernel_cleaning, with_peak, PEAK_SEARCH,
-                             axle_x, creepage, mu_peak, nu_peak)
+        n = self.x_body.size
+        axles = np.empty((len(kernel.OBSERVED_AXLE_ROWS), n, 4))
+        runs = np.empty((len(kernel.OBSERVED_RUN_ROWS), n))
+        locked, stopped = np.empty((n, 4), bool), np.empty(n, bool)
+        kernel.observe_axles(*self._observe_args, with_peak, *PEAK_SEARCH, axles, runs, locked,
+                             stopped)
+        omega, ang_acc, p_cyl, wheel_load, axle_x, creepage, mu_used, mu_peak, nu_peak = axles
+        x, v, stop_time, stop_x = runs
         return Observation(
-            t=self.t, x=self.x_body.copy(), v=self.v_body.copy(), omega=self.omega.copy(),
-            creepage=creepage, ang_acc=self.ang_acc.copy(), p_cyl=self.cylinders.p.copy(),
-            axle_x=axle_x, wheel_load=self.wheel_load.copy(),
-            mu_used=self.f_creep / self.wheel_load, mu_peak=mu_peak, nu_peak=nu_peak,
-            locked=self.locked.copy(), stopped=self.stopped.copy(),
-            stop_time=self.stop_time.copy(), stop_x=self.stop_x.copy())
+            t=self.t, x=x, v=v, omega=omega, creepage=creepage, ang_acc=ang_acc, p_cyl=p_cyl,
+            axle_x=axle_x, wheel_load=wheel_load, mu_used=mu_used, mu_peak=mu_peak,
+            nu_peak=nu_peak, locked=locked, stopped=stopped, stop_time=stop_time, stop_x=stop_x)
