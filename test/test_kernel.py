@@ -86,7 +86,8 @@ def test_compiled_and_uncompiled_wheelset_rotation_agree():
     M_f = rng.uniform(0.0, 2e4, n)
     load = rng.uniform(90e3, 130e3, n)
     p = np.where(rng.random((n, 1)) < 0.5, DRY, OIL)
-    coach = vehicle.Coach(load_scenario("oil_spot"), realise_for([1]), [1])._kernel_constants
+    built = vehicle.Coach(load_scenario("oil_spot"), realise_for([1]), [1])
+    coach = coach_kernel.Constants(*built._constants())
     held = np.empty(n, bool)
     for i in range(n):
         args = (v[i], omega[i], locked[i], f_guid[i], M_f[i], load[i], p[i], coach, 0.0025)
