@@ -269,12 +269,11 @@ def substep(s, c, offset, f, cleaning, coupler, command, p_h, r, t, h, lag, w, p
     s.x_body[r] = s.stop_x[r] if stopping else s.x_body[r] + h * v_body
     s.v_body[r], s.a_body[r] = v_body, a_body
     for a in range(4):
-        before, target = s.p_cyl[r, a], command[r, a]
-        new = cylinder_step(before, target, p_h[r], lag, c.refill_rate * h, c.vent_rate * h)
-        if target < p_h[r]:
-            s.vented[r, a] += max(before - new, 0.0) * c.litres_per_pa
-        s.refill[r, a] += max(new - before, 0.0) * c.litres_per_pa
-        s.p_cyl[r, a] = new
+        s.p_cyl[r, a], dumped, refilled = cylinder_step(
+            s.p_cyl[r, a], command[r, a], p_h[r], lag, c.refill_rate * h, c.vent_rate * h,
+            c.litres_per_pa)
+        s.vented[r, a] += dumped
+        s.refill[r, a] += refilled
 
 
 @jit

@@ -65,24 +65,27 @@ def dumped_free_air_l(p_before, p_after, command, p_h, volume):
 
 
 @jit
-def cylinder_step(p, command, p_h, lag, rise, fall):
+def cylinder_step(p, command, p_h, lag, rise, fall, litres_per_pa):
     """One step of a cylinder at ``p`` [Pa] (the kernel): toward min(max(command, 0), p_h) by
     the first-order ``lag`` share, the change limited to ``rise`` and ``-fall`` [Pa], never above
-    ``p_h``."""
+    ``p_h``. Returns the new pressure and the free air [l] of the step: let out through the dump
+    valve (while ``command`` is below ``p_h``; a fall that follows ``p_h`` is the
+    distributor's) and taken in on refilling."""
     target = min(max(command, 0.0), p_h)
     step = (target - p) * lag
-    return min(p + min(max(step, -fall), rise), p_h)
+    new = min(p + min(max(step, -fall), rise), p_h)
+    vented = max(p - new, 0.0) * litres_per_pa if command < p_h else 0.0
+    return new, vented, max(new - p, 0.0) * litres_per_pa
 
 
 @jit
 def _advance_cylinders(p, vented, refill, command, p_h, lag, rise, fall, litres_per_pa):
     """:func:`cylinder_step` over flat arrays, with the dump-valve and refill air [l]."""
     for i in range(p.size):
-        new = cylinder_step(p[i], command[i], p_h[i], lag, rise, fall)
-        if command[i] < p_h[i]:
-            vented[i] += max(p[i] - new, 0.0) * litres_per_pa
-        refill[i] += max(new - p[i], 0.0) * litres_per_pa
-        p[i] = new
+        p[i], dumped, refilled = cylinder_step(p[i], command[i], p_h[i], lag, rise, fall,
+                                               litres_per_pa)
+        vented[i] += dumped
+        refill[i] += refilled
 
 
 class DistributorValve:
