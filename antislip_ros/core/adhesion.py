@@ -83,6 +83,16 @@ def _creep_force_flat(slip, v_ref, wheel_load, p, contact_stiffness):
     return force, dforce
 
 
+def _flat(p, *arrays):
+    """The broadcast shape of ``arrays`` and of the tribology vectors ``p`` (..., 5), the arrays
+    flattened to it and ``p`` as rows (n, 5), all contiguous floats for the kernels."""
+    p = np.asarray(p, float)
+    shape = np.broadcast_shapes(*(np.shape(a) for a in arrays), p.shape[:-1])
+    flat = [np.ascontiguousarray(np.broadcast_to(np.asarray(a, float), shape)).ravel()
+            for a in arrays]
+    return shape, flat, np.ascontiguousarray(np.broadcast_to(p, shape + (5,))).reshape(-1, 5)
+
+
 def creep_force(slip, v_ref, wheel_load, p, contact_stiffness, derivative=True):
     """Creep force of a wheelset [N] and, if ``derivative``, its derivative by ``slip`` [N s/m].
 
@@ -91,12 +101,7 @@ def creep_force(slip, v_ref, wheel_load, p, contact_stiffness, derivative=True):
     ``wheel_load`` the axle load F_n [N] (two wheels share it), ``p`` the tribology vector
     (shape (..., 5)); the arrays broadcast.
     """
-    p = np.asarray(p, float)
-    shape = np.broadcast_shapes(np.shape(slip), np.shape(v_ref), np.shape(wheel_load),
-                                p.shape[:-1])
-    flat = [np.ascontiguousarray(np.broadcast_to(np.asarray(a, float), shape)).ravel()
-            for a in (slip, v_ref, wheel_load)]
-    p_flat = np.ascontiguousarray(np.broadcast_to(p, shape + (5,))).reshape(-1, 5)
+    shape, flat, p_flat = _flat(p, slip, v_ref, wheel_load)
     force, dforce = _creep_force_flat(*flat, p_flat, float(contact_stiffness))
     if not derivative:
         return force.reshape(shape)
@@ -154,11 +159,7 @@ def adhesion_peak(v, wheel_load, p, contact_stiffness, v_min):
     The peak is searched on :data:`PEAK_CREEPAGES` and refined by the parabola through the best
     three points in log creepage.
     """
-    p = np.asarray(p, float)
-    shape = np.broadcast_shapes(np.shape(v), np.shape(wheel_load), p.shape[:-1])
-    flat = [np.ascontiguousarray(np.broadcast_to(np.asarray(a, float), shape)).ravel()
-            for a in (v, wheel_load)]
-    p_flat = np.ascontiguousarray(np.broadcast_to(p, shape + (5,))).reshape(-1, 5)
+    shape, flat, p_flat = _flat(p, v, wheel_load)
     mu_peak, nu_peak = _adhesion_peak_flat(*flat, p_flat, float(contact_stiffness),
                                            float(v_min), *PEAK_SEARCH)
     return mu_peak.reshape(shape), nu_peak.reshape(shape)

@@ -1,9 +1,10 @@
 """Compiled inner loops: :func:`jit` compiles a function with numba when it is installed.
 
 The kernels are plain Python functions on scalars and arrays that numba can compile
-(``numba.njit(cache=True)``: the machine code is cached on disk beside the module, or under
-``NUMBA_CACHE_DIR``). Without numba, or with ``NUMBA_DISABLE_JIT=1``, the same functions run
-uncompiled, slowly but with the same results, for debugging.
+(``numba.njit(cache=True, inline="always")``: the machine code is cached on disk beside the
+module, or under ``NUMBA_CACHE_DIR``; a kernel called from another is inlined into it).
+Without numba, or with ``NUMBA_DISABLE_JIT=1``, the same functions run uncompiled, slowly but
+with the same results, for debugging.
 """
 from __future__ import annotations
 
