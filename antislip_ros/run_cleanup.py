@@ -4,14 +4,17 @@ processes, its temporary directory and the Fast DDS shared-memory segments of it
     python -m antislip_ros.run_cleanup WORKDIR PARENT_PID
 
 ``antislip run`` starts this watcher first. While the parent lives, it notes the process groups
-listed in ``WORKDIR/children`` and the ``/dev/shm`` files their processes map. Once the parent is
-gone: if ``WORKDIR`` is still there (the parent could not clean up) it stops those groups
-(SIGTERM, then SIGKILL) and removes the directory; in any case it removes the noted segments that
-no living process maps any more (Fast DDS leaves them behind after a SIGKILL), and exits.
+listed in ``WORKDIR/children`` and the Fast DDS segments in ``/dev/shm`` their processes map; the
+parent's death wakes it at once (``PR_SET_PDEATHSIG``), and it notes them once more while the
+nodes, sent SIGTERM by the same death, are still ending. Then: if ``WORKDIR`` is still there (the
+parent could not clean up) it stops those groups (SIGTERM, then SIGKILL) and removes the
+directory; in any case it removes the noted segments that no living process maps any more (Fast
+DDS leaves them behind after a SIGKILL), with their lock file and port mutex, and exits.
 """
 from __future__ import annotations
 
 import contextlib
+import ctypes
 import os
 import shutil
 import signal
@@ -25,16 +28,35 @@ SAMPLE_S = 2.0
 GRACE_S = 5.0
 """Wall time the nodes get after SIGTERM before SIGKILL."""
 SHM = "/dev/shm/"
+SEGMENT = SHM + "fastdds_"
+PR_SET_PDEATHSIG = 1
+WAKE = signal.SIGUSR1
+"""The signal the parent's death sends the watcher."""
 
 
 def _mapped(pid: int | str) -> set[str]:
-    """The /dev/shm files process ``pid`` maps."""
+    """The Fast DDS segments in /dev/shm that process ``pid`` maps."""
     try:
         with open(f"/proc/{pid}/maps") as f:
             return {line.split(None, 5)[5].strip() for line in f
-                    if SHM in line and len(line.split(None, 5)) == 6}
+                    if SEGMENT in line and len(line.split(None, 5)) == 6}
     except OSError:
         return set()
+
+
+def _remove(segment: str) -> None:
+    """Unlink ``segment``, its lock file and (for a port segment) its mutex."""
+    name = segment[len(SHM):]
+    for path in (segment, f"{segment}_el", f"{SHM}sem.{name}_mutex"):
+        with contextlib.suppress(OSError):
+            os.unlink(path)
+
+
+def _wake_on_parent_death() -> None:
+    """Block ``WAKE`` and have the parent's death send it (Linux): ``sigtimedwait`` returns."""
+    signal.pthread_sigmask(signal.SIG_BLOCK, {WAKE})
+    with contextlib.suppress(OSError, AttributeError):
+        ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, WAKE)
 
 
 def _living(groups: set[int]) -> set[int]:
@@ -57,13 +79,17 @@ def watch(workdir: Path, parent: int) -> None:
     groups: set[int] = set()
     segments: set[str] = set()
     sampled = 0.0
+    _wake_on_parent_death()
     while os.getppid() == parent:
         if time.monotonic() - sampled >= SAMPLE_S:
             groups |= _groups(workdir)  # the leaders: a node's pid is its group's id
             for pid in groups:
                 segments |= _mapped(pid)
             sampled = time.monotonic()
-        time.sleep(POLL_S)
+        signal.sigtimedwait({WAKE}, POLL_S)
+    groups |= _groups(workdir)
+    for pid in groups:  # a node started since the last reading maps segments not noted yet
+        segments |= _mapped(pid)
     if workdir.exists():
         for sig in (signal.SIGTERM, signal.SIGKILL):
             for group in groups:
@@ -75,8 +101,7 @@ def watch(workdir: Path, parent: int) -> None:
         shutil.rmtree(workdir, ignore_errors=True)
     in_use = set().union(*(_mapped(p) for p in os.listdir("/proc") if p.isdigit()))
     for path in segments - in_use:
-        with contextlib.suppress(OSError):
-            os.unlink(path)
+        _remove(path)
 
 
 def main(argv=None) -> int:

@@ -482,9 +482,11 @@ def _assert_kpis(got, want, rel: float, absolute: dict | None = None, where="kpi
 def test_bad_answers_over_can_feed_the_plants_failsafe(ros_env, tmp_path, codec):
     """The unit answers the state of step 30 only with a frame whose checksum is bad: the bridge
     rejects and counts it and forwards nothing, the plant's command timeout (1 s, what is tested
-    here) sends axle 2 fail-safe for that step, and the unit's next valid answer restores it."""
+    here) sends axle 2 fail-safe for that step, and the unit's first valid answer that comes
+    before the plant steps on restores it (within the run: how soon is a race with the other
+    axles' answers)."""
     skipped = 30
-    path = short_scenario(tmp_path, max_time=1.0)
+    path = short_scenario(tmp_path, max_time=2.0)
     report, trace, summary, (unit,) = _stop_over_can(
         tmp_path, path, (2,), codec, command_timeout=1.0, bad_steps={skipped: "checksum"})
     assert report["reason"] == "max_time"
@@ -492,18 +494,24 @@ def test_bad_answers_over_can_feed_the_plants_failsafe(ros_env, tmp_path, codec)
     assert [(e["axle"], e["event"]) for e in events] == [(2, "failsafe"), (2, "controlled")]
     assert events[0]["t_s"] == pytest.approx(skipped * 0.01)
     back = round(events[1]["t_s"] / 0.01)
-    assert skipped < back <= skipped + 5
+    steps = trace["t"].size
+    assert skipped < back < steps
     # the plant waits for no fail-safe axle: an answer after the other axles' is stale there
     stale = report["rejected"]["axle2"].get("stale", 0)
     assert report["rejected"]["axle2"] == ({"stale": stale} if stale else {})
-    steps = trace["t"].size
     axle2 = summary["axles"]["axle2"]
     # while the axle is fail-safe the plant may step on before the unit's answer is in; the
     # bridge then holds a newer state and rejects the answer as stale
     late = axle2["rejected"].get("stale_counter", 0)
     assert axle2["rejected"] == {"checksum": 1, **({"stale_counter": late} if late else {})}
-    assert axle2["states_sent"] == steps and axle2["unanswered"] == 1 + late
-    assert axle2["forwarded"] == steps - 1 - late
+    # the bridge reads only the newest state: while the plant does not wait for the axle (from
+    # the step after the timeout to the step of the restore) it may step twice before the bridge
+    # reads, and the older state is never sent; at no other time
+    sent = [s.counter for s in unit.states]
+    assert sent == sorted(set(sent)) and set(sent) <= set(range(steps))
+    unsent = set(range(steps)) - set(sent)
+    assert all(skipped < k <= back for k in unsent), (sorted(unsent), back)
+    assert axle2["states_sent"] == len(sent) and axle2["unanswered"] == 1 + late
+    assert axle2["forwarded"] == len(sent) - 1 - late
     p_cmd, p_h = trace["p_cmd"][0, :, 1], trace["p_h"][0]
-    assert p_cmd[skipped] == p_h[skipped]
-    assert [s.counter for s in unit.states] == list(range(steps))
+    assert np.all(p_cmd[skipped:back] == p_h[skipped:back])

@@ -292,6 +292,9 @@ def test_sigkill_of_antislip_run_leaves_no_traceback_directory_or_segment(ros_en
     from test_graph_helpers import alive
 
     path = short_scenario(tmp_path, max_time=60.0)
+    # a segment another process left behind before this run (a participant of the same port
+    # may map it again) is not this run's to remove
+    earlier = {os.path.join("/dev/shm", f) for f in os.listdir("/dev/shm")}
     proc = subprocess.Popen([sys.executable, "-m", "antislip_ros.cli", "run", str(path),
                              "--mode", "realtime", "--no-record"], env=ros_env,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
@@ -316,4 +319,7 @@ def test_sigkill_of_antislip_run_leaves_no_traceback_directory_or_segment(ros_en
     assert "Traceback" not in err, err[-3000:]
     assert not os.path.exists(workdir)
     in_use = set().union(*(run_cleanup._mapped(p) for p in os.listdir("/proc") if p.isdigit()))
-    assert not {s for s in segments - in_use if os.path.exists(s)}
+    left = segments - in_use - earlier
+    companions = {f"{s}_el" for s in left} | {f"/dev/shm/sem.{os.path.basename(s)}_mutex"
+                                               for s in left}
+    assert not {s for s in left | companions if os.path.exists(s)}

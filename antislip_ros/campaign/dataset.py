@@ -40,8 +40,12 @@ def write_chunk(out: Path, key: str, rows: list[dict]) -> Path:
     table = table.cast(schema)
     path = chunk_path(out, key)
     temp = path.with_name(f"{TEMP}{os.getpid()}-{path.name}")
-    pq.write_table(table, temp)
-    os.replace(temp, path)
+    try:
+        pq.write_table(table, temp)
+        os.replace(temp, path)
+    except BaseException:  # an interrupt mid-write leaves no partial chunk behind
+        temp.unlink(missing_ok=True)
+        raise
     return path
 
 
