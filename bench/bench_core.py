@@ -7,9 +7,14 @@ the same run: the same kernels uncompiled (``NUMBA_DISABLE_JIT=1``, the plain-Py
 the same code) on one run, and numba's start-up: a process that compiles the kernels into an
 empty cache, and one that loads them from it. The table prints every figure beside its goal:
 >= 1000 runs/s at N = 1000 in one process, two workers scaling with the cores (>= 1.8 times one),
-<= 0.05 ms of wall time per 10 ms simulated at N = 1.
+<= 0.05 ms of wall time per 10 ms simulated at N = 1. A floor beside the N = 1000 figure: the
+stop's calls of Polach's creep law (counted in an uncompiled stop) times the compiled cost of one
+call (timed on a sample of those calls' arguments), the rate one worker could not pass even if
+the law were all it computed.
 
-Each batch below N = 10000 is timed ``--repeat`` times and the fastest trial is printed.
+Each batch below N = 10000 is timed ``--repeat`` times and the fastest trial is printed. The
+batches run in a warmed process (one stop first loads the kernels from the cache; start-up has
+its own rows).
 
     python bench/bench_core.py [--sizes 1 10 100 1000 10000] [--workers 2] [--repeat 2]
 """
@@ -39,6 +44,29 @@ ONE_STOP = ("import sys, time; t0 = time.perf_counter(); "
             "t1 = time.perf_counter(); simulate(load_scenario(None), clean_rail=False); "
             "print(t1 - t0, time.perf_counter() - t1)")
 """One default stop in a fresh process; prints its import time and the stop's wall time."""
+COUNT_POLACH = """
+import sys
+import numpy as np
+from antislip_ros.core import adhesion, coach_kernel
+from antislip_ros.core.scenario import load_scenario
+from antislip_ros.core.simulate import simulate
+counts, sample = {"step": 0, "peak": 0}, []
+def counting(module, where):
+    law = module.polach
+    def polach(*args):
+        counts[where] += 1
+        if (counts["step"] + counts["peak"]) % 97 == 0:
+            sample.append(args)
+        return law(*args)
+    module.polach = polach
+counting(coach_kernel, "step")
+counting(adhesion, "peak")
+simulate(load_scenario(None), clean_rail=False)
+np.save(sys.argv[1], np.array(sample, float))
+print(counts["step"], counts["peak"])
+"""
+"""One uncompiled default stop that counts the calls of Polach's law in the coach's step and in
+the adhesion-peak search, and saves every 97th call's arguments to the file ``argv[1]``."""
 
 
 def log(text: str) -> None:
@@ -76,6 +104,33 @@ def fresh_process(env: dict) -> tuple[float, float]:
     return imported, stop
 
 
+def polach_floor(env: dict) -> dict:
+    """Polach's law per stop: its calls counted in an uncompiled stop, the compiled cost of one
+    call on a sample of their arguments, and the stop's cost in that law alone."""
+    import numpy as np
+
+    from antislip_ros.core import adhesion
+
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "args.npy"
+        done = subprocess.run([sys.executable, "-c", COUNT_POLACH, str(path)], cwd=REPO,
+                              check=True, capture_output=True, text=True,
+                              env={**os.environ, **env})
+        step, peak = map(int, done.stdout.split())
+        args = np.load(path)
+    args = np.tile(args, (max(1, 20000 // len(args)), 1))
+    slip, v_ref, load = (np.ascontiguousarray(args[:, i]) for i in range(3))
+    p, stiffness = np.ascontiguousarray(args[:, 3:8]), float(args[0, 8])
+    adhesion._creep_force_flat(slip, v_ref, load, p, stiffness)
+    best = np.inf
+    for _ in range(20):
+        start = time.perf_counter()
+        adhesion._creep_force_flat(slip, v_ref, load, p, stiffness)
+        best = min(best, (time.perf_counter() - start) / len(slip))
+    return {"step": step, "peak": peak, "s_per_call": best,
+            "s_per_stop": (step + peak) * best}
+
+
 def _met(ok: bool) -> str:
     return "met" if ok else "NOT met"
 
@@ -103,7 +158,11 @@ def main(argv=None) -> int:
         cached_import, cached_stop = fresh_process({"NUMBA_CACHE_DIR": cache})
     log("baseline: the same kernels uncompiled, one run ...")
     _, plain_stop = fresh_process({"NUMBA_DISABLE_JIT": "1"})
+    log("floor: Polach's law counted in an uncompiled run, timed compiled ...")
+    floor = polach_floor({"NUMBA_DISABLE_JIT": "1"})
 
+    log("warm-up: one stop loads the compiled kernels into this process ...")
+    simulate(scenario, clean_rail=False)
     single = {}
     for n in args.sizes:
         for workers in (1, args.workers):
@@ -139,6 +198,11 @@ def main(argv=None) -> int:
         loop = 1e3 * n1["loop_per_period"] * 0.01 / dt
         rows.append(("N=1, stepping loop alone", f"{loop:.3f} ms", f"<= {GOAL_MS_PER_10MS:g} ms",
                      _met(loop <= GOAL_MS_PER_10MS)))
+    ceiling = 1.0 / floor["s_per_stop"]
+    rows.append(("floor: Polach's law alone, 1 worker",
+                 f"{ceiling:.0f} runs/s ({floor['step'] + floor['peak']} calls per stop, "
+                 f"{floor['peak']} of them the peak search, x {1e9 * floor['s_per_call']:.1f} ns)",
+                 f">= {GOAL_RUNS_PER_S:g} runs/s", _met(ceiling >= GOAL_RUNS_PER_S)))
     rows.append(("baseline: uncompiled, N=1, per 10 ms", f"{plain:.3f} ms", "", ""))
     rows.append(("start-up, compiling (empty cache)",
                  f"import {compile_import:.2f} s, first stop {compile_stop:.2f} s", "", ""))

@@ -1,6 +1,9 @@
 """Speed of the node graph against the goals: the lock-step step's wall time, in bare rclpy
 ping-pong round trips measured in the same run, the real-time factor and the CPU time per step
 summed over the processes and per process; then real-time mode's p99 period jitter at 100 Hz.
+Beside them, floors from the same run: the CPU an echoing rclpy process spends per message it
+takes and publishes again, times the messages each lock-step step takes and publishes over all
+processes (half an echo each), and that CPU spread over the cores.
 
     python bench/bench_graph.py [--executor events|single] [--record] [--runs 3]
                                 [--realtime-s 10] [--json]
@@ -63,8 +66,9 @@ except (KeyboardInterrupt, ExternalShutdownException):
 """
 
 
-def ping_pong(n: int = 2000) -> tuple[float, float]:
-    """(median, mean) round trip [ms] of a FluidPressure between two rclpy processes."""
+def ping_pong(n: int = 2000) -> tuple[float, float, float]:
+    """(median, mean) round trip [ms] of a FluidPressure between two rclpy processes, and the
+    CPU time [ms] the echoing process spends per message (one taken, one published)."""
     import rclpy
     from rclpy.experimental import EventsExecutor
     from sensor_msgs.msg import FluidPressure
@@ -88,6 +92,7 @@ def ping_pong(n: int = 2000) -> tuple[float, float]:
             ex.spin_once(timeout_sec=0.05)
         msg = FluidPressure()
         times = []
+        cpu_start = cpu_seconds(pong.pid)
         start = time.perf_counter()
         for _ in range(n):
             t0 = time.perf_counter()
@@ -97,12 +102,13 @@ def ping_pong(n: int = 2000) -> tuple[float, float]:
                 ex.spin_once(timeout_sec=1.0)
             times.append(time.perf_counter() - t0)
         total = time.perf_counter() - start
+        relay = (cpu_seconds(pong.pid) - cpu_start) / n
     finally:
         node.destroy_node()
         rclpy.shutdown()
         pong.terminate()
         pong.wait()
-    return 1e3 * statistics.median(times), 1e3 * total / n
+    return 1e3 * statistics.median(times), 1e3 * total / n, 1e3 * relay
 
 
 def cpu_seconds(pid: int) -> float | None:
@@ -177,19 +183,39 @@ def external_realtime(scenario, executor: str) -> dict:
     return report["timing"]
 
 
+def message_ops(report: dict) -> float:
+    """Messages taken or published per lock-step step, summed over the graph's processes: the
+    plant's (from its report's counts) and as many again for the other nodes' answers, plus
+    what the other nodes take: each controller its state and its cylinder pressure, the
+    distributor the demand (the default strategy takes no peak), every node the clock."""
+    from msg_defs import contract
+
+    steps = report["timing"]["steps"]
+    sent, taken = sum(report["published"].values()), sum(report["received"].values())
+    clock = report["published"].get(contract.CLOCK.name, 0)
+    others_take = (2 * len(contract.AXLES) + 1) * steps + (len(contract.AXLES) + 2) * clock
+    return (sent + 2 * taken + others_take) / steps
+
+
 GOALS = {"ms_per_step": ("<=", 1.0), "round_trips": ("<=", 4.0),
-         "real_time_factor": (">=", 10.0), "cpu_ms_per_step": ("<=", 1.5)}
+         "real_time_factor": (">=", 10.0), "cpu_ms_per_step": ("<=", 1.5),
+         "cpu_floor_ms": ("<=", 1.5), "wall_floor_ms": ("<=", 1.0)}
 """The lock-step graph's goals: figure -> (comparison, bound)."""
 ROWS = (("ms_per_step", "wall time per step [ms]"),
         ("round_trips", "ping-pong round trips per step"),
         ("real_time_factor", "real-time factor"),
         ("cpu_ms_per_step", "CPU per step, summed over the processes [ms]"),
-        ("ping_pong_ms", "ping-pong round trip, mean [ms]"))
+        ("ping_pong_ms", "ping-pong round trip, mean [ms]"),
+        ("relay_cpu_ms", "bare rclpy: CPU per message echoed (one taken, one published) [ms]"),
+        ("message_ops", "messages taken or published per step, all processes"),
+        ("cpu_floor_ms", "floor: CPU of those messages in bare rclpy [ms]"),
+        ("wall_floor_ms", "floor: that CPU spread over the cores [ms]"))
+"""The figures of the table; the floors are ``message_ops`` times half an echo's CPU."""
 
 
 def lockstep_figures(scenario, runs: int, executor: str, record: bool) -> dict:
     """The lock-step figures of ``runs`` default stops (medians), the load average around them."""
-    mean = ping_pong()[1]
+    _, mean, relay = ping_pong()
     load = [os.getloadavg()[0]]
     per_run = []
     for _ in range(runs):
@@ -202,6 +228,7 @@ def lockstep_figures(scenario, runs: int, executor: str, record: bool) -> dict:
                         "cpu_ms_per_step": 1e-3 * sum(cpu.values()) if cpu else None,
                         "cpu": {n: 1e-3 * v for n, v in cpu.items()},
                         "steps": report["timing"]["steps"],
+                        "message_ops": message_ops(report),
                         "stopping_distance_m": report["kpi"]["stopping_distance_m"]})
     load.append(os.getloadavg()[0])
     out = {k: statistics.median(r[k] for r in per_run)
@@ -213,6 +240,9 @@ def lockstep_figures(scenario, runs: int, executor: str, record: bool) -> dict:
     out["cpu_ms_per_step_by_process"] = {
         n: statistics.median(r["cpu"][n] for r in cpu_runs if n in r["cpu"]) for n in sorted(
             names, key=lambda n: (n != "plant", n))}
+    ops = statistics.median(r["message_ops"] for r in per_run)
+    out.update(relay_cpu_ms=relay, message_ops=ops, cpu_floor_ms=ops * relay / 2,
+               wall_floor_ms=ops * relay / 2 / os.cpu_count())
     out.update(ping_pong_ms=mean, load_average=load, runs=per_run, executor=executor,
                recording=record, steps=per_run[0]["steps"],
                stopping_distance_m=per_run[0]["stopping_distance_m"])

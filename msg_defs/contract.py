@@ -285,7 +285,8 @@ JOINT_STATES = Topic(
     STATE_QOS, PLANT, (_ALL_CONTROLLERS + " (reference-speed estimation)", RECORDER),
     "t_k of the state; header.frame_id = the run id",
     "Wheel speeds as a speed sensor reports them, for a controller that estimates the "
-    "vehicle's reference speed from the four wheels itself.")
+    "vehicle's reference speed from the four wheels itself. Sent only while it has a "
+    "subscriber.")
 
 COMMAND = Topic(
     "/axle{axle}/cylinder_pressure_command", "sensor_msgs/msg/FluidPressure",
@@ -360,7 +361,7 @@ ADHESION_PEAK = Topic(
     "t_k of the state; header.frame_id = the run id",
     "The adhesion peak of the local tribology at each wheelset, from which the adaptive_oracle "
     "strategy takes its thresholds (paper, section 3): no device can measure it, so that "
-    "strategy is an upper bound.")
+    "strategy is an upper bound. Sent only while it has a subscriber.")
 
 DIAGNOSTIC_SCALARS = (
     ("x", "m", "vehicle position"), ("v", "m/s", "vehicle speed"),
@@ -396,7 +397,7 @@ DIAGNOSTICS = Topic(
     "t_k, once the step's commands are in",
     "What the controllers do not need but an analysis does: with /wheelsets/slip, "
     "/wheelsets/joint_states, /wheelsets/adhesion_peak and /axleN/cylinder_pressure it gives "
-    "every column of a run's trace.")
+    "every column of a run's trace. Sent only while it has a subscriber.")
 
 DIAGNOSTIC_LEVELS = ("OK", "WARN", "ERROR", "STALE")
 """``DiagnosticStatus.level`` 0..3 (an octet: ``bytes`` of length 1 in rclpy)."""

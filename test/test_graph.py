@@ -100,6 +100,11 @@ def test_lockstep_equals_the_core_and_repeats(ros_env, tmp_path):
     assert report["reason"] == "standstill"
     assert report["kpi"] == graph_kpi  # a second run with the same seed is identical
     assert report["failsafe_events"] == [] and all(not c for c in report["rejected"].values())
+    # nobody records or reads them here: the plant does not send them
+    sent = report["published"]
+    assert sent[contract.SLIP.name] == trace["t"].size
+    assert [sent[t.name] for t in (contract.JOINT_STATES, contract.ADHESION_PEAK,
+                                   contract.DIAGNOSTICS)] == [0, 0, 0]
     core = simulate(scenario, record=True, clean_rail=False)
     np.testing.assert_allclose(trace["t"], core.t, rtol=1e-12)
     for field in COMPARED:
@@ -137,6 +142,9 @@ def test_lockstep_on_random_contamination_equals_the_core_bit_for_bit(ros_env, t
     (wire,) = bag_reader.read(bag, [contract.PATCHES.name]).topic(contract.PATCHES.name)
     assert convert.patches_from_msg(wire) == drawn and len(drawn) > 2
     assert report["reason"] == "standstill" and report["kpi"] == core.kpis[0]
+    sent = report["published"]  # the recorder reads every topic of every step
+    assert [sent[t.name] for t in (contract.JOINT_STATES, contract.ADHESION_PEAK,
+                                   contract.DIAGNOSTICS)] == [sent[contract.SLIP.name]] * 3
     assert core.kpis[0]["stopping_distance_extension_m"] > 0.1  # the patches matter
     np.testing.assert_array_equal(trace["t"], core.t)
     for field in COMPARED:

@@ -3,7 +3,9 @@
 The state (the cylinder pressures, the adhesion peak, /wheelsets/joint_states and
 /wheelsets/slip with p_h(t_k) as effort) goes out first, then the brake demand; /clock and
 /plant/diagnostics of step k follow while the controllers answer step k+1. A topic only the
-recorder reads is sent after the topics a controller waits for.
+recorder reads is sent after the topics a controller waits for; /wheelsets/joint_states,
+/wheelsets/adhesion_peak and /plant/diagnostics go out only while somebody subscribes (the
+recorder's subscriptions are matched before step 0), so a run nobody records does not pay for them.
 """
 from __future__ import annotations
 
@@ -87,11 +89,13 @@ class PlantTopics:
         self.slip.send()
 
     def send_late(self, t_ns: int, obs) -> None:
-        """What :meth:`send_state` held back; ``obs`` now holds the adhesion peak."""
-        if self.peak in self._late:
-            self._set_peak(t_ns, obs)
+        """What :meth:`send_state` held back and somebody reads (none: nothing to send); ``obs``
+        now holds the adhesion peak."""
         for out in self._late:
-            out.send()
+            if _read(out):
+                if out is self.peak:
+                    self._set_peak(t_ns, obs)
+                out.send()
 
     def _set_peak(self, t_ns: int, obs) -> None:
         self.peak.set_stamp(t_ns)
@@ -104,10 +108,13 @@ class PlantTopics:
         self.demand.send()
 
     def send_outputs(self, k: int, t_ns: int, obs, command, p_h: float, failsafe) -> None:
-        """/clock (every ``clock_every`` steps) and the diagnostics of step k."""
+        """/clock (every ``clock_every`` steps) and the diagnostics of step k, if somebody
+        reads them."""
         if k % self.clock_every == 0:
             self.clock.set_stamp(t_ns)
             self.clock.send()
+        if not _read(self.diagnostics):
+            return
         self.diagnostics.set_stamp(t_ns)
         self.diagnostics.view("position")[:] = convert.diagnostics_values(
             {"x": obs.x[0], "v": obs.v[0], "p_h": p_h, "stopped": float(obs.stopped[0]),
@@ -118,3 +125,8 @@ class PlantTopics:
 
     def published(self) -> dict[str, int]:
         return {out.name: out.sent for out in self.outputs}
+
+
+def _read(out: StepOutput) -> bool:
+    """Whether ``out`` has a subscriber (the recorder's subscriptions match before step 0)."""
+    return out.pub.get_subscription_count() > 0
