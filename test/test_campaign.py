@@ -187,6 +187,24 @@ def test_a_worker_killed_mid_chunk_loses_no_run_and_writes_none_twice(dask_clust
                                 "unplanned": 0, "complete": True, "failed_chunks": 0}
 
 
+def test_each_worker_loads_the_kernels_when_the_campaign_connects(dask_cluster):
+    """A worker process starts without the compiled kernels; the campaign's client has each one
+    load them (a short stop) before it is given a chunk."""
+    import distributed
+
+    from antislip_ros.campaign.cluster import cluster
+
+    def _kernels_loaded() -> int:  # local: sent to the workers by value
+        from antislip_ros.core import coach_kernel
+        return len(coach_kernel.advance_period.signatures)
+
+    address, _ = dask_cluster
+    with distributed.Client(address, timeout=timeouts.MATCH) as client:
+        assert set(client.run(_kernels_loaded).values()) == {0}
+    with cluster(address) as client:
+        assert list(client.run(_kernels_loaded).values()) == [1, 1]
+
+
 def _worker_address(client, name: str) -> str:
     for address, info in client.scheduler_info()["workers"].items():
         if info["name"] == name:

@@ -1,4 +1,5 @@
-"""The Dask client of a campaign: a LocalCluster on this machine, or an existing scheduler."""
+"""The Dask client of a campaign: a LocalCluster on this machine, or an existing scheduler; each
+worker loads the core's compiled kernels when it joins, before its first chunk."""
 from __future__ import annotations
 
 import logging
@@ -29,6 +30,7 @@ def cluster(scheduler: str | None = None, workers: int | None = None,
     if address is not None:
         client = _connect(Client, address, timeout)
         try:
+            _warm_workers(client)
             yield client
         finally:
             client.close()
@@ -42,7 +44,37 @@ def cluster(scheduler: str | None = None, workers: int | None = None,
                       scheduler_kwargs={"dashboard": False, "dashboard_address": "127.0.0.1:0"}
                       ) as local, \
             Client(local) as client:
+        _warm_workers(client)
         yield client
+
+
+WARM_UP_S = 1.0
+"""Simulated time of the stop with which each worker loads the core's compiled kernels."""
+
+
+def _load_kernels() -> None:
+    """A short default stop: the kernels load from the on-disk cache (or compile into it)."""
+    from antislip_ros.core.scenario import load_scenario
+    from antislip_ros.core.simulate import simulate
+
+    simulate(load_scenario(None).replace(run={"max_time": WARM_UP_S}))
+
+
+def _warm_workers(client) -> None:
+    """Every worker, and every one that joins later, loads the kernels before its first chunk
+    (a worker process starts without them; the first chunk would pay for it)."""
+    from distributed import WorkerPlugin
+
+    class KernelWarmUp(WorkerPlugin):
+        name = "antislip-kernels"
+
+        def setup(self, worker) -> None:
+            try:
+                _load_kernels()
+            except Exception:  # noqa: BLE001 (the worker's first chunk then reports the error)
+                pass
+
+    client.register_plugin(KernelWarmUp())
 
 
 def _connect(client_class, address: str, timeout: float):
