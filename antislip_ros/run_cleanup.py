@@ -34,7 +34,7 @@ WAKE = signal.SIGUSR1
 """The signal the parent's death sends the watcher."""
 
 
-def _mapped(pid: int | str) -> set[str]:
+def mapped(pid: int | str) -> set[str]:
     """The Fast DDS segments in /dev/shm that process ``pid`` maps."""
     try:
         with open(f"/proc/{pid}/maps") as f:
@@ -44,12 +44,17 @@ def _mapped(pid: int | str) -> set[str]:
         return set()
 
 
-def _remove(segment: str) -> None:
+def remove(segment: str) -> None:
     """Unlink ``segment``, its lock file and (for a port segment) its mutex."""
     name = segment[len(SHM):]
     for path in (segment, f"{segment}_el", f"{SHM}sem.{name}_mutex"):
         with contextlib.suppress(OSError):
             os.unlink(path)
+
+
+def in_use() -> set[str]:
+    """The Fast DDS segments that some living process maps."""
+    return set().union(*(mapped(p) for p in os.listdir("/proc") if p.isdigit()))
 
 
 def _wake_on_parent_death() -> None:
@@ -84,12 +89,12 @@ def watch(workdir: Path, parent: int) -> None:
         if time.monotonic() - sampled >= SAMPLE_S:
             groups |= _groups(workdir)  # the leaders: a node's pid is its group's id
             for pid in groups:
-                segments |= _mapped(pid)
+                segments |= mapped(pid)
             sampled = time.monotonic()
         signal.sigtimedwait({WAKE}, POLL_S)
     groups |= _groups(workdir)
     for pid in groups:  # a node started since the last reading maps segments not noted yet
-        segments |= _mapped(pid)
+        segments |= mapped(pid)
     if workdir.exists():
         for sig in (signal.SIGTERM, signal.SIGKILL):
             for group in groups:
@@ -99,9 +104,8 @@ def watch(workdir: Path, parent: int) -> None:
             while _living(groups) and time.monotonic() < deadline:
                 time.sleep(0.1)
         shutil.rmtree(workdir, ignore_errors=True)
-    in_use = set().union(*(_mapped(p) for p in os.listdir("/proc") if p.isdigit()))
-    for path in segments - in_use:
-        _remove(path)
+    for path in segments - in_use():
+        remove(path)
 
 
 def main(argv=None) -> int:

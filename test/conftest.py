@@ -1,6 +1,8 @@
 """Shared fixtures: every test that talks DDS gets a ROS domain of its own, on loopback only."""
 from __future__ import annotations
 
+import os
+
 import pytest
 
 from ros_domain import REPO, NoFreeDomain, ros_environment
@@ -33,3 +35,22 @@ def compiled_kernels() -> None:
         for measurement in ("true", "estimated"):
             simulate(short.replace(control={"strategy": strategy, "q": {},
                                             "measurement": measurement}), record=True)
+
+
+@pytest.fixture(scope="session", autouse=True)
+def no_segments_left_behind():
+    """Fast DDS leaves its shared-memory segments in /dev/shm when a process is killed, as some
+    tests do on purpose. At the session's end the segments created during it that no living
+    process maps are removed, with their lock files and port mutexes; those of other users'
+    runs are mapped, and older ones are not this session's."""
+    from antislip_ros import run_cleanup
+
+    def segments() -> set[str]:
+        shm = run_cleanup.SHM
+        return {shm + f for f in os.listdir(shm) if (shm + f).startswith(run_cleanup.SEGMENT)
+                and not f.endswith("_el")}
+
+    before = segments()
+    yield
+    for path in segments() - before - run_cleanup.in_use():
+        run_cleanup.remove(path)

@@ -307,7 +307,7 @@ def test_sigkill_of_antislip_run_leaves_no_traceback_directory_or_segment(ros_en
         workdir = os.path.dirname(args[args.index("--params-file") + 1])
         time.sleep(3.0)  # stepping
         kids = descendants(proc.pid)
-        segments = set().union(*(run_cleanup._mapped(p) for p in kids))
+        segments = set().union(*(run_cleanup.mapped(p) for p in kids))
         assert segments, "the nodes map no shared memory"
         proc.send_signal(signal.SIGKILL)
         proc.wait(timeout=timeouts.EXIT)
@@ -318,8 +318,7 @@ def test_sigkill_of_antislip_run_leaves_no_traceback_directory_or_segment(ros_en
             proc.kill()
     assert "Traceback" not in err, err[-3000:]
     assert not os.path.exists(workdir)
-    in_use = set().union(*(run_cleanup._mapped(p) for p in os.listdir("/proc") if p.isdigit()))
-    left = segments - in_use - earlier
+    left = segments - run_cleanup.in_use() - earlier
     companions = {f"{s}_el" for s in left} | {f"/dev/shm/sem.{os.path.basename(s)}_mutex"
                                                for s in left}
     assert not {s for s in left | companions if os.path.exists(s)}
