@@ -40,7 +40,7 @@ class Calls(InProcess):
         self.calls.append(("wants_peak", k))
         return self.peak
 
-    def send_state(self, k, obs, p_h, demand):
+    def send_state(self, k, obs, p_h):
         self.calls.append(("send_state", k, bool(np.isfinite(obs.nu_peak).all())))
 
     def send_late(self, k, obs):
@@ -71,13 +71,13 @@ def test_the_core_owns_the_step_order_and_accounts_a_step_while_the_next_is_answ
     calls = transport.calls
     for k in range(1, steps):
         step = [c for c in calls if c[1] == k]
-        assert [c[0] for c in step] == ["wants_peak", "send_state", "send_late", "send_demand",
+        assert [c[0] for c in step] == ["wants_peak", "send_state", "send_demand", "send_late",
                                         "outputs"]
         assert step[1][2] is peak  # the state carries the peak only when asked for
-        assert step[2][2] is True  # what follows it always does
-        # step k-1 is accounted between the state of step k and its commands
+        assert step[3][2] is True  # what follows it always does
+        # the demand follows the state; step k-1 is accounted before step k's commands
         i = calls.index(("send_state", k, peak))
-        assert calls[i + 1] == ("outputs", k - 1)
+        assert calls[i + 1:i + 3] == [("send_demand", k), ("outputs", k - 1)]
     assert calls[-1] == ("outputs", steps - 1)
     reference = simulate(scenario, clean_rail=False, record=True)
     _, trace = transport.trace.arrays()

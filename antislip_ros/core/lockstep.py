@@ -3,9 +3,10 @@
 Step k of the lock-step handshake (README, rendered from ``msg_defs.contract.HANDSHAKE``):
 
 1. observe the coach at ``t_k`` and take the distributor pressure ``p_h(t_k)``;
-2. send the state;
+2. send the state, then the brake demand of step k (it does not depend on the commands, so the
+   distributor computes ``p_h(t_{k+1})`` while the controllers answer);
 3. while the controllers answer: account step k-1 (KPIs, outputs) and send what nobody waits for;
-4. collect the commands stamped ``t_k`` and send the brake demand of step k;
+4. collect the commands stamped ``t_k``;
 5. advance the coach to ``t_{k+1}``.
 
 The in-process loop (:mod:`.simulate`) supplies a transport of function calls, the plant node one
@@ -37,17 +38,18 @@ class Transport(Protocol):
     def distributor_pressure(self, k: int) -> np.ndarray:
         """``p_h(t_k)`` [Pa] per run, once it is there."""
 
-    def send_state(self, k: int, obs: Observation, p_h: np.ndarray, demand: float) -> None:
+    def send_state(self, k: int, obs: Observation, p_h: np.ndarray) -> None:
         """The state of step k, to the controllers."""
+
+    def send_demand(self, k: int, demand: float) -> None:
+        """The brake demand of step k [Pa], from which the distributor computes p_h(t_{k+1})
+        (the ``p_h`` of step k in hand stays as it is)."""
 
     def send_late(self, k: int, obs: Observation) -> None:
         """What only the recorder reads (``obs`` now holds the adhesion peak)."""
 
     def commands(self, k: int, obs: Observation, p_h: np.ndarray) -> np.ndarray:
         """The cylinder-pressure commands of step k [Pa], shaped (runs, 4)."""
-
-    def send_demand(self, k: int, demand: float) -> None:
-        """The brake demand of step k [Pa], from which the distributor computes p_h(t_{k+1})."""
 
     def outputs(self, k: int, obs: Observation, command: np.ndarray, p_h: np.ndarray) -> None:
         """Step k is accounted: its outputs (cylinder pressures, diagnostics, trace)."""
@@ -83,15 +85,14 @@ def run_lockstep(coach: Coach, transport: Transport, run: dict, acc: KpiAccumula
         with_peak = transport.wants_peak(k)
         obs = coach.observe(with_peak=with_peak)
         p_h = transport.distributor_pressure(k)
-        demand = brake_demand(run, k * dt)
-        transport.send_state(k, obs, p_h, demand)
+        transport.send_state(k, obs, p_h)
+        transport.send_demand(k, brake_demand(run, k * dt))
         if pending is not None:
             _account(transport, acc, *pending)
         if not with_peak:
             obs = coach.observe()  # the same instant, now with the adhesion peak
         transport.send_late(k, obs)
         command = transport.commands(k, obs, p_h)
-        transport.send_demand(k, demand)
         pending = (k, obs, command, p_h)
         if obs.stopped.all() or k == last:
             break

@@ -112,7 +112,7 @@ class InProcess:
     def distributor_pressure(self, k):
         return self.distributor.p_h
 
-    def send_state(self, k, obs, p_h, demand):
+    def send_state(self, k, obs, p_h):
         pass
 
     def send_late(self, k, obs):

@@ -258,14 +258,12 @@ class Plant(GraphNode):
         self.p_h_now = self.p_h.take(t_ns, self.p_h_now)
         return np.array([self.p_h_now])
 
-    def send_state(self, k: int, obs, p_h: np.ndarray, demand: float) -> None:
+    def send_state(self, k: int, obs, p_h: np.ndarray) -> None:
         t_ns = k * self.dt_ns
         wall = time.monotonic()
         self.gate.state_sent(k, wall)
         self.pacing.state_sent(k, wall)
         self.topics.send_state(t_ns, obs, p_h[0], self.with_peak)
-        # the demand does not wait for the commands: p_h(t_{k+1}) comes while they are computed
-        self.topics.send_demand(t_ns, demand)
 
     def send_late(self, k: int, obs) -> None:
         self.topics.send_late(k * self.dt_ns, obs)
@@ -277,7 +275,7 @@ class Plant(GraphNode):
         return command[None, :]
 
     def send_demand(self, k: int, demand: float) -> None:
-        """Sent with the state (:meth:`send_state`)."""
+        self.topics.send_demand(k * self.dt_ns, demand)
 
     def outputs(self, k: int, obs, command: np.ndarray, p_h: np.ndarray) -> None:
         self.topics.send_outputs(k, k * self.dt_ns, obs, command[0], p_h[0],
