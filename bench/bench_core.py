@@ -96,27 +96,30 @@ def timed_batch(scenario, n: int, workers: int) -> dict:
             "loop_per_period": loop}
 
 
+def _python(code: str, *args: str, env: dict) -> list[str]:
+    """The words ``code`` prints, run in a new interpreter with ``env`` added."""
+    done = subprocess.run([sys.executable, "-c", code, *args], cwd=REPO, check=True,
+                          capture_output=True, text=True, env={**os.environ, **env})
+    return done.stdout.split()
+
+
 def fresh_process(env: dict) -> tuple[float, float]:
     """(import [s], one default stop [s]) in a new interpreter with ``env`` added."""
-    done = subprocess.run([sys.executable, "-c", ONE_STOP], cwd=REPO, check=True,
-                          capture_output=True, text=True, env={**os.environ, **env})
-    imported, stop = map(float, done.stdout.split())
+    imported, stop = map(float, _python(ONE_STOP, env=env))
     return imported, stop
 
 
-def polach_floor(env: dict) -> dict:
-    """Polach's law per stop: its calls counted in an uncompiled stop, the compiled cost of one
-    call on a sample of their arguments, and the stop's cost in that law alone."""
+def polach_floor() -> dict:
+    """Polach's law per stop: its calls counted in an uncompiled stop (only there are they
+    Python calls to count), the compiled cost of one call on a sample of their arguments, and the
+    stop's cost in that law alone."""
     import numpy as np
 
     from antislip_ros.core import adhesion
 
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / "args.npy"
-        done = subprocess.run([sys.executable, "-c", COUNT_POLACH, str(path)], cwd=REPO,
-                              check=True, capture_output=True, text=True,
-                              env={**os.environ, **env})
-        step, peak = map(int, done.stdout.split())
+        step, peak = map(int, _python(COUNT_POLACH, str(path), env={"NUMBA_DISABLE_JIT": "1"}))
         args = np.load(path)
     args = np.tile(args, (max(1, 20000 // len(args)), 1))
     slip, v_ref, load = (np.ascontiguousarray(args[:, i]) for i in range(3))
@@ -159,7 +162,7 @@ def main(argv=None) -> int:
     log("baseline: the same kernels uncompiled, one run ...")
     _, plain_stop = fresh_process({"NUMBA_DISABLE_JIT": "1"})
     log("floor: Polach's law counted in an uncompiled run, timed compiled ...")
-    floor = polach_floor({"NUMBA_DISABLE_JIT": "1"})
+    floor = polach_floor()
 
     log("warm-up: one stop loads the compiled kernels into this process ...")
     simulate(scenario, clean_rail=False)
@@ -195,7 +198,7 @@ def main(argv=None) -> int:
     rows.append(("N=1, per 10 ms simulated", f"{whole:.3f} ms ({plain / whole:.0f} x uncompiled)",
                  f"<= {GOAL_MS_PER_10MS:g} ms", _met(whole <= GOAL_MS_PER_10MS)))
     if n1["loop_per_period"] is not None:
-        loop = 1e3 * n1["loop_per_period"] * 0.01 / dt
+        loop = _ms_per_10ms(n1["loop_per_period"], 1, dt)
         rows.append(("N=1, stepping loop alone", f"{loop:.3f} ms", f"<= {GOAL_MS_PER_10MS:g} ms",
                      _met(loop <= GOAL_MS_PER_10MS)))
     ceiling = 1.0 / floor["s_per_stop"]
