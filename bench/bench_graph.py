@@ -66,9 +66,9 @@ except (KeyboardInterrupt, ExternalShutdownException):
 """
 
 
-def ping_pong(n: int = 2000) -> tuple[float, float, float]:
-    """(median, mean) round trip [ms] of a FluidPressure between two rclpy processes, and the
-    CPU time [ms] the echoing process spends per message (one taken, one published)."""
+def ping_pong(n: int = 2000) -> tuple[float, float]:
+    """The mean round trip [ms] of a FluidPressure between two rclpy processes, and the CPU time
+    [ms] the echoing process spends per message (one taken, one published)."""
     import rclpy
     from rclpy.experimental import EventsExecutor
     from sensor_msgs.msg import FluidPressure
@@ -91,16 +91,13 @@ def ping_pong(n: int = 2000) -> tuple[float, float, float]:
         while time.monotonic() < end:
             ex.spin_once(timeout_sec=0.05)
         msg = FluidPressure()
-        times = []
         cpu_start = cpu_seconds(pong.pid)
         start = time.perf_counter()
         for _ in range(n):
-            t0 = time.perf_counter()
             got.clear()
             pub.publish(msg)
             while not got:
                 ex.spin_once(timeout_sec=1.0)
-            times.append(time.perf_counter() - t0)
         total = time.perf_counter() - start
         relay = (cpu_seconds(pong.pid) - cpu_start) / n
     finally:
@@ -108,7 +105,7 @@ def ping_pong(n: int = 2000) -> tuple[float, float, float]:
         rclpy.shutdown()
         pong.terminate()
         pong.wait()
-    return 1e3 * statistics.median(times), 1e3 * total / n, 1e3 * relay
+    return 1e3 * total / n, 1e3 * relay
 
 
 def cpu_seconds(pid: int) -> float | None:
@@ -187,7 +184,8 @@ def message_ops(report: dict) -> float:
     """Messages taken or published per lock-step step, summed over the graph's processes: the
     plant's (from its report's counts) and as many again for the other nodes' answers, plus
     what the other nodes take: each controller its state and its cylinder pressure, the
-    distributor the demand (the default strategy takes no peak), every node the clock."""
+    distributor the demand (the default strategy takes no peak), every node the clock. What a
+    recorder takes (``--record``) is not counted, so the floors are then too low."""
     from msg_defs import contract
 
     steps = report["timing"]["steps"]
@@ -215,7 +213,7 @@ ROWS = (("ms_per_step", "wall time per step [ms]"),
 
 def lockstep_figures(scenario, runs: int, executor: str, record: bool) -> dict:
     """The lock-step figures of ``runs`` default stops (medians), the load average around them."""
-    _, mean, relay = ping_pong()
+    mean, relay = ping_pong()
     load = [os.getloadavg()[0]]
     per_run = []
     for _ in range(runs):
