@@ -101,7 +101,7 @@ def test_compiled_and_uncompiled_wheelset_rotation_agree():
     assert held.any() and (~held).any() and (held & ~locked).any()
 
 
-def test_compiled_and_uncompiled_period_agree():
+def test_compiled_and_uncompiled_period_agree(tmp_path):
     """One batch stepped by the compiled kernel and by the same code uncompiled (a subprocess
     with NUMBA_DISABLE_JIT=1) ends in the same state to 1e-12."""
     code = ("import numpy as np, sys; from antislip_ros.core.scenario import load_scenario; "
@@ -111,14 +111,10 @@ def test_compiled_and_uncompiled_period_agree():
             "np.savez(sys.argv[1], **{k: np.asarray(v, float) for k, v in r.trace.items()})")
     out = {}
     for jit_off in ("0", "1"):
-        path = REPO / f".kernel-check-{jit_off}.npz"
+        path = tmp_path / f"trace-{jit_off}.npz"
         env = dict(os.environ, NUMBA_DISABLE_JIT=jit_off)
-        try:
-            subprocess.run([sys.executable, "-c", code, str(path)], cwd=REPO, env=env,
-                           check=True)
-            out[jit_off] = dict(np.load(path))
-        finally:
-            path.unlink(missing_ok=True)
+        subprocess.run([sys.executable, "-c", code, str(path)], cwd=REPO, env=env, check=True)
+        out[jit_off] = dict(np.load(path))
     assert out["0"].keys() == out["1"].keys()
     for key, compiled in out["0"].items():
         np.testing.assert_allclose(compiled, out["1"][key], rtol=1e-12, atol=1e-12, err_msg=key)

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .kernel import jit
+from .kernel import contiguous, jit
 from .params import Spec
 
 P_NAMES = ("mu_0", "k_A", "k_S", "A", "B")
@@ -88,9 +88,8 @@ def _flat(p, *arrays):
     flattened to it and ``p`` as rows (n, 5), all contiguous floats for the kernels."""
     p = np.asarray(p, float)
     shape = np.broadcast_shapes(*(np.shape(a) for a in arrays), p.shape[:-1])
-    flat = [np.ascontiguousarray(np.broadcast_to(np.asarray(a, float), shape)).ravel()
-            for a in arrays]
-    return shape, flat, np.ascontiguousarray(np.broadcast_to(p, shape + (5,))).reshape(-1, 5)
+    flat = [contiguous(a, shape).ravel() for a in arrays]
+    return shape, flat, contiguous(p, shape + (5,)).reshape(-1, 5)
 
 
 def creep_force(slip, v_ref, wheel_load, p, contact_stiffness, derivative=True):

@@ -23,7 +23,7 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from .kernel import jit
+from .kernel import contiguous, jit
 from .params import BAR, Spec, check
 from .strategies import (
     DEFAULT_STRATEGY,
@@ -122,10 +122,7 @@ class AdhesionObserver:
 
 def _flat(x, dtype, shape):
     """``x`` broadcast to ``shape``, as a flat contiguous array of ``dtype``."""
-    x = np.asarray(x, dtype=dtype)
-    if x.shape != shape or not x.flags.c_contiguous:
-        x = np.ascontiguousarray(np.broadcast_to(x, shape))
-    return x.reshape(-1)
+    return contiguous(x, shape, dtype).reshape(-1)
 
 
 @jit

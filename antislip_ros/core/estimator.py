@@ -18,7 +18,7 @@ from __future__ import annotations
 import numpy as np
 
 from .control import CONTROLLER_SPECS, q_specs
-from .kernel import jit
+from .kernel import contiguous, jit
 from .params import Spec, check
 from .strategies import maximum, minimum
 
@@ -192,7 +192,7 @@ class ReferenceSpeedEstimator:
 
     def measure(self, omega) -> np.ndarray:
         """Wheel peripheral speeds [m/s] as the speed sensors read them (quantised)."""
-        omega = np.ascontiguousarray(np.broadcast_to(np.asarray(omega, dtype=float), self.shape))
+        omega = contiguous(omega, self.shape)
         return _measure_all(omega.reshape(-1), self.wheel_radius,
                             self.speed_resolution).reshape(self.shape)
 
@@ -203,9 +203,7 @@ class ReferenceSpeedEstimator:
         controller treats it as fail-safe), is left out of the reference, and restarts that axle's
         filter at its next valid sample. With no valid wheel the reference is extrapolated.
         """
-        omega = np.asarray(omega, dtype=float)
-        if omega.shape != self.shape or not omega.flags.c_contiguous:
-            omega = np.ascontiguousarray(np.broadcast_to(omega, self.shape))
+        omega = contiguous(omega, self.shape)
         creepage, ang_acc = _estimate(omega.reshape(-1, self.shape[-1]), self._constants,
                                       *self._state)
         return creepage.reshape(self.shape), ang_acc.reshape(self.shape), self.v_ref.copy()

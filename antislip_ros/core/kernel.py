@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import os
 
+import numpy as np
+
 
 def _numba():
     """The numba module, or None when it is missing or switched off."""
@@ -30,3 +32,12 @@ COMPILED = _NUMBA is not None
 def jit(function):
     """``function`` compiled by numba (cached on disk), or itself without numba."""
     return _NUMBA.njit(cache=True, inline="always")(function) if COMPILED else function
+
+
+def contiguous(values, shape, dtype=float) -> np.ndarray:
+    """``values`` broadcast to ``shape`` as a C-contiguous array of ``dtype``, as the kernels
+    take their arrays (``values`` itself when it is one already)."""
+    x = np.asarray(values, dtype=dtype)
+    if x.shape != tuple(shape) or not x.flags.c_contiguous:
+        x = np.ascontiguousarray(np.broadcast_to(x, shape))
+    return x

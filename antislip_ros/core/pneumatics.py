@@ -9,7 +9,7 @@ import math
 
 import numpy as np
 
-from .kernel import jit
+from .kernel import contiguous, jit
 from .params import BAR, Spec
 
 P_ATM = 1.01325e5
@@ -136,8 +136,7 @@ class AxleCylinders:
         through the distributor (not counted as dump-valve air).
         """
         shape = self.p.shape
-        command, p_h = (np.ascontiguousarray(np.broadcast_to(np.asarray(a, float), shape))
-                        .ravel() for a in (command, p_h))
+        command, p_h = (contiguous(a, shape).ravel() for a in (command, p_h))
         _advance_cylinders(self.p.reshape(-1), self.vented_free_air_l.reshape(-1),
                            self.refill_free_air_l.reshape(-1), command, p_h, self.lag(dt),
                            self.refill_rate * dt, self.vent_rate * dt, self.litres_per_pa)

@@ -22,7 +22,7 @@ from functools import cached_property
 import numpy as np
 
 from .adhesion import P_NAMES, P_SPECS
-from .kernel import jit
+from .kernel import contiguous, jit
 from .params import Spec
 
 SEED_STREAM_FIELD = 1
@@ -123,8 +123,7 @@ class TribologyGrid:
         x = np.asarray(x, dtype=float)
         flat = np.ascontiguousarray(x.reshape(x.shape[0], -1))
         share = (np.ones_like(flat) if remaining is None
-                 else np.ascontiguousarray(np.broadcast_to(remaining, x.shape), float)
-                 .reshape(flat.shape))
+                 else contiguous(remaining, x.shape).reshape(flat.shape))
         out = np.empty(flat.shape + (len(self.names),))
         _sample_batch(self.segments, self.fixed, np.ascontiguousarray(self.drawn, float),
                       float(self.x0), float(self.dx), flat, share, out)

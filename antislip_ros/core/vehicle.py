@@ -25,6 +25,7 @@ import numpy as np
 
 from . import coach_kernel as kernel
 from .adhesion import PEAK_SEARCH
+from .kernel import contiguous
 from .params import BAR, G, Spec
 from .pneumatics import AxleCylinders
 from .recovery import RailCleaning
@@ -126,14 +127,6 @@ BRAKE_SPECS = {
                         "static disc friction taken equal to kinetic (conservative)",
                         "holding moment of a stopped disc over its kinetic friction moment"),
 }
-
-
-def _contiguous(values, shape):
-    """``values`` as a C-contiguous float array of ``shape`` (itself when it is one already)."""
-    if (isinstance(values, np.ndarray) and values.shape == shape and values.dtype == np.float64
-            and values.flags.c_contiguous):
-        return values
-    return np.ascontiguousarray(np.broadcast_to(np.asarray(values, float), shape))
 
 
 @dataclass
@@ -319,8 +312,8 @@ class Coach:
         """
         self.h = dt / self.substeps
         self.t = kernel.advance_period(
-            *self._advance_args, self._coupler_forces(), _contiguous(command, self.omega.shape),
-            _contiguous(p_h, self.x_body.shape), self.t, float(dt), self.substeps, self._lag(dt))
+            *self._advance_args, self._coupler_forces(), contiguous(command, self.omega.shape),
+            contiguous(p_h, self.x_body.shape), self.t, float(dt), self.substeps, self._lag(dt))
 
     def observe(self, with_peak: bool = True) -> Observation:
         """The state at this instant; ``with_peak`` adds the local adhesion peak (costly)."""
