@@ -93,7 +93,7 @@ class State(NamedTuple):
 
 class Field(NamedTuple):
     """A sampled field (:class:`.tribology.TribologyGrid`) as arrays: ``segments`` (runs or 1,
-    n, 2, P), ``fixed`` (m, 3 + P), ``drawn`` (runs or 1, m, 3 + P)."""
+    n, 2, P), ``fixed`` (1, m, 3 + P), ``drawn`` (runs or 1, m, 3 + P)."""
 
     segments: np.ndarray
     x0: float

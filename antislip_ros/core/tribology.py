@@ -125,7 +125,7 @@ class TribologyGrid:
         share = (np.ones_like(flat) if remaining is None
                  else contiguous(remaining, x.shape).reshape(flat.shape))
         out = np.empty(flat.shape + (len(self.names),))
-        _sample_batch(self.segments, self.fixed, np.ascontiguousarray(self.drawn, float),
+        _sample_batch(self.segments, self.fixed, self.drawn_rows,
                       float(self.x0), float(self.dx), flat, share, out)
         return out.reshape(x.shape + (len(self.names),))
 
@@ -136,6 +136,11 @@ class TribologyGrid:
         v = self.values if self.values.ndim == 3 else self.values[None]
         rise = np.diff(v, axis=-2, append=v[..., -1:, :])
         return np.ascontiguousarray(np.stack([v, rise], axis=-2))
+
+    @cached_property
+    def drawn_rows(self):
+        """:attr:`drawn` as the kernels take it: C-contiguous floats."""
+        return np.ascontiguousarray(self.drawn, float)
 
     @cached_property
     def fixed(self):

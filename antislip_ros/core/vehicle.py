@@ -277,7 +277,7 @@ class Coach:
 
     @staticmethod
     def _field(grid: TribologyGrid):
-        return (grid.segments, grid.fixed, np.ascontiguousarray(grid.drawn, float),
+        return (grid.segments, grid.fixed, grid.drawn_rows,
                 float(grid.x0), float(grid.dx))
 
     def _cleaning(self):
