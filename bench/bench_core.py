@@ -10,7 +10,8 @@ empty cache, and one that loads them from it. The table prints every figure besi
 <= 0.05 ms of wall time per 10 ms simulated at N = 1. A floor beside the N = 1000 figure: the
 stop's calls of Polach's creep law (counted in an uncompiled stop) times the compiled cost of one
 call (timed on a sample of those calls' arguments), the rate one worker could not pass even if
-the law were all it computed.
+the law were all it computed; and the same calls in 4-wide SIMD lanes (:mod:`polach_lanes`),
+what a kernel laid out over runs could reach at best.
 
 Each batch below N = 10000 is timed ``--repeat`` times and the fastest trial is printed. The
 batches run in a warmed process (one stop first loads the kernels from the cache; start-up has
@@ -111,9 +112,11 @@ def fresh_process(env: dict) -> tuple[float, float]:
 
 def polach_floor() -> dict:
     """Polach's law per stop: its calls counted in an uncompiled stop (only there are they
-    Python calls to count), the compiled cost of one call on a sample of their arguments, and the
-    stop's cost in that law alone."""
+    Python calls to count), then the cost of one call on a sample of their arguments, compiled as
+    the kernel has it (libm, force and derivative) and in SIMD lanes (:mod:`polach_lanes`, force
+    only), and the stop's cost in that law alone; the lanes' largest deviation from the kernel."""
     import numpy as np
+    import polach_lanes
 
     from antislip_ros.core import adhesion
 
@@ -124,14 +127,29 @@ def polach_floor() -> dict:
     args = np.tile(args, (max(1, 20000 // len(args)), 1))
     slip, v_ref, load = (np.ascontiguousarray(args[:, i]) for i in range(3))
     p, stiffness = np.ascontiguousarray(args[:, 3:8]), float(args[0, 8])
-    adhesion._creep_force_flat(slip, v_ref, load, p, stiffness)
-    best = np.inf
-    for _ in range(20):
-        start = time.perf_counter()
-        adhesion._creep_force_flat(slip, v_ref, load, p, stiffness)
-        best = min(best, (time.perf_counter() - start) / len(slip))
-    return {"step": step, "peak": peak, "s_per_call": best,
-            "s_per_stop": (step + peak) * best}
+    columns = [np.ascontiguousarray(p[:, i]) for i in range(5)]
+    lanes = np.empty(len(slip))
+
+    def libm():
+        return adhesion._creep_force_flat(slip, v_ref, load, p, stiffness)[0]
+
+    def simd():
+        polach_lanes.forces(slip, v_ref, load, *columns, stiffness, lanes)
+        return lanes
+
+    exact, lane = libm(), simd().copy()
+    deviation = float(np.max(np.abs(lane - exact) / np.maximum(np.abs(exact), 1e-300)))
+    calls = step + peak
+    out = {"step": step, "peak": peak, "deviation": deviation,
+           "vectorised": polach_lanes.vectorised()}
+    for name, law in (("libm", libm), ("lanes", simd)):
+        best = np.inf
+        for _ in range(20):
+            start = time.perf_counter()
+            law()
+            best = min(best, (time.perf_counter() - start) / len(slip))
+        out[name] = {"s_per_call": best, "s_per_stop": calls * best}
+    return out
 
 
 def _met(ok: bool) -> str:
@@ -201,11 +219,18 @@ def main(argv=None) -> int:
         loop = _ms_per_10ms(n1["loop_per_period"], 1, dt)
         rows.append(("N=1, stepping loop alone", f"{loop:.3f} ms", f"<= {GOAL_MS_PER_10MS:g} ms",
                      _met(loop <= GOAL_MS_PER_10MS)))
-    ceiling = 1.0 / floor["s_per_stop"]
+    ceiling = 1.0 / floor["libm"]["s_per_stop"]
     rows.append(("floor: Polach's law alone, 1 worker",
                  f"{ceiling:.0f} runs/s ({floor['step'] + floor['peak']} calls per stop, "
-                 f"{floor['peak']} of them the peak search, x {1e9 * floor['s_per_call']:.1f} ns)",
+                 f"{floor['peak']} of them the peak search, "
+                 f"x {1e9 * floor['libm']['s_per_call']:.1f} ns)",
                  f">= {GOAL_RUNS_PER_S:g} runs/s", _met(ceiling >= GOAL_RUNS_PER_S)))
+    lanes = 1.0 / floor["lanes"]["s_per_stop"]
+    rows.append(("floor: the same in SIMD lanes, force only",
+                 f"{lanes:.0f} runs/s (x {1e9 * floor['lanes']['s_per_call']:.1f} ns; "
+                 f"{'4-wide' if floor['vectorised'] else 'NOT vectorised'}, "
+                 f"within {floor['deviation']:.1e} of the kernel)",
+                 f">= {GOAL_RUNS_PER_S:g} runs/s", _met(lanes >= GOAL_RUNS_PER_S)))
     rows.append(("baseline: uncompiled, N=1, per 10 ms", f"{plain:.3f} ms", "", ""))
     rows.append(("start-up, compiling (empty cache)",
                  f"import {compile_import:.2f} s, first stop {compile_stop:.2f} s", "", ""))
