@@ -2,6 +2,7 @@
 broadcast like numpy."""
 from __future__ import annotations
 
+import dataclasses
 import os
 import subprocess
 import sys
@@ -130,3 +131,25 @@ def test_physics_tests_pass_without_compilation():
                            "test/test_core_models.py"], cwd=REPO, env=env,
                           capture_output=True, text=True)
     assert done.returncode == 0, done.stdout[-2000:] + done.stderr[-2000:]
+
+
+def test_a_peak_added_later_equals_the_observation_with_it():
+    """An observation made without the adhesion peak and completed by ``add_peak`` equals the
+    observation with it, bit for bit, on a batch that slides through patches with recovery."""
+    scenario = load_scenario("random_contamination")
+    assert scenario.recovery["enabled"]
+    seeds = [1, 2, 3]
+    coach = vehicle.Coach(scenario, realise(scenario.track, scenario.patches, seeds,
+                                            scenario.contamination), seeds)
+    p_max = scenario.distributor["p_max"]
+    command, p_h = np.full((3, 4), p_max), np.full(3, p_max)
+    for _ in range(300):
+        coach.advance(command, p_h, 0.01)
+    later = coach.observe(with_peak=False)
+    assert np.isnan(later.mu_peak).all() and np.isnan(later.nu_peak).all()
+    coach.add_peak(later)
+    full = coach.observe()
+    assert np.isfinite(full.mu_peak).all()
+    for field in dataclasses.fields(full):
+        np.testing.assert_array_equal(getattr(later, field.name), getattr(full, field.name),
+                                      err_msg=field.name)

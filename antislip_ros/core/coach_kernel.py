@@ -413,17 +413,30 @@ def observe_axles(runs, bogies, axles, locked, stopped, energy, constants, offse
     if with_peak:
         _peaks(s, c, Field(segments, x0, dx, fixed, drawn),
                Cleaning(cleaning_energy, cleaning_x0, cell, scale, max_cleaned), creepages,
-               log_creepages, log_step, o)
+               log_creepages, log_step, o[4], o[7], o[8])
 
 
 @jit
-def _peaks(s, c, f, cleaning, creepages, log_creepages, log_step, o):
-    """The local adhesion peak of every wheelset at its observed position into ``o[7:9]``."""
+def observe_peaks(runs, bogies, axles, locked, stopped, energy, constants, offset, segments,
+                  fixed, drawn, x0, dx, cleaning_energy, cleaning_x0, cell, scale, max_cleaned,
+                  creepages, log_creepages, log_step, axle_x, mu_peak, nu_peak):
+    """The local adhesion peak of every wheelset at ``axle_x`` (runs, 4) into ``mu_peak`` and
+    ``nu_peak``: what :func:`observe_axles` adds ``with_peak``, for an observation of the same
+    instant made without it."""
+    _peaks(_state(runs, bogies, axles, locked, stopped, energy), _constants(constants),
+           Field(segments, x0, dx, fixed, drawn),
+           Cleaning(cleaning_energy, cleaning_x0, cell, scale, max_cleaned), creepages,
+           log_creepages, log_step, axle_x, mu_peak, nu_peak)
+
+
+@jit
+def _peaks(s, c, f, cleaning, creepages, log_creepages, log_step, axle_x, mu_peak, nu_peak):
+    """The local adhesion peak of every wheelset at its position ``axle_x``."""
     p = np.empty(5)
     mu = np.empty(creepages.size)
     for r in range(s.x_body.size):
         for a in range(4):
-            tribology_at(f, cleaning, r, a, o[4, r, a], p)
-            o[7, r, a], o[8, r, a] = peak_at(s.v_wheelset[r, a], s.wheel_load[r, a], p,
-                                             c.contact_stiffness, c.v_min, creepages,
-                                             log_creepages, log_step, mu)
+            tribology_at(f, cleaning, r, a, axle_x[r, a], p)
+            mu_peak[r, a], nu_peak[r, a] = peak_at(s.v_wheelset[r, a], s.wheel_load[r, a], p,
+                                                   c.contact_stiffness, c.v_min, creepages,
+                                                   log_creepages, log_step, mu)

@@ -90,7 +90,7 @@ def run_lockstep(coach: Coach, transport: Transport, run: dict, acc: KpiAccumula
         if pending is not None:
             _account(transport, acc, *pending)
         if not with_peak:
-            obs = coach.observe()  # the same instant, now with the adhesion peak
+            coach.add_peak(obs)
         transport.send_late(k, obs)
         command = transport.commands(k, obs, p_h)
         pending = (k, obs, command, p_h)

@@ -315,8 +315,15 @@ class Coach:
             *self._advance_args, self._coupler_forces(), contiguous(command, self.omega.shape),
             contiguous(p_h, self.x_body.shape), self.t, float(dt), self.substeps, self._lag(dt))
 
+    def add_peak(self, obs: Observation) -> None:
+        """Fill the adhesion peak into ``obs``, observed at this instant without it: ``obs`` then
+        equals ``observe()`` (:func:`.coach_kernel.observe_peaks`)."""
+        kernel.observe_peaks(*self._observe_args, *PEAK_SEARCH, obs.axle_x, obs.mu_peak,
+                             obs.nu_peak)
+
     def observe(self, with_peak: bool = True) -> Observation:
-        """The state at this instant; ``with_peak`` adds the local adhesion peak (costly)."""
+        """The state at this instant; ``with_peak`` adds the local adhesion peak (costly; or
+        :meth:`add_peak` later)."""
         n = self.x_body.size
         axles = np.empty((len(kernel.OBSERVED_AXLE_ROWS), n, 4))
         runs = np.empty((len(kernel.OBSERVED_RUN_ROWS), n))

@@ -108,11 +108,15 @@ class InputWait:
         self.context = context
         self.subscriptions = list(subscriptions)
         self.handles = ExitStack()
+        self.entries: list[tuple] = []
+        """(subscription, its handle) of each subscription, the handles held open."""
         self.wait_set = None
 
     def _open(self):
         for sub in self.subscriptions:
-            self.handles.enter_context(sub.handle)
+            handle = sub.handle
+            self.handles.enter_context(handle)
+            self.entries.append((sub, handle))
         self.handles.enter_context(self.context.handle)
         self.wait_set = _rclpy.WaitSet(len(self.subscriptions), 0, 0, 0, 0, 0,
                                        self.context.handle)
@@ -121,6 +125,7 @@ class InputWait:
     def close(self) -> None:
         """Let the subscriptions go (before their node is destroyed)."""
         self.wait_set = None
+        self.entries = []
         self.handles.close()
 
     def spin_once(self, timeout: float) -> int:
@@ -130,14 +135,14 @@ class InputWait:
             raise ExternalShutdownException()
         wait_set = self.wait_set or self._open()
         wait_set.clear_entities()
-        for sub in self.subscriptions:
-            wait_set.add_subscription(sub.handle)
+        for _, handle in self.entries:
+            wait_set.add_subscription(handle)
         wait_set.wait(max(0, int(min(timeout, WAIT_S) * 1e9)))
         ready = wait_set.get_ready_entities("subscription")
         handled = 0
-        for sub in self.subscriptions:
-            if sub.handle.pointer in ready:
-                while (taken := sub.handle.take_message(sub.msg_type, sub.raw)) is not None:
+        for sub, handle in self.entries:
+            if handle.pointer in ready:
+                while (taken := handle.take_message(sub.msg_type, sub.raw)) is not None:
                     sub.callback(*taken)
                     handled += 1
         return handled
