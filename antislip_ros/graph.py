@@ -475,6 +475,11 @@ def run_graph(args) -> int:
                    else contract.RT_PRIORITY_DEFAULT if args.mode == "realtime" else 0)
     if not 0 <= rt_priority <= 99:
         raise ParameterError(f"--rt-priority must be in [0, 99], got {rt_priority}")
+    if rt_priority and args.mode == contract.TIMING_MODES[0] and not args.no_record:
+        raise ParameterError(
+            "--rt-priority in lock-step mode leaves the recorder too little CPU (the graph's "
+            "SCHED_FIFO processes run back to back, and the recording loses messages): add "
+            "--no-record, or use --mode realtime")
     try:
         contract.check_namespace(args.namespace)
     except ValueError as exc:

@@ -56,6 +56,17 @@ def test_run_refuses_an_output_it_cannot_write_before_starting(ros_env, tmp_path
     assert "[plant]" not in done.stderr  # no node was started
 
 
+def test_run_refuses_a_recorded_lockstep_run_under_sched_fifo(ros_env, tmp_path):
+    """Lock-step under SCHED_FIFO starves the recorder: refused before anything starts."""
+    out = tmp_path / "runs"
+    done = _antislip("run", "--rt-priority", "50", "--output", str(out), env=ros_env,
+                     timeout=timeouts.COMMAND)
+    assert done.returncode == 2, done.stderr
+    lines = done.stderr.splitlines()
+    assert len(lines) == 1 and "--rt-priority" in lines[0] and "--no-record" in lines[0]
+    assert not out.exists()
+
+
 @pytest.mark.parametrize("name", ["../../etc", "a/b", "..", "x..y", "/tmp/elsewhere"])
 def test_run_refuses_a_bag_name_outside_the_output(ros_env, tmp_path, name):
     out = tmp_path / "runs"
