@@ -20,6 +20,7 @@ SCHED_FIFO at it, the others one lower (:func:`antislip_ros.nodes.realtime.apply
 from __future__ import annotations
 
 import os
+import select
 import subprocess
 import sys
 import time
@@ -30,6 +31,8 @@ WARM_UP = 100
 CLOCK_EVERY = 10
 """Steps between /clock messages: the plant's default clock_period of 0.1 s at dt 10 ms."""
 ECHOES = 2000
+TIMEOUT_S = 120.0
+"""The longest wait for a line of a timing process (discovery, then the timed part)."""
 
 
 def cpu_seconds(pid: int) -> float | None:
@@ -78,14 +81,10 @@ def _executor(node):
 def _serve(node) -> None:
     """Spin until SIGTERM."""
     import rclpy
-    from rclpy.executors import ExternalShutdownException
 
     executor = _executor(node)
-    try:
-        while rclpy.ok():
-            executor.spin_once(timeout_sec=0.2)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
+    while rclpy.ok():
+        executor.spin_once(timeout_sec=0.2)
 
 
 def _matched(executor, pubs, subs) -> None:
@@ -224,6 +223,16 @@ def _start(role: str, priority: int, *args) -> subprocess.Popen:
                             stdout=subprocess.PIPE, text=True)
 
 
+def _line(proc: subprocess.Popen) -> str:
+    """The next line ``proc`` prints; a RuntimeError after :data:`TIMEOUT_S` or at its end."""
+    ready, _, _ = select.select([proc.stdout], [], [], TIMEOUT_S)
+    line = proc.stdout.readline() if ready else ""
+    if not line:
+        raise RuntimeError(f"bare_rclpy {' '.join(proc.args[2:])}: no answer within "
+                           f"{TIMEOUT_S:g} s (exit code {proc.poll()})")
+    return line
+
+
 def _stop(procs) -> None:
     for p in procs:
         p.terminate()
@@ -239,12 +248,11 @@ def _below(priority: int) -> int:
 def ping_pong(rt_priority: int = 0) -> tuple[float, float]:
     """(mean round trip [ms], pong's CPU per echoed message [ms])."""
     echo = _start("pong", _below(rt_priority))
+    timer = _start("ping", rt_priority, echo.pid)
     try:
-        timer = _start("ping", rt_priority, echo.pid)
-        mean, relay = map(float, timer.stdout.readline().split())
-        timer.wait()
+        mean, relay = map(float, _line(timer).split())
     finally:
-        _stop([echo])
+        _stop([echo, timer])
     return mean, relay
 
 
@@ -255,11 +263,13 @@ def skeleton(rt_priority: int = 0) -> dict:
     procs = {name: _start(*role) for name, role in roles.items()}
     procs["plant"] = driver = _start("plant", rt_priority)
     try:
-        if driver.stdout.readline().strip() != "go":
-            raise RuntimeError("the skeleton plant did not start")
+        _line(driver)  # "go": the timed steps begin
         before = {n: cpu_seconds(p.pid) for n, p in procs.items()}
-        ms = float(driver.stdout.readline())
-        cpu = {n: 1e3 * (cpu_seconds(p.pid) - before[n]) / STEPS for n, p in procs.items()}
+        ms = float(_line(driver))
+        after = {n: cpu_seconds(p.pid) for n, p in procs.items()}
+        if None in before.values() or None in after.values():
+            raise RuntimeError("bare_rclpy: a skeleton process ended during the timed steps")
+        cpu = {n: 1e3 * (after[n] - before[n]) / STEPS for n in procs}
     finally:
         _stop(procs.values())
     return {"ms_per_step": ms, "cpu_ms_per_step": sum(cpu.values()), "cpu": cpu}
@@ -269,4 +279,8 @@ ROLES = {"ping": ping, "pong": pong, "controller": controller, "distributor": di
          "plant": plant}
 
 if __name__ == "__main__":
-    ROLES[sys.argv[1]](*map(int, sys.argv[2:]))
+    from rclpy.executors import ExternalShutdownException
+    try:
+        ROLES[sys.argv[1]](*map(int, sys.argv[2:]))
+    except (KeyboardInterrupt, ExternalShutdownException):  # stopped by its starter
+        pass
