@@ -279,6 +279,9 @@ ROLES = {"ping": ping, "pong": pong, "controller": controller, "distributor": di
          "plant": plant}
 
 if __name__ == "__main__":
+    if len(sys.argv) < 3 or sys.argv[1] not in ROLES:
+        sys.exit(f"usage: {sys.argv[0]} {{{','.join(ROLES)}}} RT_PRIORITY [ARG] (one process of "
+                 "bench_graph.py's baselines; run bench_graph.py instead)")
     from rclpy.executors import ExternalShutdownException
     try:
         ROLES[sys.argv[1]](*map(int, sys.argv[2:]))

@@ -142,8 +142,11 @@ ROWS = (("ms_per_step", "wall time per step [ms]"),
         ("message_ops", "messages taken or published per step, all processes"),
         ("floor_ms_per_step", "floor: the step's messages alone in bare rclpy, wall [ms]"),
         ("floor_round_trips", "floor: the same in ping-pong round trips"),
-        ("floor_cpu_ms_per_step", "floor: the same, CPU summed over the processes [ms]"))
-"""The figures of the table; the floors are :func:`bare_rclpy.skeleton`'s."""
+        ("floor_cpu_ms_per_step", "floor: the same, CPU summed over the processes [ms]"),
+        ("added_ms_per_step", "the graph's nodes add to the floor: wall [ms]"),
+        ("added_cpu_ms_per_step", "the graph's nodes add to the floor: CPU [ms]"))
+"""The figures of the table; the floors are :func:`bare_rclpy.skeleton`'s, and what the nodes add
+is each run's figure less its floor (the medians of those differences)."""
 
 
 def lockstep_figures(scenario, runs: int, executor: str, record: bool,
@@ -169,14 +172,18 @@ def lockstep_figures(scenario, runs: int, executor: str, record: bool,
                         "floor_round_trips": floor["ms_per_step"] / mean,
                         "floor_cpu_ms_per_step": floor["cpu_ms_per_step"],
                         "floor_cpu": floor["cpu"],
+                        "added_ms_per_step": ms - floor["ms_per_step"],
+                        "added_cpu_ms_per_step": (1e-3 * sum(cpu.values())
+                                                  - floor["cpu_ms_per_step"] if cpu else None),
                         "stopping_distance_m": report["kpi"]["stopping_distance_m"]})
     load.append(os.getloadavg()[0])
     out = {k: statistics.median(r[k] for r in per_run)
            for k in ("ms_per_step", "round_trips", "real_time_factor", "message_ops",
-                     "floor_ms_per_step", "floor_round_trips", "floor_cpu_ms_per_step")}
+                     "floor_ms_per_step", "floor_round_trips", "floor_cpu_ms_per_step",
+                     "added_ms_per_step")}
     cpu_runs = [r for r in per_run if r["cpu_ms_per_step"] is not None]
-    out["cpu_ms_per_step"] = (statistics.median(r["cpu_ms_per_step"] for r in cpu_runs)
-                              if cpu_runs else None)
+    for key in ("cpu_ms_per_step", "added_cpu_ms_per_step"):
+        out[key] = statistics.median(r[key] for r in cpu_runs) if cpu_runs else None
     names = {n for r in cpu_runs for n in r["cpu"]}
     out["cpu_ms_per_step_by_process"] = {
         n: statistics.median(r["cpu"][n] for r in cpu_runs if n in r["cpu"]) for n in sorted(
