@@ -103,14 +103,18 @@ def test_two_runs_at_once_in_one_domain_are_each_right_or_refused(ros_env, tmp_p
             assert code == 2, err[-3000:]
             (line,) = [x for x in err.splitlines() if x.startswith("antislip")]
             assert "ROS_DOMAIN_ID" in line and "--namespace" in line
-    # a run started while another runs is refused before it starts a node; the first is right
-    first = _start(path, "--no-record", "--json", *RUN_OPTIONS, env=ros_env, tmp_path=tmp_path,
-                   name="first")
+    # a run started while another runs is refused before it starts a node; the first is right.
+    # The watching subscription exists before the first run starts, so it cannot miss the run.
     with _test_node("watch") as node:
         latest = _latest_stamp(node)
-        assert _wait_for(lambda: latest[0] >= 0, timeouts.RUN), "the first run never stepped"
-    second = _start(path, "--no-record", "--json", env=ros_env, tmp_path=tmp_path, name="second")
-    code, out, err = _finish(second, tmp_path, "second")
+        first = _start(path, "--no-record", "--json", *RUN_OPTIONS, env=ros_env,
+                       tmp_path=tmp_path, name="first")
+        _wait_for(lambda: latest[0] >= 0 or first.poll() is not None, timeouts.RUN)
+        assert latest[0] >= 0, ("the first run never stepped:\n"
+                                + (tmp_path / "first.err").read_text()[-3000:])
+        second = _start(path, "--no-record", "--json", env=ros_env, tmp_path=tmp_path,
+                        name="second")
+        code, out, err = _finish(second, tmp_path, "second")
     assert code == 2 and out == "" and len(err.splitlines()) == 1, err[-3000:]
     assert err.startswith("antislip: error: another antislip graph is running in ROS domain ")
     assert re.search(r"it publishes /\S+ \(", err), err  # a topic and its node
