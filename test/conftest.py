@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import os
+import time
 
 import pytest
 
@@ -37,12 +38,18 @@ def compiled_kernels() -> None:
                                             "measurement": measurement}), record=True)
 
 
+STALE_AGE_S = 60.0
+"""A segment this old that no living process maps belongs to a process that has ended."""
+
+
 @pytest.fixture(scope="session", autouse=True)
 def no_segments_left_behind():
     """Fast DDS leaves its shared-memory segments in /dev/shm when a process is killed, as some
-    tests do on purpose. At the session's end the segments created during it that no living
-    process maps are removed, with their lock files and port mutexes; those of other users'
-    runs are mapped, and older ones are not this session's."""
+    tests do on purpose, and a participant that later gets the same port opens such a segment
+    again. At the session's start the segments that no living process maps and that are older
+    than :data:`STALE_AGE_S` (debris of killed runs, of any clone) are removed; at its end the
+    segments created during it that no living process maps, each with its lock file and port
+    mutex. Those of other users' runs are mapped."""
     from antislip_ros import run_cleanup
 
     def segments() -> set[str]:
@@ -50,6 +57,15 @@ def no_segments_left_behind():
         return {shm + f for f in os.listdir(shm) if (shm + f).startswith(run_cleanup.SEGMENT)
                 and not f.endswith("_el")}
 
+    def age(path: str) -> float:
+        try:
+            return time.time() - os.stat(path).st_mtime
+        except OSError:
+            return 0.0
+
+    for path in segments() - run_cleanup.in_use():
+        if age(path) > STALE_AGE_S:
+            run_cleanup.remove(path)
     before = segments()
     yield
     for path in segments() - before - run_cleanup.in_use():
