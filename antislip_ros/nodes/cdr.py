@@ -42,18 +42,11 @@ def _string_end(data, order: str, offset: int) -> tuple[str, int]:
     return bytes(data[offset + 4:end - 1]).decode(), end
 
 
-_HEADER = {order: struct.Struct(order + "iII") for order in _ORDER.values()}
-"""stamp.sec, stamp.nanosec and the length of frame_id, read at once."""
-_DOUBLE = {order: struct.Struct(order + "d") for order in _ORDER.values()}
-
-
 def _header(data, order: str) -> tuple[int, str, int]:
     """(stamp [ns], frame_id, offset after the header)."""
-    sec, nanosec, n = _HEADER[order].unpack_from(data, 4)
-    end = 16 + n
-    if n < 1 or end > len(data):
-        raise ValueError("string runs past the end")
-    return sec * NS_PER_S + nanosec, bytes(data[16:end - 1]).decode(), end
+    sec, nanosec = struct.unpack_from(order + "iI", data, 4)
+    frame_id, end = _string_end(data, order, 12)
+    return sec * NS_PER_S + nanosec, frame_id, end
 
 
 def _pressure_offset(data, order: str) -> tuple[int, str, int]:
@@ -71,7 +64,7 @@ def read_pressure(data) -> tuple[int, str, float]:
             stamp = msg.header.stamp
             return stamp.sec * NS_PER_S + stamp.nanosec, msg.header.frame_id, msg.fluid_pressure
         t_ns, frame_id, offset = _pressure_offset(data, order)
-        return t_ns, frame_id, _DOUBLE[order].unpack_from(data, offset)[0]
+        return t_ns, frame_id, struct.unpack_from(order + "d", data, offset)[0]
     except (struct.error, UnicodeDecodeError, RuntimeError) as exc:
         raise ValueError(f"not a serialized FluidPressure: {exc}") from None
 
