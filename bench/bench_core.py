@@ -219,18 +219,17 @@ def main(argv=None) -> int:
         loop = _ms_per_10ms(n1["loop_per_period"], 1, dt)
         rows.append(("N=1, stepping loop alone", f"{loop:.3f} ms", f"<= {GOAL_MS_PER_10MS:g} ms",
                      _met(loop <= GOAL_MS_PER_10MS)))
-    ceiling = 1.0 / floor["libm"]["s_per_stop"]
-    rows.append(("floor: Polach's law alone, 1 worker",
-                 f"{ceiling:.0f} runs/s ({floor['step'] + floor['peak']} calls per stop, "
-                 f"{floor['peak']} of them the peak search, "
-                 f"x {1e9 * floor['libm']['s_per_call']:.1f} ns)",
-                 f">= {GOAL_RUNS_PER_S:g} runs/s", _met(ceiling >= GOAL_RUNS_PER_S)))
-    lanes = 1.0 / floor["lanes"]["s_per_stop"]
-    rows.append(("floor: the same in SIMD lanes, force only",
-                 f"{lanes:.0f} runs/s (x {1e9 * floor['lanes']['s_per_call']:.1f} ns; "
-                 f"{'4-wide' if floor['vectorised'] else 'NOT vectorised'}, "
-                 f"within {floor['deviation']:.1e} of the kernel)",
-                 f">= {GOAL_RUNS_PER_S:g} runs/s", _met(lanes >= GOAL_RUNS_PER_S)))
+    for name, label, detail in (
+            ("libm", "floor: Polach's law alone, 1 worker",
+             f"{floor['step'] + floor['peak']} calls per stop, {floor['peak']} of them the peak "
+             "search, "),
+            ("lanes", "floor: the same in SIMD lanes, force only",
+             f"{'4-wide' if floor['vectorised'] else 'NOT vectorised'}, within "
+             f"{floor['deviation']:.1e} of the kernel, ")):
+        rate = 1.0 / floor[name]["s_per_stop"]
+        rows.append((label, f"{rate:.0f} runs/s ({detail}"
+                            f"x {1e9 * floor[name]['s_per_call']:.1f} ns)",
+                     f">= {GOAL_RUNS_PER_S:g} runs/s", _met(rate >= GOAL_RUNS_PER_S)))
     rows.append(("baseline: uncompiled, N=1, per 10 ms", f"{plain:.3f} ms", "", ""))
     rows.append(("start-up, compiling (empty cache)",
                  f"import {compile_import:.2f} s, first stop {compile_stop:.2f} s", "", ""))
