@@ -104,17 +104,17 @@ def test_two_runs_at_once_in_one_domain_are_each_right_or_refused(ros_env, tmp_p
             (line,) = [x for x in err.splitlines() if x.startswith("antislip")]
             assert "ROS_DOMAIN_ID" in line and "--namespace" in line
     # a run started while another runs is refused before it starts a node; the first is right.
-    # The watching subscription exists before the first run starts, so it cannot miss the run.
-    with _test_node("watch") as node:
-        latest = _latest_stamp(node)
-        first = _start(path, "--no-record", "--json", *RUN_OPTIONS, env=ros_env,
-                       tmp_path=tmp_path, name="first")
-        _wait_for(lambda: latest[0] >= 0 or first.poll() is not None, timeouts.RUN)
-        assert latest[0] >= 0, ("the first run never stepped:\n"
-                                + (tmp_path / "first.err").read_text()[-3000:])
-        second = _start(path, "--no-record", "--json", env=ros_env, tmp_path=tmp_path,
-                        name="second")
-        code, out, err = _finish(second, tmp_path, "second")
+    # The first runs once its four controllers have logged their inputs: their command
+    # publishers exist then (read from its log, not by a subscriber in this process, which
+    # under load could miss the whole short run).
+    first = _start(path, "--no-record", "--json", *RUN_OPTIONS, env=ros_env, tmp_path=tmp_path,
+                   name="first")
+    first_log = tmp_path / "first.err"
+    _wait_for(lambda: first.poll() is not None
+              or first_log.read_text().count(", inputs /wheelsets/slip") == 4, timeouts.RUN)
+    assert first.poll() is None, "the first run ended early:\n" + first_log.read_text()[-3000:]
+    second = _start(path, "--no-record", "--json", env=ros_env, tmp_path=tmp_path, name="second")
+    code, out, err = _finish(second, tmp_path, "second")
     assert code == 2 and out == "" and len(err.splitlines()) == 1, err[-3000:]
     assert err.startswith("antislip: error: another antislip graph is running in ROS domain ")
     assert re.search(r"it publishes /\S+ \(", err), err  # a topic and its node
