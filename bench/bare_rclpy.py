@@ -26,6 +26,8 @@ import sys
 import time
 from pathlib import Path
 
+import cpu_split
+
 STEPS = 2000
 WARM_UP = 100
 CLOCK_EVERY = 10
@@ -256,8 +258,10 @@ def ping_pong(rt_priority: int = 0) -> tuple[float, float]:
     return mean, relay
 
 
-def skeleton(rt_priority: int = 0) -> dict:
-    """The skeleton step: wall time [ms], CPU summed over the processes [ms] and per process."""
+def skeleton(rt_priority: int = 0, perf_s: float = 0.0) -> dict:
+    """The skeleton step: wall time [ms], CPU summed over the processes [ms] and per process;
+    with ``perf_s`` > 0 also each process's CPU per step split by library (``split``, see
+    :mod:`cpu_split`), sampled for ``perf_s`` s from the start of the timed steps."""
     roles = {f"controller {a}": ("controller", _below(rt_priority), a) for a in (1, 2, 3, 4)}
     roles["distributor"] = ("distributor", _below(rt_priority))
     procs = {name: _start(*role) for name, role in roles.items()}
@@ -265,14 +269,20 @@ def skeleton(rt_priority: int = 0) -> dict:
     try:
         _line(driver)  # "go": the timed steps begin
         before = {n: cpu_seconds(p.pid) for n, p in procs.items()}
+        perf = cpu_split.Recording([p.pid for p in procs.values()], perf_s) if perf_s else None
         ms = float(_line(driver))
         after = {n: cpu_seconds(p.pid) for n, p in procs.items()}
         if None in before.values() or None in after.values():
             raise RuntimeError("bare_rclpy: a skeleton process ended during the timed steps")
         cpu = {n: 1e3 * (after[n] - before[n]) / STEPS for n in procs}
+        shares = perf.shares() if perf else {}
     finally:
         _stop(procs.values())
-    return {"ms_per_step": ms, "cpu_ms_per_step": sum(cpu.values()), "cpu": cpu}
+    out = {"ms_per_step": ms, "cpu_ms_per_step": sum(cpu.values()), "cpu": cpu}
+    if perf:
+        out["split"] = {n: cpu_split.split(shares.get(p.pid, {}), cpu[n])
+                        for n, p in procs.items()}
+    return out
 
 
 ROLES = {"ping": ping, "pong": pong, "controller": controller, "distributor": distributor,

@@ -6,7 +6,7 @@ bare rclpy processes that do nothing else (:func:`bare_rclpy.skeleton`), with it
 round trips and CPU against the same goals.
 
     python bench/bench_graph.py [--executor events|single] [--record] [--runs 3]
-                                [--realtime-s 10] [--rt-priority N] [--json]
+                                [--realtime-s 10] [--rt-priority N] [--perf S] [--json]
 
 The table has one row per figure: measured | goal | met?. With ``--runs N`` the lock-step stop
 (and the skeleton before it) runs N times and each figure is the median over the runs. The load
@@ -18,6 +18,12 @@ process, the baselines' too, under SCHED_FIFO as the graph's option of that name
 CPU time is the scheduler's account of every thread of a process (/proc/PID/task/*/schedstat),
 sampled every 0.05 s from 0.2 s after step 0 (the plant's ``started`` file) to 0.2 s before the
 run's end, so start-up and shutdown are left out.
+
+``--perf S`` records one stop more and one skeleton more with ``perf`` (:mod:`cpu_split`) and
+prints where each process's CPU per step goes, by library (the interpreter, numpy and numba,
+ROS and DDS, libc, the kernel), beside the floor's processes in the same roles: what the nodes
+add, split into their own code and the message exchange. These runs do not enter the timed
+figures (perf's sampling costs a few per cent).
 
 Last, real time with the outside controller of examples/ serving axle 2: the share of steps
 whose command reached the plant, the real-time factor and the command latency.
@@ -41,6 +47,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "test"))
+import cpu_split  # noqa: E402
 from bare_rclpy import cpu_seconds, ping_pong, skeleton  # noqa: E402
 
 from ros_domain import ros_environment  # noqa: E402
@@ -52,12 +59,15 @@ class CpuSampler(threading.Thread):
     """Samples :func:`cpu_seconds` of the graph's children every ``period`` s and notes when
     the plant's ``started`` file (written at step 0) appears."""
 
-    def __init__(self, children, started: Path, period: float = 0.05):
+    def __init__(self, children, started: Path, period: float = 0.05, perf_s: float = 0.0):
         super().__init__(daemon=True)
         self.children, self.started, self.period = children, started, period
         self.samples: list[tuple[float, dict]] = []
         self.step0: float | None = None
         self.done = threading.Event()
+        self.perf_s = perf_s
+        self.perf: cpu_split.Recording | None = None
+        """With ``perf_s`` > 0: the children recorded for ``perf_s`` s from 0.2 s after step 0."""
 
     def run(self) -> None:
         while not self.done.wait(self.period):
@@ -66,6 +76,15 @@ class CpuSampler(threading.Thread):
             self.samples.append((now, cpu))
             if self.step0 is None and self.started.exists():
                 self.step0 = now
+            if self.perf_s and self.perf is None and self.step0 and now > self.step0 + 0.2:
+                self.perf = cpu_split.Recording([c.proc.pid for c in self.children],
+                                                self.perf_s)
+
+    def split(self, cpu_us: dict) -> dict:
+        """Each child's CPU per step [ms] (from ``cpu_us``) split by library."""
+        shares = self.perf.shares() if self.perf else {}
+        return {c.name: cpu_split.split(shares.get(c.proc.pid, {}), 1e-3 * cpu_us[c.name])
+                for c in self.children if c.name in cpu_us}
 
     def per_step(self, wall_s: float, ms_per_step: float, margin: float = 0.2) -> dict:
         """CPU time [us] per step of each process between ``margin`` s after step 0 and
@@ -83,20 +102,25 @@ class CpuSampler(threading.Thread):
                 if end is not None and a[name] is not None}
 
 
-def graph_run(scenario, **options) -> tuple[dict, dict]:
-    """(the plant's report, CPU time [us] per step of each process)."""
+def graph_run(scenario, perf_s: float = 0.0, **options) -> tuple[dict, dict]:
+    """(the plant's report, CPU time [us] per step of each process); with ``perf_s`` > 0 the
+    report also holds ``split``, each process's CPU per step [ms] by library."""
     from antislip_ros import graph
     with tempfile.TemporaryDirectory() as tmp:
         with open(Path(tmp) / "graph.log", "w") as log:
             run = graph.start_graph(scenario, Path(tmp), output=log, **options)
-            sampler = CpuSampler(run.children, Path(tmp) / graph.STARTED_FILE)
+            sampler = CpuSampler(run.children, Path(tmp) / graph.STARTED_FILE, perf_s=perf_s)
             sampler.start()
             report = graph.wait_graph(run)
             sampler.done.set()
+            sampler.join()
         if report is None:
             sys.exit("the graph run failed:\n" + (Path(tmp) / "graph.log").read_text()[-3000:])
     timing = report["timing"]
-    return report, sampler.per_step(timing["wall_s"], timing["ms_per_step"])
+    cpu = sampler.per_step(timing["wall_s"], timing["ms_per_step"])
+    if perf_s:
+        report["split"] = sampler.split(cpu)
+    return report, cpu
 
 
 def external_realtime(scenario, executor: str, rt_priority: int = 0) -> dict:
@@ -133,6 +157,8 @@ GOALS = {"ms_per_step": ("<=", 1.0), "round_trips": ("<=", 4.0),
          "floor_ms_per_step": ("<=", 1.0), "floor_round_trips": ("<=", 4.0),
          "floor_cpu_ms_per_step": ("<=", 1.5)}
 """The lock-step graph's goals: figure -> (comparison, bound); the floors face the same."""
+SKELETON_PERF_S = 0.8
+"""The longest perf recording of the skeleton: its 2000 timed steps take 1.4 s or more."""
 ROWS = (("ms_per_step", "wall time per step [ms]"),
         ("round_trips", "ping-pong round trips per step"),
         ("real_time_factor", "real-time factor"),
@@ -150,9 +176,11 @@ is each run's figure less its floor (the medians of those differences)."""
 
 
 def lockstep_figures(scenario, runs: int, executor: str, record: bool,
-                     rt_priority: int = 0) -> dict:
+                     rt_priority: int = 0, perf_s: float = 0.0) -> dict:
     """The lock-step figures of ``runs`` default stops and as many skeleton steps (medians),
-    the load average around them."""
+    the load average around them; with ``perf_s`` > 0 then one skeleton and one stop more,
+    recorded by perf (``split``: each process's CPU per step by library, see
+    :func:`split_table`)."""
     mean, relay = ping_pong(rt_priority)
     load = [os.getloadavg()[0]]
     per_run = []
@@ -177,6 +205,10 @@ def lockstep_figures(scenario, runs: int, executor: str, record: bool,
                                                   - floor["cpu_ms_per_step"] if cpu else None),
                         "stopping_distance_m": report["kpi"]["stopping_distance_m"]})
     load.append(os.getloadavg()[0])
+    if perf_s:
+        floor = skeleton(rt_priority, perf_s=min(perf_s, SKELETON_PERF_S))
+        report, _ = graph_run(scenario, perf_s=perf_s, executor=executor, rt_priority=rt_priority)
+        split = {"graph": report["split"], "floor": floor["split"]}
     out = {k: statistics.median(r[k] for r in per_run)
            for k in ("ms_per_step", "round_trips", "real_time_factor", "message_ops",
                      "floor_ms_per_step", "floor_round_trips", "floor_cpu_ms_per_step",
@@ -190,8 +222,42 @@ def lockstep_figures(scenario, runs: int, executor: str, record: bool,
             names, key=lambda n: (n != "plant", n))}
     out.update(relay_cpu_ms=relay, ping_pong_ms=mean, load_average=load, runs=per_run,
                executor=executor, recording=record, rt_priority=rt_priority,
-               steps=per_run[0]["steps"], stopping_distance_m=per_run[0]["stopping_distance_m"])
+               steps=per_run[0]["steps"], stopping_distance_m=per_run[0]["stopping_distance_m"],
+               split=split if perf_s else None)
     return out
+
+
+def _sum(rows) -> dict:
+    return {g: sum(r[g] for r in rows) for g in cpu_split.GROUPS}
+
+
+def split_table(split: dict) -> str:
+    """CPU per step [ms] by library (columns) of the graph's nodes, of the floor's processes
+    in the same roles, and what the nodes add: the graph's figure less the floor's."""
+    graph, floor = split["graph"], split["floor"]
+    controllers = [v for n, v in graph.items() if n.startswith("axle_controller")]
+    floor_controllers = [v for n, v in floor.items() if n.startswith("controller")]
+    mean = {g: v / max(1, len(controllers)) for g, v in _sum(controllers).items()}
+    floor_mean = {g: v / max(1, len(floor_controllers))
+                  for g, v in _sum(floor_controllers).items()}
+    pairs = (("plant", graph.get("plant"), floor.get("plant")),
+             ("each axle controller (mean)", mean, floor_mean),
+             ("distributor", graph.get("distributor_valve"), floor.get("distributor")),
+             ("all processes", _sum(graph.values()), _sum(floor.values())))
+    rows = [("CPU per step [ms]", *cpu_split.GROUPS, "total")]
+    for label, ours, base in pairs:
+        if ours is None or base is None:
+            continue
+        for name, fig in ((label, ours), (f"  floor: {label}", base),
+                          (f"  the nodes add: {label}",
+                           {g: ours[g] - base[g] for g in cpu_split.GROUPS})):
+            rows.append((name, *(f"{fig[g]:.3f}" for g in cpu_split.GROUPS),
+                         f"{sum(fig.values()):.3f}"))
+    widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
+    lines = [" | ".join(c.ljust(w) for c, w in zip(r, widths, strict=True)).rstrip()
+             for r in rows]
+    lines.insert(1, "-+-".join("-" * w for w in widths))
+    return "\n".join(lines)
 
 
 def goal_table(fig: dict) -> str:
@@ -253,15 +319,24 @@ def main() -> None:
                         help="run every process as the graph's --rt-priority N does: the plant "
                              "(and ping) under SCHED_FIFO N, the others N - 1 (0: normal "
                              "scheduling)")
+    parser.add_argument("--perf", type=float, default=0.0, metavar="S",
+                        help="after the timed runs, one skeleton and one stop more recorded by "
+                             "perf for S s (the skeleton at most 0.8 s): each process's CPU per "
+                             "step by library, against the floor's (0: none)")
     parser.add_argument("--json", action="store_true", help="the figures as one JSON object")
     args = parser.parse_args()
     if args.runs < 1 or args.realtime_s < 0 or not 0 <= args.rt_priority <= 99:
         parser.error("--runs must be at least 1, --realtime-s not negative and --rt-priority "
                      "in [0, 99]")
+    if not 0 <= args.perf <= 2.0:
+        parser.error("--perf must be in [0, 2] s (the default stop lasts about 3 s)")
+    if args.perf and (why := cpu_split.available()):
+        parser.error(f"--perf: {why}")
     from antislip_ros.core.scenario import load_scenario
 
     scenario = load_scenario(None)
-    fig = lockstep_figures(scenario, args.runs, args.executor, args.record, args.rt_priority)
+    fig = lockstep_figures(scenario, args.runs, args.executor, args.record, args.rt_priority,
+                           args.perf)
     rt = (realtime_figures(scenario, args.realtime_s, args.executor, args.rt_priority)
           if args.realtime_s else None)
     if args.json:
@@ -276,6 +351,10 @@ def main() -> None:
           f"{fig['load_average'][0]:.2f} before, {fig['load_average'][1]:.2f} after, "
           f"{os.cpu_count()} cores")
     print(goal_table(fig))
+    if fig["split"]:
+        print(f"\nwhere the CPU goes (perf, {cpu_split.FREQUENCY_HZ} Hz, one stop and one "
+              "skeleton more; columns as in bench/cpu_split.py)")
+        print(split_table(fig["split"]))
     if rt is not None:
         print_realtime(rt, args.realtime_s, dt_ms)
 
