@@ -48,6 +48,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "test"))
 import cpu_split  # noqa: E402
+import warm_controller  # noqa: E402
 from bare_rclpy import cpu_seconds, ping_pong, skeleton  # noqa: E402
 
 from ros_domain import ros_environment  # noqa: E402
@@ -170,9 +171,12 @@ ROWS = (("ms_per_step", "wall time per step [ms]"),
         ("floor_round_trips", "floor: the same in ping-pong round trips"),
         ("floor_cpu_ms_per_step", "floor: the same, CPU summed over the processes [ms]"),
         ("added_ms_per_step", "the graph's nodes add to the floor: wall [ms]"),
-        ("added_cpu_ms_per_step", "the graph's nodes add to the floor: CPU [ms]"))
+        ("added_cpu_ms_per_step", "the graph's nodes add to the floor: CPU [ms]"),
+        ("warm_controller_ms", "an axle controller's two callbacks per step, warm, alone [ms]"),
+        ("warm_publish_ms", "  of which the command's publication [ms]"))
 """The figures of the table; the floors are :func:`bare_rclpy.skeleton`'s, and what the nodes add
-is each run's figure less its floor (the medians of those differences)."""
+is each run's figure less its floor (the medians of those differences). The warm controller is
+:func:`warm_controller.per_step_us`: the node's own work, measured without the graph."""
 
 
 def lockstep_figures(scenario, runs: int, executor: str, record: bool,
@@ -221,6 +225,8 @@ def lockstep_figures(scenario, runs: int, executor: str, record: bool,
         n: statistics.median(r["cpu"][n] for r in cpu_runs if n in r["cpu"]) for n in sorted(
             names, key=lambda n: (n != "plant", n))}
     out.update(relay_cpu_ms=relay, ping_pong_ms=mean, load_average=load, runs=per_run,
+               **dict(zip(("warm_controller_ms", "warm_publish_ms"),
+                          (1e-3 * us for us in warm_controller.per_step_us()), strict=True)),
                executor=executor, recording=record, rt_priority=rt_priority,
                steps=per_run[0]["steps"], stopping_distance_m=per_run[0]["stopping_distance_m"],
                split=split if perf_s else None)
