@@ -259,6 +259,11 @@ def split_table(split: dict) -> str:
                            {g: ours[g] - base[g] for g in cpu_split.GROUPS})):
             rows.append((name, *(f"{fig[g]:.3f}" for g in cpu_split.GROUPS),
                          f"{sum(fig.values()):.3f}"))
+    return _render(rows)
+
+
+def _render(rows) -> str:
+    """``rows`` (the first the heading) as a plain table with ``|`` between the columns."""
     widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
     lines = [" | ".join(c.ljust(w) for c, w in zip(r, widths, strict=True)).rstrip()
              for r in rows]
@@ -282,11 +287,7 @@ def goal_table(fig: dict) -> str:
     rows.append(("  floor's CPU per step: plant, controllers, distributor [ms]",
                  ", ".join(f"{floor_cpu[n]:.3f}" for n in ("plant", "controller 1",
                                                             "distributor")), "", ""))
-    widths = [max(len(r[i]) for r in rows) for i in range(4)]
-    lines = [" | ".join(c.ljust(w) for c, w in zip(r, widths, strict=True)).rstrip()
-             for r in rows]
-    lines.insert(1, "-+-".join("-" * w for w in widths))
-    return "\n".join(lines)
+    return _render(rows)
 
 
 def realtime_figures(scenario, seconds: float, executor: str, rt_priority: int = 0) -> dict:
