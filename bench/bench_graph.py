@@ -172,8 +172,10 @@ ROWS = (("ms_per_step", "wall time per step [ms]"),
         ("floor_cpu_ms_per_step", "floor: the same, CPU summed over the processes [ms]"),
         ("added_ms_per_step", "the graph's nodes add to the floor: wall [ms]"),
         ("added_cpu_ms_per_step", "the graph's nodes add to the floor: CPU [ms]"),
-        ("warm_controller_ms", "an axle controller's two callbacks per step, warm, alone [ms]"),
-        ("warm_publish_ms", "  of which the command's publication [ms]"))
+        ("warm_callbacks_ms", "an axle controller's two callbacks per step, warm, alone [ms]"),
+        ("warm_publish_ms", "  of which the command's publication [ms]"),
+        ("warm_read_ms", "  of which reading the two messages [ms]"),
+        ("warm_law_ms", "  of which the control law [ms]"))
 """The figures of the table; the floors are :func:`bare_rclpy.skeleton`'s, and what the nodes add
 is each run's figure less its floor (the medians of those differences). The warm controller is
 :func:`warm_controller.per_step_us`: the node's own work, measured without the graph."""
@@ -225,8 +227,7 @@ def lockstep_figures(scenario, runs: int, executor: str, record: bool,
         n: statistics.median(r["cpu"][n] for r in cpu_runs if n in r["cpu"]) for n in sorted(
             names, key=lambda n: (n != "plant", n))}
     out.update(relay_cpu_ms=relay, ping_pong_ms=mean, load_average=load, runs=per_run,
-               **dict(zip(("warm_controller_ms", "warm_publish_ms"),
-                          (1e-3 * us for us in warm_controller.per_step_us()), strict=True)),
+               **{f"warm_{k}_ms": 1e-3 * us for k, us in warm_controller.per_step_us().items()},
                executor=executor, recording=record, rt_priority=rt_priority,
                steps=per_run[0]["steps"], stopping_distance_m=per_run[0]["stopping_distance_m"],
                split=split if perf_s else None)

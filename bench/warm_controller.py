@@ -1,26 +1,41 @@
 """The axle controller node's own work per step, warm: the node in this process takes the
-state and its cylinder pressure of :data:`STEPS` steps, one after the other, as its
-subscriptions would hand them over (bytes), with nothing else running between them.
+state and its cylinder pressure of one step after the other, as its subscriptions would hand
+them over (bytes), with nothing else running between them.
 
-Its figures are the thread CPU time of the two callbacks per step (reading both messages, the
-run and stamp checks, the control law and the command's publication, to a topic nobody reads)
-and, apart, of that publication alone: the rest is the node's own work, which the floor's
-controller (``bare_rclpy.controller``) does not do.
-Inside the graph the same code shares two cores with six other processes; ``bench_graph.py
---perf`` shows what it costs there.
+Its figures are thread CPU times per step: the two callbacks (reading both messages, the run
+and stamp checks, the control law and the command's publication, to a topic nobody reads),
+and apart the publication alone, reading the two messages alone (the node's readers,
+:mod:`antislip_ros.nodes.cdr`) and the control law alone (``AxleController.step``). The
+callbacks less the publication are the node's own work, which the floor's controller
+(``bare_rclpy.controller``) does not do. Inside the graph the same code shares two cores with
+six other processes; ``bench_graph.py --perf`` shows what it costs there.
 """
 from __future__ import annotations
 
-import statistics
+import itertools
 import time
 
-STEPS = 3000
-WARM_UP = 300
+import numpy as np
+
+CALLS = 3000
+REPEAT = 5
 
 
-def per_step_us() -> tuple[float, float]:
-    """Median thread CPU times [us] of one step's two callbacks of axle 1's controller (the
-    scenario's defaults: strategy root) and of publishing its command alone."""
+def _per_call_us(call) -> float:
+    """Thread CPU time [us] of one ``call()``, the least of :data:`REPEAT` loops of
+    :data:`CALLS` after one loop of warm-up."""
+    best = float("inf")
+    for _ in range(REPEAT + 1):
+        start = time.thread_time_ns()
+        for _ in range(CALLS):
+            call()
+        best = min(best, time.thread_time_ns() - start)
+    return 1e-3 * best / CALLS
+
+
+def per_step_us() -> dict[str, float]:
+    """Thread CPU time [us] per step of axle 1's controller (the scenario's defaults: strategy
+    root): ``callbacks``, and of them ``publish``, ``read`` and ``law`` alone."""
     import rclpy
 
     from antislip_ros.nodes import cdr
@@ -38,27 +53,28 @@ def per_step_us() -> tuple[float, float]:
         state.view("effort")[:] = 2.5e5
         cylinder = cdr.Template(_pressure(contract.AXLE_NAMES[0]))
         cylinder.view("fluid_pressure")[0] = 2.4e5
+        steps = itertools.count(1)
         dt_ns = convert.dt_to_ns(0.01)
-        times = []
-        for k in range(WARM_UP + STEPS):
-            state.set_stamp(k * dt_ns)
-            cylinder.set_stamp(k * dt_ns)
-            inputs = ((contract.SLIP.name, state.data()), (contract.CYLINDER.name,
-                                                           cylinder.data()))
-            start = time.thread_time_ns()
-            for key, data in inputs:
-                node._on_input(key, data)
-            times.append(time.thread_time_ns() - start)
-        if node.answered != WARM_UP + STEPS:
+
+        def step():
+            t_ns = next(steps) * dt_ns
+            state.set_stamp(t_ns)
+            cylinder.set_stamp(t_ns)
+            node._on_input(contract.SLIP.name, state.data())
+            node._on_input(contract.CYLINDER.name, cylinder.data())
+
+        callbacks = _per_call_us(step)
+        if node.answered != (REPEAT + 1) * CALLS:
             raise RuntimeError(f"the warm controller answered {node.answered} of "
-                               f"{WARM_UP + STEPS} steps")
+                               f"{(REPEAT + 1) * CALLS} steps")
         command = node.out.template.data()
-        publish = []
-        for _ in range(WARM_UP + STEPS):
-            start = time.thread_time_ns()
-            node.out.pub.publish(command)
-            publish.append(time.thread_time_ns() - start)
+        read_state, data = node.readers[contract.SLIP.name], (state.data(), cylinder.data())
+        inputs = [np.array([x]) for x in (0.01, -3.0, 2.5e5, 2.4e5)]
+        out = {"callbacks": callbacks,
+               "publish": _per_call_us(lambda: node.out.pub.publish(command)),
+               "read": _per_call_us(lambda: (read_state(data[0]), cdr.read_pressure(data[1]))),
+               "law": _per_call_us(lambda: node.controller.step(*inputs[:3], p_cyl=inputs[3]))}
         node.destroy_node()
     finally:
         rclpy.shutdown()
-    return tuple(1e-3 * statistics.median(t[WARM_UP:]) for t in (times, publish))
+    return out
