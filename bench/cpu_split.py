@@ -52,7 +52,8 @@ def available() -> str | None:
     probe = subprocess.run(["perf", "record", "-e", "cpu-clock", "-o", "/dev/null", "--",
                             "true"], capture_output=True, text=True)
     if probe.returncode:
-        return f"perf cannot record: {probe.stderr.strip().splitlines()[-1:]}"
+        lines = probe.stderr.strip().splitlines()
+        return f"perf cannot record here: {lines[-1] if lines else probe.returncode}"
     return None
 
 
