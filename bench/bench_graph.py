@@ -338,6 +338,9 @@ def main() -> None:
                      "in [0, 99]")
     if not 0 <= args.perf <= 2.0:
         parser.error("--perf must be in [0, 2] s (the default stop lasts about 3 s)")
+    if args.perf and args.rt_priority:
+        parser.error("--perf samples at normal scheduling only: processes under SCHED_FIFO keep "
+                     "perf from reading its buffers and their samples are lost")
     if args.perf and (why := cpu_split.available()):
         parser.error(f"--perf: {why}")
     from antislip_ros.core.scenario import load_scenario
