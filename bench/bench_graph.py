@@ -23,7 +23,8 @@ run's end, so start-up and shutdown are left out.
 prints where each process's CPU per step goes, by library (the interpreter, numpy and numba,
 ROS and DDS, libc, the kernel), beside the floor's processes in the same roles: what the nodes
 add, split into their own code and the message exchange. These runs do not enter the timed
-figures (perf's sampling costs a few per cent).
+figures (perf's sampling costs a few per cent). It is refused with ``--rt-priority``: processes
+under SCHED_FIFO keep perf from reading its buffers, and perf under SCHED_FIFO spins.
 
 Last, real time with the outside controller of examples/ serving axle 2: the share of steps
 whose command reached the plant, the real-time factor and the command latency.
