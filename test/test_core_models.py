@@ -121,6 +121,21 @@ def test_distributor_fills_in_the_uic_filling_time_and_releases():
     assert t == pytest.approx(params["release_time"], abs=dt)
 
 
+def test_distributor_step_takes_one_demand_or_one_per_distributor_and_keeps_the_last_p_h():
+    params = load_scenario().distributor
+    valve = DistributorValve(params, (3,))
+    dt = 0.01
+    first = valve.step(params["p_max"], dt)
+    assert np.all(first == 0.95 * params["p_max"] / params["filling_time"] * dt)
+    second = valve.step(np.array([params["p_max"], 0.0, np.nan]), dt)
+    assert first[0] == first[1] > 0 and second[0] == 2 * first[0]
+    assert second[1] == first[1] - valve.release_rate * dt  # released toward its own 0 Pa
+    assert np.all(first == 0.95 * params["p_max"] / params["filling_time"] * dt)  # unchanged
+    assert np.isnan(second[2])  # an unreadable demand is no pressure, not a held one
+    with pytest.raises(ValueError, match="2 values for 3 distributors"):
+        valve.step(np.zeros(2), dt)
+
+
 def test_cylinder_never_exceeds_p_h_and_counts_the_dumped_air():
     params = load_scenario().cylinder
     rng = np.random.default_rng(0)

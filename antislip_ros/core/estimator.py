@@ -18,9 +18,8 @@ from __future__ import annotations
 import numpy as np
 
 from .control import CONTROLLER_SPECS, q_specs
-from .kernel import contiguous, jit
+from .kernel import contiguous, jit, maximum, minimum
 from .params import Spec, check
-from .strategies import maximum, minimum
 
 MAX_FALL_RATIO = 2.0
 """Largest ratio of reference to fastest wheel speed by which a wheel's fall is scaled up to the

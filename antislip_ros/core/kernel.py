@@ -34,6 +34,18 @@ def jit(function):
     return _NUMBA.njit(cache=True, inline="always")(function) if COMPILED else function
 
 
+@jit
+def maximum(a, b):
+    """``np.maximum`` of two floats (NaN if either is NaN), for the kernels."""
+    return a if a >= b or a != a else b
+
+
+@jit
+def minimum(a, b):
+    """``np.minimum`` of two floats (NaN if either is NaN), for the kernels."""
+    return a if a <= b or a != a else b
+
+
 def contiguous(values, shape, dtype=float) -> np.ndarray:
     """``values`` broadcast to ``shape`` as a C-contiguous array of ``dtype``, as the kernels
     take their arrays (``values`` itself when it is one already)."""

@@ -12,10 +12,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from .kernel import jit
+from .kernel import jit, maximum
 from .params import Spec
-from .pneumatics import demand_started, dumped_free_air_l
-from .strategies import maximum
+from .pneumatics import P_ATM, demand_started
 
 CREEPAGE_MIN_SPEED = 0.5
 """Vehicle speed [m/s] below which creepage figures are not accumulated: near standstill creepage
@@ -63,6 +62,25 @@ def _episode(active, dt, ds, time, distance, longest_time, longest_distance):
     time = time + dt if active else 0.0
     distance = distance + ds if active else 0.0
     return time, distance, maximum(longest_time, time), maximum(longest_distance, distance)
+
+
+@jit
+def _count_air(p_cyl, p_cmd, p_h, air, litres_per_pa):
+    """Free air [l at ``P_ATM``, ``litres_per_pa`` per Pa of one cylinder] let out through the
+    dump valves over the period that ends with the pressures ``p_cyl`` [Pa], into ``air``'s
+    sums; then this period's pressures, commands ``p_cmd`` and ``p_h`` [Pa] into ``air`` for
+    the next. A pressure fall counts where the period's command was below its p_h; a fall that
+    follows p_h itself is the distributor's. Nothing counts before the first period."""
+    vented, p_prev, cmd_prev, p_h_prev, counted = air
+    runs, axles = p_cyl.shape
+    for r in range(runs):
+        for a in range(axles):
+            if counted[0]:
+                fall = maximum(p_prev[r, a] - p_cyl[r, a], 0.0)
+                vented[r, a] += (fall if cmd_prev[r, a] < p_h_prev[r] else 0.0) * litres_per_pa
+            p_prev[r, a], cmd_prev[r, a] = p_cyl[r, a], p_cmd[r, a]
+        p_h_prev[r] = p_h[r]
+    counted[0] = True
 
 
 @jit
@@ -137,6 +155,11 @@ class KpiAccumulator:
         self.locks = Episodes(shape)
         self.slides = Episodes(shape)
         self.vented = np.zeros(shape)
+        self._air = (self.vented, np.zeros(shape), np.zeros(shape), np.zeros(n_runs),
+                     np.zeros(1, dtype=bool))
+        """:func:`_count_air`'s state: the sums and the previous period's pressures, commands
+        and p_h, and whether there was one."""
+        self._litres_per_pa = 1e3 * cylinder_volume / P_ATM
         self.used = np.zeros(n_runs)
         self.available = np.zeros(n_runs)
         self.low_distance = np.zeros(shape)
@@ -150,7 +173,6 @@ class KpiAccumulator:
         self.v_start = np.full(n_runs, np.nan)
         self._run_sums = (self.used, self.available, self.x_start, self.v_start)
         """The figures per run :func:`_accumulate` updates in place."""
-        self.last = None
         self.stop_time = np.full(n_runs, np.nan)
         self.stop_x = np.full(n_runs, np.nan)
         self.t_end = 0.0
@@ -161,15 +183,13 @@ class KpiAccumulator:
         _accumulate(False, runs, runs, axles, axles, axles, axles, axles, np.empty((0, 4), bool),
                     np.empty(0, bool), runs, float(dt), float(low_adhesion_mu), (axles,) * 7,
                     (axles,) * 4, (axles,) * 4, (runs,) * 4)
+        _count_air(axles, axles, runs, (axles, axles, axles, runs, np.zeros(1, dtype=bool)),
+                   self._litres_per_pa)
 
     def update(self, obs, p_cmd, p_h) -> None:
         """Account for one control period. ``p_cmd`` (runs, 4), ``p_h`` (runs,) [Pa]."""
-        p_h, p_cyl = _floats(p_h), _floats(obs.p_cyl)
-        if self.last is not None:
-            p_prev, cmd_prev, p_h_prev = self.last
-            self.vented += dumped_free_air_l(p_prev, p_cyl, cmd_prev, p_h_prev[:, None],
-                                             self.cylinder_volume)
-        self.last = (p_cyl.copy(), np.array(p_cmd, dtype=float), p_h.copy())
+        p_h = _floats(p_h)
+        _count_air(_floats(obs.p_cyl), _floats(p_cmd), p_h, self._air, self._litres_per_pa)
         _accumulate(bool(demand_started(obs.t, self.demand_start)), _floats(obs.x),
                     _floats(obs.v), _floats(obs.creepage), _floats(obs.nu_peak),
                     _floats(obs.mu_used), _floats(obs.mu_peak), _floats(obs.wheel_load),

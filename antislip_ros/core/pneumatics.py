@@ -9,7 +9,7 @@ import math
 
 import numpy as np
 
-from .kernel import contiguous, jit
+from .kernel import contiguous, jit, maximum, minimum
 from .params import BAR, Spec
 
 P_ATM = 1.01325e5
@@ -54,16 +54,6 @@ CYLINDER_SPECS = {
 }
 
 
-def dumped_free_air_l(p_before, p_after, command, p_h, volume):
-    """Free air [l at ``P_ATM``] let out through the dump valve of cylinders of ``volume`` [m^3].
-
-    The pressure fall from ``p_before`` to ``p_after`` [Pa] counts where the ``command`` was below
-    the distributor pressure ``p_h``; a fall that follows ``p_h`` itself is the distributor's.
-    """
-    fall = np.maximum(p_before - p_after, 0.0)
-    return np.where(command < p_h, fall, 0.0) * (1e3 * volume / P_ATM)
-
-
 @jit
 def cylinder_step(p, command, p_h, lag, rise, fall, litres_per_pa):
     """One step of a cylinder at ``p`` [Pa] (the kernel): toward min(max(command, 0), p_h) by
@@ -98,12 +88,27 @@ class DistributorValve:
         self.p_h = np.zeros(shape)
 
     def step(self, demand, dt):
-        """Advance ``dt`` toward ``demand`` [Pa] (clipped to 0..p_max); returns the new ``p_h``."""
-        target = np.minimum(np.maximum(demand, 0.0), self.p_max)
-        gap = target - self.p_h
-        self.p_h = self.p_h + np.minimum(np.maximum(gap, -self.release_rate * dt),
-                                         self.fill_rate * dt)
+        """Advance ``dt`` toward ``demand`` [Pa] (clipped to 0..p_max; one value, or one per
+        element of ``p_h``); returns the new ``p_h``, a new array (the previous one stays as
+        it was)."""
+        demand = np.asarray(demand, dtype=float).reshape(-1)
+        if demand.size not in (1, self.p_h.size):
+            raise ValueError(f"demand: {demand.size} values for {self.p_h.size} distributors")
+        self.p_h = _distributor_step(self.p_h.reshape(-1), demand, self.p_max,
+                                     -self.release_rate * dt,
+                                     self.fill_rate * dt).reshape(self.p_h.shape)
         return self.p_h
+
+
+@jit
+def _distributor_step(p_h, demand, p_max, largest_fall, largest_rise):
+    """:meth:`DistributorValve.step` on flat arrays (``demand`` one value or one each): p_h
+    toward the clipped demand, the change limited to [``largest_fall``, ``largest_rise``]."""
+    out = np.empty(p_h.size)
+    for i in range(p_h.size):
+        target = minimum(maximum(demand[i if demand.size > 1 else 0], 0.0), p_max)
+        out[i] = p_h[i] + minimum(maximum(target - p_h[i], largest_fall), largest_rise)
+    return out
 
 
 class AxleCylinders:

@@ -25,7 +25,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .kernel import jit
+from .kernel import jit, maximum, minimum
 from .params import BAR, G, ParameterError, Spec, check_all
 from .vehicle import BRAKE_SPECS, VEHICLE_SPECS
 
@@ -323,20 +323,6 @@ def _check_tact(section, q, specs):
         raise ParameterError(f"{section}.c_2: {q['c_2']:g} must not be below c_1 = "
                              f"{q['c_1']:g} (deeper creepage lowers faster; allowed "
                              f"{specs['c_2'].range_text()})")
-
-
-# ---- the kernels' elementwise helpers ----
-
-@jit
-def maximum(a, b):
-    """``np.maximum`` of two floats (NaN if either is NaN), for the kernels."""
-    return a if a >= b or a != a else b
-
-
-@jit
-def minimum(a, b):
-    """``np.minimum`` of two floats (NaN if either is NaN), for the kernels."""
-    return a if a <= b or a != a else b
 
 
 def _pointwise(kernel, width, *args):
