@@ -22,6 +22,8 @@ instants ``k * dt`` are sums of floats)."""
 
 def demand_started(t, demand_start: float):
     """Whether the brake demand is on at time(s) ``t`` [s] (elementwise for arrays)."""
+    if isinstance(t, float):  # the instant of a period: no array to make
+        return t >= demand_start - DEMAND_TIME_TOLERANCE_S
     return np.asarray(t) >= demand_start - DEMAND_TIME_TOLERANCE_S
 
 
