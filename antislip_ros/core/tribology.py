@@ -176,12 +176,23 @@ def correlated_normals(seeds, stream: int, n: int, count: int, rho: float) -> np
     """
     xi = np.stack([np.random.default_rng(np.random.SeedSequence(int(seed)).spawn(2)[stream])
                    .standard_normal((n, count)) for seed in seeds], axis=1)
+    return np.moveaxis(_ar1(xi, float(rho), float(np.sqrt(1.0 - rho * rho))), 0, 1)
+
+
+@jit
+def _ar1(xi, rho, scale):
+    """The AR(1) recurrence ``z[i] = rho z[i-1] + scale xi[i]`` along axis 0 of ``xi`` (n, runs,
+    count), from ``z[0] = xi[0]``."""
     z = np.empty_like(xi)
-    z[0] = xi[0]
-    scale = np.sqrt(1.0 - rho * rho)
+    n, runs, count = xi.shape
+    for r in range(runs):
+        for c in range(count):
+            z[0, r, c] = xi[0, r, c]
     for i in range(1, n):
-        z[i] = rho * z[i - 1] + scale * xi[i]
-    return np.moveaxis(z, 0, 1)
+        for r in range(runs):
+            for c in range(count):
+                z[i, r, c] = rho * z[i - 1, r, c] + scale * xi[i, r, c]
+    return z
 
 
 @jit
