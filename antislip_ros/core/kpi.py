@@ -144,7 +144,6 @@ class KpiAccumulator:
     def __init__(self, n_runs: int, dt: float, cylinder_volume: float, demand_start: float,
                  low_adhesion_mu: float = KPI_SPECS["low_adhesion_mu"].default):
         self.dt = dt
-        self.cylinder_volume = cylinder_volume
         self.demand_start = demand_start
         self.low_adhesion_mu = low_adhesion_mu
         shape = (n_runs, 4)
