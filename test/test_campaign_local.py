@@ -35,9 +35,10 @@ def campaign(*args) -> subprocess.Popen:
 
 
 def chunk_files(out: Path) -> dict[str, tuple[int, int]]:
-    """Chunk file name -> (inode, mtime in ns)."""
+    """Chunk file name -> (inode, mtime in ns), of the complete chunks (not of a chunk still
+    being written under its temporary name, which the glob matches too)."""
     return {p.name: (p.stat().st_ino, p.stat().st_mtime_ns)
-            for p in (out / "runs").glob("*.parquet")}
+            for p in (out / "runs").glob("*.parquet") if not p.name.startswith(dataset.TEMP)}
 
 
 def test_ctrl_c_then_resume_runs_only_the_missing_chunks(tmp_path):

@@ -61,6 +61,8 @@ def written_keys(out: Path) -> set[str]:
 
     keys = set()
     for path in sorted((Path(out) / RUNS).glob("*.parquet")):
+        if path.name.startswith(TEMP):
+            continue  # a chunk still being written (the glob matches names with a dot)
         try:
             metadata = pq.read_schema(path).metadata or {}
         except (OSError, ValueError):
