@@ -280,7 +280,7 @@ def skeleton(rt_priority: int = 0, perf_s: float = 0.0) -> dict:
         _stop(procs.values())
     out = {"ms_per_step": ms, "cpu_ms_per_step": sum(cpu.values()), "cpu": cpu}
     if perf:
-        out["split"] = {n: cpu_split.split(shares.get(p.pid, {}), cpu[n])
+        out["split"] = {n: cpu_split.split(shares.get(p.pid), cpu[n])
                         for n, p in procs.items()}
     return out
 

@@ -84,8 +84,10 @@ class CpuSampler(threading.Thread):
 
     def split(self, cpu_us: dict) -> dict:
         """Each child's CPU per step [ms] (from ``cpu_us``) split by library."""
-        shares = self.perf.shares() if self.perf else {}
-        return {c.name: cpu_split.split(shares.get(c.proc.pid, {}), 1e-3 * cpu_us[c.name])
+        if self.perf is None:
+            sys.exit("--perf: the stop ended before perf could start 0.2 s after step 0")
+        shares = self.perf.shares()
+        return {c.name: cpu_split.split(shares.get(c.proc.pid), 1e-3 * cpu_us[c.name])
                 for c in self.children if c.name in cpu_us}
 
     def per_step(self, wall_s: float, ms_per_step: float, margin: float = 0.2) -> dict:
@@ -212,6 +214,7 @@ def lockstep_figures(scenario, runs: int, executor: str, record: bool,
                                                   - floor["cpu_ms_per_step"] if cpu else None),
                         "stopping_distance_m": report["kpi"]["stopping_distance_m"]})
     load.append(os.getloadavg()[0])
+    split = None
     if perf_s:
         floor = skeleton(rt_priority, perf_s=min(perf_s, SKELETON_PERF_S))
         report, _ = graph_run(scenario, perf_s=perf_s, executor=executor, rt_priority=rt_priority)
@@ -231,7 +234,7 @@ def lockstep_figures(scenario, runs: int, executor: str, record: bool,
                **{f"warm_{k}_ms": 1e-3 * us for k, us in warm_controller.per_step_us().items()},
                executor=executor, recording=record, rt_priority=rt_priority,
                steps=per_run[0]["steps"], stopping_distance_m=per_run[0]["stopping_distance_m"],
-               split=split if perf_s else None)
+               split=split)
     return out
 
 

@@ -85,6 +85,6 @@ class Recording:
         return {pid: {g: c[g] / sum(c.values()) for g in GROUPS} for pid, c in counts.items()}
 
 
-def split(shares: dict[str, float], cpu_ms: float) -> dict[str, float]:
-    """A process's CPU per step [ms] split by ``shares``."""
-    return {g: cpu_ms * shares.get(g, 0.0) for g in GROUPS}
+def split(shares: dict[str, float] | None, cpu_ms: float) -> dict[str, float]:
+    """A process's CPU per step [ms] split by ``shares`` (None, no sample of it: NaN each)."""
+    return {g: cpu_ms * shares.get(g, 0.0) if shares else float("nan") for g in GROUPS}
