@@ -184,10 +184,8 @@ def _ar1(xi, rho, scale):
     """The AR(1) recurrence ``z[i] = rho z[i-1] + scale xi[i]`` along axis 0 of ``xi`` (n, runs,
     count), from ``z[0] = xi[0]``."""
     z = np.empty_like(xi)
+    z[0] = xi[0]
     n, runs, count = xi.shape
-    for r in range(runs):
-        for c in range(count):
-            z[0, r, c] = xi[0, r, c]
     for i in range(1, n):
         for r in range(runs):
             for c in range(count):
