@@ -2,7 +2,8 @@
 state and its cylinder pressure of one step after the other, as its subscriptions would hand
 them over (bytes), with nothing else running between them.
 
-Its figures are thread CPU times per step: the two callbacks (reading both messages, the run
+Its figures are times per step, the fastest of :data:`REPEAT` loops of :data:`CALLS` steps
+(``bench_laws.fastest``): the two callbacks (reading both messages, the run
 and stamp checks, the control law and the command's publication, to a topic nobody reads),
 and apart the publication alone, reading the two messages alone (the node's readers,
 :mod:`antislip_ros.nodes.cdr`) and the control law alone (``AxleController.step``). The
@@ -13,28 +14,26 @@ six other processes; ``bench_graph.py --perf`` shows what it costs there.
 from __future__ import annotations
 
 import itertools
-import time
 
 import numpy as np
+from bench_laws import fastest
 
 CALLS = 3000
-REPEAT = 5
+REPEAT = 6
+"""Loops of :data:`CALLS`; the first of them warms the code up."""
 
 
 def _per_call_us(call) -> float:
-    """Thread CPU time [us] of one ``call()``, the least of :data:`REPEAT` loops of
-    :data:`CALLS` after one loop of warm-up."""
-    best = float("inf")
-    for _ in range(REPEAT + 1):
-        start = time.thread_time_ns()
+    """Time [us] of one ``call()``: the fastest of :data:`REPEAT` loops of :data:`CALLS`."""
+    def loop() -> int:
         for _ in range(CALLS):
             call()
-        best = min(best, time.thread_time_ns() - start)
-    return 1e-3 * best / CALLS
+        return CALLS
+    return fastest(loop, REPEAT)
 
 
 def per_step_us() -> dict[str, float]:
-    """Thread CPU time [us] per step of axle 1's controller (the scenario's defaults: strategy
+    """Time [us] per step of axle 1's controller (the scenario's defaults: strategy
     root): ``callbacks``, and of them ``publish``, ``read`` and ``law`` alone."""
     import rclpy
 
@@ -64,9 +63,9 @@ def per_step_us() -> dict[str, float]:
             node._on_input(contract.CYLINDER.name, cylinder.data())
 
         callbacks = _per_call_us(step)
-        if node.answered != (REPEAT + 1) * CALLS:
+        if node.answered != REPEAT * CALLS:
             raise RuntimeError(f"the warm controller answered {node.answered} of "
-                               f"{(REPEAT + 1) * CALLS} steps")
+                               f"{REPEAT * CALLS} steps")
         command = node.out.template.data()
         read_state, data = node.readers[contract.SLIP.name], (state.data(), cylinder.data())
         inputs = [np.array([x]) for x in (0.01, -3.0, 2.5e5, 2.4e5)]
