@@ -19,6 +19,11 @@ PY_DEPS    := numpy pyyaml mcap mcap-ros2-support rosbags matplotlib pytest ruff
               colcon-common-extensions colcon-ros python-can cantools \
               "dask[distributed]" pyarrow pandas polars tqdm cma numba
 
+# The upstream ROS 2 tools (launch, launch_ros, ros2cli) as wheels, when a folder of them is there
+# (not on PyPI; a ROS 2 installation has them anyway): `make ROS_TOOL_WHEELS=DIR test`.
+ROS_TOOL_WHEELS ?= $(wildcard ../shared/wheels)
+ROS_TOOL_DEPS   := osrf-pycommon lark argcomplete psutil packaging importlib-metadata
+
 # DDS traffic stays on this machine unless the caller says otherwise.
 ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
 export ROS_AUTOMATIC_DISCOVERY_RANGE
@@ -52,6 +57,11 @@ $(BIN)/python:
 $(STAMP): $(BIN)/python setup.py setup.cfg package.xml Makefile $(wildcard */__init__.py)
 	$(BIN)/python -m pip install $(ROS_WHEELS) $(PY_DEPS)
 	$(BIN)/python -m pip install --no-deps --use-pep517 -e .
+	@if [ -n "$(ROS_TOOL_WHEELS)" ]; then \
+	  echo "installing the ROS 2 tools from $(ROS_TOOL_WHEELS)"; \
+	  $(BIN)/python -m pip install --no-deps $(ROS_TOOL_WHEELS)/*.whl && \
+	  $(BIN)/python -m pip install $(ROS_TOOL_DEPS); \
+	else echo "no ROS 2 tool wheels (ROS_TOOL_WHEELS): the launch and ros2 tests will skip"; fi
 	touch $@
 
 clean:
