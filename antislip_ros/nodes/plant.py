@@ -49,7 +49,10 @@ from .scenario_params import declare_scenario
 from .sources import InputWait, Sources
 
 INPUTS_NODE = contract.PLANT + "_inputs"
-"""The node of the plant's input subscriptions, which no executor spins."""
+"""The node of the plant's input subscriptions, which no executor spins. Its own ``__node``
+remap (rcl applies a node's own arguments before the process's) keeps its name when the process
+is renamed (``-r __node:=NAME``, as ``ros2 launch`` does for ``name:``), which would otherwise
+rename both nodes."""
 SERVE_PERIOD_S = 0.1
 """Wall time between two turns of the plant node's own executor while inputs come (its timers,
 the track, parameter services): a turn of rclpy's events executor costs more wall time than
@@ -60,7 +63,8 @@ class Plant(GraphNode):
     def __init__(self):
         super().__init__(contract.PLANT, listen_for_end=False, realtime=True)
         self.inputs = Node(INPUTS_NODE, context=self.context, start_parameter_services=False,
-                           enable_rosout=False)
+                           enable_rosout=False,
+                           cli_args=["--ros-args", "-r", f"__node:={INPUTS_NODE}"])
         self.diagnostics = Diagnostics(self, self._diagnostics)  # first: see Diagnostics
         pacing = self._pacing_class()
         self.settings = {name: setting_parameter(self, name) for name in contract.PLANT_SETTINGS}
