@@ -156,7 +156,8 @@ class Plant(GraphNode):
             self.executor.spin_once(timeout_sec=0.0)
 
     def destroy_node(self) -> None:
-        self.input_wait.close()
+        if hasattr(self, "input_wait"):  # not when __init__ refused a parameter before it
+            self.input_wait.close()
         self.inputs.destroy_node()
         super().destroy_node()
 
