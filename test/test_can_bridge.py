@@ -32,8 +32,8 @@ from antislip_ros.core.scenario import load_scenario  # noqa: E402
 from antislip_ros.core.simulate import simulate  # noqa: E402
 from can_unit import EmulatedUnit, UnitLaw, quantised_reference, virtual_channel  # noqa: E402
 from conftest import REPO  # noqa: E402
+from graph_helpers import short_scenario, wait_graph_within  # noqa: E402
 from msg_defs import contract, convert  # noqa: E402
-from test_graph_helpers import short_scenario, wait_graph_within  # noqa: E402
 
 DT_NS = 10_000_000
 SERVED = (2, 4)

@@ -11,8 +11,8 @@ import timeouts
 from antislip_ros import graph
 from antislip_ros.analysis import bag_reader
 from antislip_ros.core.scenario import load_scenario
+from graph_helpers import outside_controller, short_scenario, wait_graph_within
 from msg_defs import contract, convert
-from test_graph_helpers import outside_controller, short_scenario, wait_graph_within
 
 TOPIC = contract.ROS_DIAGNOSTICS.name
 AXLE_TASKS = tuple(f"plant: {a} control" for a in contract.AXLE_NAMES)

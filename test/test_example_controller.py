@@ -13,8 +13,8 @@ import pytest
 
 from antislip_ros.core.scenario import load_scenario
 from antislip_ros.core.simulate import make_controller
+from graph_helpers import EXAMPLE, short_scenario
 from msg_defs import contract
-from test_graph_helpers import EXAMPLE, short_scenario
 
 ALLOWED_IMPORTS = {"math", "sys", "rclpy", "sensor_msgs", "std_msgs"}
 

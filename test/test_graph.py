@@ -19,8 +19,7 @@ from antislip_ros.analysis import bag_reader
 from antislip_ros.core.scenario import load_scenario
 from antislip_ros.core.simulate import simulate
 from antislip_ros.core.tribology import realise
-from msg_defs import contract, convert
-from test_graph_helpers import (
+from graph_helpers import (
     BAD_COMMANDS,
     EXAMPLE,
     EXPECTED_REJECTS,
@@ -32,6 +31,7 @@ from test_graph_helpers import (
     short_scenario,
     wait_graph_within,
 )
+from msg_defs import contract, convert
 
 # the plant's wall-time limits where they are not what a test checks
 RUN_OPTIONS = ("--discovery-timeout", str(timeouts.MATCH),

@@ -18,8 +18,8 @@ from antislip_ros import graph
 from antislip_ros.analysis import bag_reader, report
 from antislip_ros.core.scenario import load_scenario
 from antislip_ros.core.simulate import simulate
+from graph_helpers import short_scenario, wait_graph_within
 from msg_defs import contract
-from test_graph_helpers import short_scenario, wait_graph_within
 from test_report import record_in_process_run
 
 COMPARED = ("x", "v", "omega", "creepage", "ang_acc", "p_cyl", "locked", "p_cmd", "p_h")

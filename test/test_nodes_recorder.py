@@ -14,7 +14,7 @@ from std_msgs.msg import Float64, String
 
 import test_nodes
 from msg_defs import contract
-from test_recording_helpers import start_recorder, wait_for_line
+from recording_helpers import start_recorder, wait_for_line
 
 peer = test_nodes.peer  # fixture
 

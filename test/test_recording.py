@@ -26,7 +26,7 @@ import timeouts
 from antislip_ros.recording import BagWriter, RecordingError, decode_run_info, run_info, schemas
 from antislip_ros.recording.metadata import qos_entry
 from antislip_ros.recording.recover import recover
-from test_recording_helpers import REPO, go, start_publisher, start_recorder, wait_for_line
+from recording_helpers import REPO, go, start_publisher, start_recorder, wait_for_line
 
 QOS = {"history": "keep_last", "depth": 10, "reliability": "reliable", "durability": "volatile"}
 

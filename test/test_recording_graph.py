@@ -12,9 +12,9 @@ from antislip_ros.analysis import bag_reader, report
 from antislip_ros.core.scenario import load_scenario
 from antislip_ros.core.simulate import simulate
 from antislip_ros.graph import start_graph
+from graph_helpers import wait_graph_within
 from msg_defs import contract
 from ros_domain import ros_environment
-from test_graph_helpers import wait_graph_within
 
 SCENARIO = load_scenario(None).replace(run={"max_time": 18.0})  # all four axles over the oil spot
 

@@ -13,7 +13,7 @@ from rosbags.typesys import Stores, get_typestore
 import timeouts
 from antislip_ros.analysis.replay import schedule
 from antislip_ros.recording import BagWriter
-from test_recording_helpers import REPO, wait_for_line
+from recording_helpers import REPO, wait_for_line
 
 STORE = get_typestore(Stores.ROS2_KILTED)
 T = STORE.types

@@ -11,7 +11,7 @@ import timeouts
 from antislip_ros.analysis.report import load_run
 from antislip_ros.core.scenario import load_scenario
 from antislip_ros.core.simulate import simulate
-from test_graph_helpers import short_scenario
+from graph_helpers import short_scenario
 
 PNG = b"\x89PNG\r\n\x1a\n"
 

@@ -18,8 +18,8 @@ import pytest
 import timeouts
 from antislip_ros.core.scenario import load_scenario
 from antislip_ros.core.simulate import simulate
+from graph_helpers import descendants, short_scenario
 from msg_defs import contract, convert
-from test_graph_helpers import descendants, short_scenario
 
 RUN_OPTIONS = ("--discovery-timeout", str(timeouts.MATCH),
                "--command-timeout", str(timeouts.SILENCE))
@@ -270,7 +270,7 @@ def test_tribology_may_end_after_step_0_and_a_killed_plant_is_named(ros_env, tmp
     import signal
 
     from antislip_ros import graph
-    from test_graph_helpers import wait_graph_within
+    from graph_helpers import wait_graph_within
 
     scenario = load_scenario(short_scenario(tmp_path))
     for victim, sig in ((contract.TRACK, signal.SIGTERM), (contract.PLANT, signal.SIGKILL)):
@@ -293,7 +293,7 @@ def test_sigkill_of_antislip_run_leaves_no_traceback_directory_or_segment(ros_en
     import signal
 
     from antislip_ros import run_cleanup
-    from test_graph_helpers import alive
+    from graph_helpers import alive
 
     path = short_scenario(tmp_path, max_time=60.0)
     # a segment another process left behind before this run (a participant of the same port

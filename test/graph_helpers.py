@@ -1,7 +1,7 @@
 """Helpers of the graph tests: a short scenario, a misbehaving controller, process inspection.
 
 Run as a script, this module is the misbehaving controller:
-``python test_graph_helpers.py --ros-args -p axle:=2``.
+``python graph_helpers.py --ros-args -p axle:=2``.
 """
 from __future__ import annotations
 
