@@ -219,8 +219,16 @@ def test_out_of_range_parameter_stops_the_node_with_a_clear_error(ros_env):
     done = subprocess.run([sys.executable, "-m", "antislip_ros.nodes.distributor_valve",
                            "--ros-args", "-p", "distributor.filling_time:=99.0"],
                           env=ros_env, capture_output=True, text=True, timeout=60)
-    assert done.returncode != 0
+    assert done.returncode == 2, done.stderr
     assert "distributor.filling_time" in done.stderr
+    assert len(done.stderr.strip().splitlines()) == 1, done.stderr  # one line, no traceback
+    axle = subprocess.run([sys.executable, "-m", "antislip_ros.nodes.axle_controller",
+                           "--ros-args", "-p", "axle:=9"],  # rclpy's own range check
+                          env=ros_env, capture_output=True, text=True, timeout=60)
+    assert axle.returncode == 2, axle.stderr
+    assert axle.stderr.strip().splitlines() == [
+        "AxleControllerNode: error: Invalid parameter value (9) for parameter. Reason: "
+        "Parameter axle out of range. Min: 1, Max: 4, value: 9: axle"]
 
 
 def test_installed_parameter_file_is_the_default_scenario(ros_env):

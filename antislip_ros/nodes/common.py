@@ -11,6 +11,7 @@ import threading
 import rclpy
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType
 from rclpy.duration import Duration
+from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
@@ -216,7 +217,8 @@ def run_node(factory, args=None) -> int:
     try:
         try:
             node = factory()
-        except (ValueError, LookupError) as exc:
+        except (ValueError, LookupError, InvalidParameterTypeException,
+                InvalidParameterValueException) as exc:  # a parameter out of range, of a type
             print(f"{factory.__name__}: error: {exc}", file=sys.stderr)
             code = 2
             return code
