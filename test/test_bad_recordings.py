@@ -2,8 +2,10 @@
 ``antislip replay`` gives one line and a non-zero exit code for a recording it cannot read."""
 from __future__ import annotations
 
+import json
 import os
 import random
+import struct
 import subprocess
 import sys
 from pathlib import Path
@@ -130,3 +132,133 @@ def test_report_of_a_bad_recording_is_one_line_too(tmp_path, kind):
     bag = _damaged(tmp_path, kind)
     proc = _cli("report", bag, "--no-plots")
     assert proc.returncode == 1 and len(proc.stderr.splitlines()) == 1, proc.stderr[-2000:]
+
+
+# ---- recover verifies: a bag of a real run, cut or with bytes flipped -------------------------
+
+@pytest.fixture(scope="module")
+def real_bag(tmp_path_factory) -> Path:
+    """The bag (and report.json) of a short recorded run of the node graph."""
+    from ros_domain import ros_environment
+    from test_graph_helpers import short_scenario
+
+    base = tmp_path_factory.mktemp("real")
+    with ros_environment() as env:
+        done = subprocess.run(
+            [sys.executable, "-m", "antislip_ros.cli", "run", str(short_scenario(base)),
+             "--output", str(base / "runs"), "--bag-name", "real", "--discovery-timeout",
+             str(timeouts.MATCH), "--command-timeout", str(timeouts.SILENCE)],
+            env=env, capture_output=True, text=True, timeout=timeouts.RUN)
+    assert done.returncode == 0, done.stderr[-3000:]
+    return base / "runs" / "real"
+
+
+def _copy(real_bag: Path, tmp_path: Path) -> Path:
+    import shutil
+    bag = tmp_path / "real"
+    shutil.copytree(real_bag, bag)
+    return bag
+
+
+def _verified_count(bag: Path) -> int:
+    """The messages of ``bag`` read by rosbags and by mcap's seeking reader with every chunk's
+    CRC checked; both must agree."""
+    from mcap.reader import make_reader
+    from rosbags.rosbag2 import Reader
+    with Reader(bag) as r:
+        n = sum(1 for _ in r.messages())
+        assert n == r.message_count
+    with open(bag / "real.mcap", "rb") as f:
+        assert sum(1 for _ in make_reader(f, validate_crcs=True).iter_messages()) == n
+    return n
+
+
+def _stop(bag: Path) -> float:
+    proc = _cli("report", bag, "--no-plots", "--json", "-o", bag / "again")
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    return json.loads(proc.stdout)[0]["stopping_distance_m"]
+
+
+def _chunks(path: Path) -> list:
+    from mcap.reader import make_reader
+    with open(path, "rb") as f:
+        return make_reader(f).get_summary().chunk_indexes
+
+
+def test_recover_leaves_a_whole_recording_as_it_is(real_bag, tmp_path):
+    bag = _copy(real_bag, tmp_path)
+    before = (bag / "real.mcap").read_bytes()
+    proc = _cli("recover", bag)
+    assert proc.returncode == 0, proc.stderr
+    assert "whole" in proc.stdout and f"{len(_chunks(bag / 'real.mcap'))} chunks" in proc.stdout
+    assert (bag / "real.mcap").read_bytes() == before
+
+
+def test_a_bag_cut_by_one_byte_is_rewritten_whole(real_bag, tmp_path):
+    bag = _copy(real_bag, tmp_path)
+    path = bag / "real.mcap"
+    n = _verified_count(bag)
+    path.write_bytes(path.read_bytes()[:-1])
+    proc = _cli("recover", bag)
+    assert proc.returncode == 0, proc.stderr
+    assert "rewritten and verified" in proc.stdout and f"{n} messages" in proc.stdout
+    assert _verified_count(bag) == n
+    assert _stop(bag) == json.loads((real_bag / "report.json").read_text())[0][
+        "stopping_distance_m"]
+    assert "whole" in _cli("recover", bag).stdout
+
+
+def _flip(path: Path, start: int, count: int = 20) -> None:
+    data = bytearray(path.read_bytes())
+    for i in range(start, start + count):
+        data[i] ^= 0xFF
+    path.write_bytes(data)
+
+
+def test_bytes_flipped_in_a_chunk_cannot_be_made_whole(real_bag, tmp_path):
+    bag = _copy(real_bag, tmp_path)
+    path = bag / "real.mcap"
+    chunk = _chunks(path)[len(_chunks(path)) // 2]
+    _flip(path, chunk.chunk_start_offset + chunk.chunk_length // 2)
+    before = {p.name: p.read_bytes() for p in bag.iterdir()}
+    proc = _cli("recover", bag)
+    assert proc.returncode == 1, proc
+    (line,) = proc.stderr.splitlines()
+    assert f"chunk at byte {chunk.chunk_start_offset} fails its CRC" in line, line
+    assert "cannot be made whole" in line and "readable: " in line
+    assert f"{len(_chunks(path)) - 1} of {len(_chunks(path))} chunks" in line
+    assert {p.name: p.read_bytes() for p in bag.iterdir()} == before
+
+
+def test_bytes_flipped_in_the_summary_are_repaired(real_bag, tmp_path):
+    bag = _copy(real_bag, tmp_path)
+    path = bag / "real.mcap"
+    n = _verified_count(bag)
+    footer = path.read_bytes()[-8 - 29:-8]  # opcode, length, summary_start, ...
+    assert footer[0] == 0x02
+    (summary_start,) = struct.unpack("<Q", footer[9:17])
+    _flip(path, summary_start + 200)
+    proc = _cli("recover", bag)
+    assert proc.returncode == 0, proc.stderr
+    assert "summary" in proc.stdout and "rewritten and verified" in proc.stdout
+    assert _verified_count(bag) == n
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_a_recording_with_20_random_bytes_flipped_is_whole_or_refused(real_bag, tmp_path, seed):
+    """Whatever recover says is true: exit 0 and the file reads back whole with both readers,
+    or one line, exit 1, and the file as it was."""
+    bag = _copy(real_bag, tmp_path)
+    path = bag / "real.mcap"
+    data = bytearray(path.read_bytes())
+    for i in random.Random(seed).sample(range(len(data)), 20):
+        data[i] ^= 0xFF
+    path.write_bytes(data)
+    proc = _cli("recover", bag)
+    assert "Traceback" not in proc.stderr
+    if proc.returncode == 0:
+        assert _verified_count(bag) > 0
+        assert _cli("report", bag, "--no-plots", "-o", bag / "again").returncode == 0
+    else:
+        assert proc.returncode == 1 and len(proc.stderr.splitlines()) == 1, proc.stderr
+        assert "cannot be made whole" in proc.stderr and path.read_bytes() == data

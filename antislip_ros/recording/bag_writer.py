@@ -75,7 +75,7 @@ class BagWriter:
         try:
             self._file = open(self.path, "xb")
             self._mcap = Writer(self._file, chunk_size=chunk_size,
-                                compression=CompressionType.NONE)
+                                compression=CompressionType.NONE, enable_data_crcs=True)
             self._mcap.start(profile=Profile.ROS2, library=LIBRARY)
             if self.run_info:
                 self._mcap.add_metadata(md.RUN_INFO_RECORD, self.run_info)
