@@ -139,8 +139,9 @@ def test_report_of_a_bad_recording_is_one_line_too(tmp_path, kind):
 @pytest.fixture(scope="module")
 def real_bag(tmp_path_factory) -> Path:
     """The bag (and report.json) of a short recorded run of the node graph."""
-    from ros_domain import ros_environment
     from test_graph_helpers import short_scenario
+
+    from ros_domain import ros_environment
 
     base = tmp_path_factory.mktemp("real")
     with ros_environment() as env:
