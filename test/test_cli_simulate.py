@@ -17,6 +17,7 @@ from pathlib import Path
 
 import pytest
 
+import timeouts
 from antislip_ros.core import control
 
 REPO = Path(__file__).resolve().parents[1]
@@ -146,3 +147,16 @@ def test_json_with_plots_and_runs_keeps_stdout_json(tmp_path):
     assert [(r["strategy"], r["seed"]) for r in rows] == [("root", 7), ("root", 8)]
     for name in PLOTS:
         png_size(out / name)
+
+
+def test_a_reader_that_goes_away_ends_the_output_quietly():
+    """``antislip simulate --json | head -1``: the first row arrives, then no traceback."""
+    proc = subprocess.Popen([sys.executable, "-m", "antislip_ros.cli", "simulate", "--json",
+                             "--strategy", "all", "--runs", "10"], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, cwd=REPO,
+                            env={**os.environ, "PYTHONPATH": str(REPO)})
+    first = json.loads(proc.stdout.readline())
+    proc.stdout.close()
+    _, err = proc.communicate(timeout=timeouts.COMMAND)
+    assert first["strategy"] and err == b"", err.decode()[-2000:]
+    assert proc.returncode == 128 + 13  # as a writer killed by SIGPIPE
