@@ -41,8 +41,9 @@ setup(
     extras_require={
         # can_bridge only: the bus (python-can) and the DBC's frames (cantools)
         "can": ["python-can>=4.0", "cantools>=39.0"],
-        # antislip campaign and optimise: Dask cluster, Parquet dataset, progress, CMA-ES
-        "campaign": ["dask[distributed]", "pyarrow", "pandas", "polars", "tqdm", "cma"],
+        # antislip campaign and optimise: Dask cluster, Parquet dataset, progress, CMA-ES,
+        # the statistics of the paired comparisons
+        "campaign": ["dask[distributed]", "pyarrow", "pandas", "polars", "tqdm", "cma", "scipy"],
     },
     zip_safe=False,
     entry_points={

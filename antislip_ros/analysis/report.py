@@ -17,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
+from antislip_ros.campaign.summary import add_paired_arguments
 from antislip_ros.core.kpi import KpiAccumulator
 from antislip_ros.core.params import ParameterError
 from antislip_ros.core.scenario import Scenario
@@ -45,6 +46,7 @@ def add_report_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--json", action="store_true",
                         help="print the KPI objects as JSON instead of the table")
     parser.add_argument("--no-plots", action="store_true", help="write no PNG plots")
+    add_paired_arguments(parser)
 
 
 class _Obs:
@@ -107,16 +109,18 @@ def report_campaign(args: argparse.Namespace) -> int:
     """The summary table (or ``summary.json``) and plots of the campaign ``args.bags[0]``,
     recomputed from its dataset; 1 if the dataset is incomplete."""
     from antislip_ros.campaign import dataset
-    from antislip_ros.campaign.summary import write_summary
+    from antislip_ros.campaign.summary import check_paired_arguments, write_summary
 
     if len(args.bags) != 1:
         raise ParameterError("report: give one campaign directory, or recordings only")
     path = Path(args.bags[0])
     manifest = dataset.read_manifest(path)
+    check_paired_arguments(args, manifest["strategies"])
     df = dataset.load_campaign(path)
     check = dataset.check(df, manifest)
     out = Path(args.output) if args.output else path
-    _, written = write_summary(out, df, manifest, check, plots=not args.no_plots)
+    paired = {"reference": args.reference, "margin_m": args.margin_m, "tie_m": args.tie_m}
+    _, written = write_summary(out, df, manifest, check, plots=not args.no_plots, paired=paired)
     if args.json:
         print((out / "summary.json").read_text(), end="")
     else:

@@ -4,12 +4,15 @@ All strategies and scenarios run the same seeds (common random numbers). Each ta
 vectorised chunk of seeds; the client writes each finished chunk as one Parquet file, so a chunk
 that a killed worker loses is run again by Dask and written once. ``--resume`` runs only the
 chunks not yet written. At the end the dataset is checked (every planned run exactly once) and
-the summary table, ``summary.json`` and the ECDF and box plots are written beside it.
+the summary table, ``summary.json`` and the ECDF, box and forest plots are written beside it.
+``--precision M`` adds chunks of seeds until every paired 95 % interval against the reference is
+at most M metres wide on either side of its mean (or ``--max-seeds``).
 """
 from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 import time
 import uuid
@@ -19,13 +22,14 @@ from pathlib import Path
 from antislip_ros import __version__
 from antislip_ros.core.params import ParameterError
 
-from . import dataset
+from . import dataset, summary
 from .runs import plan
 
 SHIPPED = Path(__file__).resolve().parent.parent / "scenarios"
 DEFAULT_SCENARIO = "random_contamination"
 DEFAULT_CHUNK = 100
 DEFAULT_SEEDS = 200
+DEFAULT_MAX_SEEDS = 5000
 
 
 def add_cluster_arguments(parser: argparse.ArgumentParser) -> None:
@@ -54,6 +58,12 @@ def add_campaign_arguments(parser: argparse.ArgumentParser) -> None:
                         help="complete the campaign in --output: run only the missing chunks")
     parser.add_argument("--json", action="store_true",
                         help="print summary.json instead of the table")
+    summary.add_paired_arguments(parser)
+    parser.add_argument("--precision", type=float, metavar="M", default=None,
+                        help="add chunks of seeds until every paired 95 %% CI half-width "
+                             "is at most M metres (starting from --seeds)")
+    parser.add_argument("--max-seeds", type=int, metavar="N", default=DEFAULT_MAX_SEEDS,
+                        help=f"with --precision: stop at N seeds (default {DEFAULT_MAX_SEEDS})")
 
 
 def parse_seeds(text: str) -> range:
@@ -115,6 +125,13 @@ def campaign_plan(args) -> tuple[list, list[dict]]:
     return plan(pairs, seeds, args.chunk), entries
 
 
+def chunk_entries(chunks: list) -> list[dict]:
+    """The manifest's record of the planned chunks."""
+    return [{"key": c.key, "scenario": c.scenario_id, "scenario_hash": c.scenario_hash,
+             "strategy": c.strategy, "q": c.q, "seed_start": c.seed_start,
+             "seed_stop": c.seed_stop} for c in chunks]
+
+
 def prepare_output(args, chunks, entries) -> tuple[Path, dict, set[str]]:
     """The campaign directory (checked writable), its manifest (written once the cluster is up)
     and the keys of the chunks already written."""
@@ -125,9 +142,7 @@ def prepare_output(args, chunks, entries) -> tuple[Path, dict, set[str]]:
         "created_utc": datetime.now(timezone.utc).isoformat(timespec="seconds"),
         "scenarios": entries, "strategies": list(dict.fromkeys(c.strategy for c in chunks)),
         "seeds": [chunks[0].seed_start, max(c.seed_stop for c in chunks)], "chunk": args.chunk,
-        "chunks": [{"key": c.key, "scenario": c.scenario_id, "scenario_hash": c.scenario_hash,
-                    "strategy": c.strategy, "q": c.q, "seed_start": c.seed_start,
-                    "seed_stop": c.seed_stop} for c in chunks],
+        "chunks": chunk_entries(chunks),
     }
     done: set[str] = set()
     if dataset.is_campaign(out):
@@ -192,40 +207,98 @@ def run_chunks(client, out: Path, chunks: list) -> list[tuple]:
     return failed
 
 
+def check_paired(args, strategies: list[str]) -> dict:
+    """The paired settings of ``args`` (checked, ``--precision`` too); for the manifest."""
+    summary.check_paired_arguments(args, strategies, required=bool(args.precision))
+    if args.precision is not None and not (math.isfinite(args.precision) and args.precision > 0):
+        raise ParameterError(f"--precision: expected a positive number of metres, "
+                             f"got {args.precision}")
+    if args.precision and len(strategies) < 2:
+        raise ParameterError("--precision: needs a strategy besides the reference")
+    if args.precision and args.max_seeds < len(parse_seeds(args.seeds)):
+        raise ParameterError(f"--max-seeds: {args.max_seeds} is fewer than --seeds gives")
+    return summary.paired_settings({}, {"reference": args.reference, "tie_m": args.tie_m,
+                                        "margin_m": args.margin_m})
+
+
 def run_campaign(args) -> int:
     """``antislip campaign``; 0 when the dataset is complete, 1 when runs are missing."""
     from .cluster import cluster
 
     chunks, entries = campaign_plan(args)
+    settings = check_paired(args, strategy_list(args.strategies))
     out, manifest, done = prepare_output(args, chunks, entries)
+    manifest["paired"] = settings
     pending = [c for c in chunks if c.key not in done]
     if not pending:
         dataset.write_manifest(out, manifest)
     if done:
         print(f"resume: {len(done)} of {len(chunks)} chunks already in {out}", file=sys.stderr)
     start = time.perf_counter()
-    failed, where = [], {}
+    failed, where, ran = [], {}, sum(len(c.seeds) for c in pending)
     try:
-        if pending:
+        if pending or args.precision:
             with cluster(args.scheduler, args.workers) as client:
                 where = {"scheduler": client.scheduler.address,
                          "workers": len(client.scheduler_info()["workers"])}
                 dataset.write_manifest(out, manifest)
-                failed = run_chunks(client, out, pending)
+                failed = run_chunks(client, out, pending) if pending else []
+                if args.precision and not failed:
+                    ran += add_seeds(args, client, out, manifest)
     except KeyboardInterrupt:
-        written = len(dataset.written_keys(out) & {c.key for c in chunks})
-        print(f"antislip: interrupted: {written} of {len(chunks)} chunks written to {out}; "
-              "complete it with --resume", file=sys.stderr)
+        written = len(dataset.written_keys(out) & {c["key"] for c in manifest["chunks"]})
+        print(f"antislip: interrupted: {written} of {len(manifest['chunks'])} chunks written "
+              f"to {out}; complete it with --resume", file=sys.stderr)
         return 130
     wall = time.perf_counter() - start
-    return finish(args, out, manifest, failed, wall, sum(len(c.seeds) for c in pending), where)
+    return finish(args, out, manifest, failed, wall, ran, where)
+
+
+def add_seeds(args, client, out: Path, manifest: dict) -> int:
+    """``--precision``: rounds of more seeds until every paired t interval's half-width is at
+    most the target or ``--max-seeds`` is reached. The next round's seeds are the count the
+    widest interval needs (its half-width falls as one over the root of n), rounded up to whole
+    chunks, at least one more chunk. The rounds (seeds, widest half-width) go into the manifest's
+    ``precision``; returns the runs added."""
+    seeds, target, ran = parse_seeds(args.seeds), args.precision, 0
+    rounds = []
+    while True:
+        rows = summary.paired_block(dataset.load_campaign(out), manifest, manifest["paired"],
+                            bootstrap=False)
+        widths = [(r["ci95_half_width_m"], f"{r['scenario']} {r['strategy']}") for r in rows]
+        width, widest = max(((math.inf if w is None else w), name) for w, name in widths)
+        rounds.append({"seeds": len(seeds), "max_half_width_m": width, "widest": widest})
+        reached = width <= target
+        if reached or len(seeds) >= args.max_seeds:
+            break
+        need = len(seeds) * (width / target) ** 2 if math.isfinite(width) else 0
+        total = max(len(seeds) + args.chunk, math.ceil(need / args.chunk) * args.chunk)
+        seeds = range(seeds.start, seeds.start + min(total, args.max_seeds))
+        print(f"precision: widest paired 95 % CI half-width {width:.4f} m ({widest}) > "
+              f"{target} m at {rounds[-1]['seeds']} seeds; running {len(seeds)}",
+              file=sys.stderr)
+        args.seeds = f"{seeds.start}:{seeds.stop}"
+        chunks, _ = campaign_plan(args)
+        manifest["chunks"], manifest["seeds"] = chunk_entries(chunks), [seeds.start, seeds.stop]
+        dataset.write_manifest(out, manifest)
+        pending = [c for c in chunks if c.key not in dataset.written_keys(out)]
+        failed = run_chunks(client, out, pending)
+        ran += sum(len(c.seeds) for c in pending)
+        if failed:
+            raise ParameterError(f"--precision: {len(failed)} chunks failed; first error: "
+                                 f"{_one_line(failed[0][1])}")
+    print(f"precision: {target} m {'reached' if reached else 'not reached'} with "
+          f"{rounds[-1]['seeds']} seeds (widest half-width {width:.4f} m, {widest})",
+          file=sys.stderr)
+    manifest["precision"] = {"target_m": target, "max_seeds": args.max_seeds,
+                             "reached": reached, "rounds": rounds}
+    dataset.write_manifest(out, manifest)
+    return ran
 
 
 def finish(args, out: Path, manifest: dict, failed: list, wall: float, ran: int,
            where: dict) -> int:
     """Check the dataset, write the summary and plots, print the table; the exit code."""
-    from .summary import write_summary
-
     if not dataset.written_keys(out):
         print(f"antislip: campaign incomplete: no chunk completed; first error: "
               f"{_one_line(failed[0][1]) if failed else '-'}", file=sys.stderr)
@@ -235,7 +308,7 @@ def finish(args, out: Path, manifest: dict, failed: list, wall: float, ran: int,
     check["failed_chunks"] = len(failed)
     extra = {"wall_time_s": wall, "runs_this_invocation": ran,
              "runs_per_s": ran / wall if wall > 0 else None, **where}
-    _, paths = write_summary(out, df, manifest, check, extra)
+    _, paths = summary.write_summary(out, df, manifest, check, extra)
     if args.json:
         print(json.dumps(json.loads((out / "summary.json").read_text()), indent=1))
     else:
