@@ -3,7 +3,8 @@
 # Each value's unit, source and allowed range are in its parameter descriptor and in
 # antislip_ros/core. Only the scenario is here, under /**: node settings (timing_mode, axle,
 # use_sim_time, ...) have their defaults in code and are given with -p NAME:=VALUE, which a
-# node's own section in a parameter file would beat. Written by
+# node's own section in a parameter file would beat. control.q is left out: each strategy's
+# defaults apply, so -p control.strategy:=NAME gets NAME's own q. Written by
 # `python -m antislip_ros.nodes.scenario_params` from the built-in scenario (test/test_nodes.py
 # checks that the two agree).
 /**:
@@ -125,13 +126,6 @@
       strategy: root
       measurement: 'true'
       safety_timer_s: 7.0
-      q:
-        nu_0: -0.075
-        eps_0: -10.0
-        c: 1.0
-        lambda_nu: 2687005.7685088804
-        lambda_eps: 169941.16628998402
-        n: 2.0
       estimator:
         wheel_radius: 0.46
         speed_resolution: 0.01

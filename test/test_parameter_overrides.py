@@ -122,3 +122,43 @@ def test_antislip_run_node_arguments_reach_the_plant(rclpy_args, tmp_path):
         assert plant.scenario.run["seed"] == 5
     finally:
         plant.destroy_node()
+
+
+def _scenario_of(args):
+    """The scenario a node declares from these command-line arguments (real rclpy)."""
+    import rclpy
+    from rclpy.node import Node
+
+    from antislip_ros.nodes.scenario_params import declare_scenario
+    rclpy.init(args=args)
+    node = Node("probe")
+    try:
+        return declare_scenario(node)
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+
+
+def test_another_strategy_over_the_installed_file_gets_its_own_q(ros_env):
+    from antislip_ros.core import control
+    scenario = _scenario_of(["--ros-args", "--params-file", str(DEFAULT_YAML),
+                             "-p", "control.strategy:=quadratic"])
+    assert scenario.strategy == "quadratic"
+    assert scenario.control["q"] == {k: s.default
+                                     for k, s in control.q_specs("quadratic").items()}
+    assert "q" not in yaml.safe_load(DEFAULT_YAML.read_text())["/**"]["ros__parameters"][
+        "control"]
+
+
+def test_another_strategys_q_is_an_error_that_names_the_foreign_keys(ros_env, tmp_path):
+    from antislip_ros.core.params import ParameterError
+    from antislip_ros.nodes.scenario_params import parameter_tree
+    root = tmp_path / "root.yaml"  # a copy of the scenario with root's q, as a user may write
+    root.write_text(yaml.safe_dump({"/**": {"ros__parameters": parameter_tree(
+        load_scenario(None))}}))
+    with pytest.raises(ParameterError) as err:
+        _scenario_of(["--ros-args", "--params-file", str(root),
+                      "-p", "control.strategy:=quadratic"])
+    assert "control.q.n" in str(err.value) and "quadratic" in str(err.value)
+    assert "control.q.nu_0" not in str(err.value)  # quadratic has nu_0
+    assert _scenario_of(["--ros-args", "--params-file", str(root)]).strategy == "root"

@@ -12,7 +12,7 @@ from rcl_interfaces.msg import ParameterDescriptor, ParameterType
 
 from ..core import control, estimator
 from ..core import scenario as scenario_mod
-from ..core.params import Spec
+from ..core.params import ParameterError, Spec
 from ..core.scenario import Scenario, load_scenario
 from .common import descriptor
 
@@ -67,6 +67,21 @@ def _plain(value):
     return value if isinstance(value, (str, int, float, bool)) else list(value)
 
 
+def _refuse_foreign_q(node, strategy: str) -> None:
+    """A ParameterError if a parameter file or ``-p`` gives ``control.q`` keys that
+    ``strategy`` does not have (another strategy's q, which would otherwise be half applied)."""
+    own = control.q_specs(strategy)
+    # rclpy keeps the overrides of parameter files and -p in _parameter_overrides (no public
+    # accessor); a key the node never declares is otherwise dropped without a word
+    foreign = sorted(k for k in node._parameter_overrides
+                     if k.startswith("control.q.") and k.split(".", 2)[2] not in own)
+    if foreign:
+        raise ParameterError(
+            f"control.strategy {strategy}: the parameters {', '.join(foreign)} are not "
+            f"{strategy}'s q (it has {', '.join(own) or 'none'}); give {strategy}'s own "
+            "control.q.* with the strategy, or a parameter file without control.q")
+
+
 def declare_scenario(node, prefixes: tuple[str, ...] | None = None) -> Scenario:
     """Declare ``scenario_file`` and the flat parameters starting with ``prefixes`` (all when
     None) on ``node``; returns the validated scenario (a ParameterError if it is not valid)."""
@@ -79,6 +94,7 @@ def declare_scenario(node, prefixes: tuple[str, ...] | None = None) -> Scenario:
         "control.strategy", base.strategy, descriptor_for("control.strategy", None, "")).value
     if strategy != base.strategy:
         base = base.replace(control={"strategy": strategy, "q": {}})
+    _refuse_foreign_q(node, strategy)
     flat = base.flat()
     names = [k for k in flat if k != "control.strategy"
              and (prefixes is None or k.startswith(prefixes))]
@@ -109,7 +125,8 @@ _HEADER = """\
 # Each value's unit, source and allowed range are in its parameter descriptor and in
 # antislip_ros/core. Only the scenario is here, under /**: node settings (timing_mode, axle,
 # use_sim_time, ...) have their defaults in code and are given with -p NAME:=VALUE, which a
-# node's own section in a parameter file would beat. Written by
+# node's own section in a parameter file would beat. control.q is left out: each strategy's
+# defaults apply, so -p control.strategy:=NAME gets NAME's own q. Written by
 # `python -m antislip_ros.nodes.scenario_params` from the built-in scenario (test/test_nodes.py
 # checks that the two agree).
 """
@@ -120,6 +137,7 @@ def default_parameter_file() -> str:
     import yaml
 
     scenario = {"scenario_file": "", **parameter_tree(load_scenario(None))}
+    del scenario["control"]["q"]
     return _HEADER + yaml.safe_dump({"/**": {"ros__parameters": scenario}}, sort_keys=False)
 
 
