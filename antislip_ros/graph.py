@@ -466,11 +466,37 @@ def degraded_reasons(report: dict) -> list[str]:
     return out
 
 
+def check_params_file(path: str) -> None:
+    """A ParameterError, in one line, unless ``path`` is a readable ROS parameter file (YAML, a
+    mapping of node names to ``ros__parameters``), so that no node starts to fail on it."""
+    import yaml
+
+    try:
+        doc = yaml.safe_load(Path(path).read_bytes().decode("utf-8"))
+    except OSError as exc:
+        raise ParameterError(f"--params-file {path}: {exc.strerror or exc}") from None
+    except UnicodeDecodeError:
+        raise ParameterError(f"--params-file {path}: not a text file (UTF-8)") from None
+    except yaml.YAMLError as exc:
+        raise ParameterError(f"--params-file {path}: not YAML: "
+                             f"{' '.join(str(exc).split())}") from None
+
+    def params(node) -> bool:
+        return isinstance(node, dict) and bool(node) and all(
+            isinstance(v, dict) if k == "ros__parameters" else params(v)
+            for k, v in node.items())
+    if not params(doc):
+        raise ParameterError(f"--params-file {path}: not a ROS parameter file (node name: "
+                             "ros__parameters: {name: value})")
+
+
 def run_graph(args) -> int:
     """``antislip run``: exit code 0 when the run reached its end cleanly, else one of
     :data:`EXIT_FAILED` ... (one line on stderr says why)."""
     scenario = scenario_from_args(args, args.strategy)
     check_bag_name(args.bag_name)
+    for path in args.params_file:
+        check_params_file(path)
     rt_priority = (args.rt_priority if args.rt_priority is not None
                    else contract.RT_PRIORITY_DEFAULT if args.mode == "realtime" else 0)
     if not 0 <= rt_priority <= 99:

@@ -83,3 +83,22 @@ def test_nodes_discover_on_localhost_unless_the_range_is_set():
     assert child_env({})["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST"
     assert child_env({"ROS_AUTOMATIC_DISCOVERY_RANGE": "SUBNET", "ROS_DOMAIN_ID": "7"}) == \
         {"ROS_AUTOMATIC_DISCOVERY_RANGE": "SUBNET", "ROS_DOMAIN_ID": "7"}
+
+
+@pytest.mark.parametrize("kind", ["missing", "binary", "not yaml", "not ros parameters"])
+def test_a_bad_params_file_is_refused_before_any_node_starts(ros_env, tmp_path, kind):
+    path = tmp_path / "params.yaml"
+    if kind == "binary":
+        path.write_bytes(bytes(range(256)) * 16)
+    elif kind == "not yaml":
+        path.write_text("/**: {ros__parameters: [1, 2\n")
+    elif kind == "not ros parameters":
+        path.write_text("run:\n  v0: 12.0\n")
+    out = tmp_path / "runs"
+    done = _antislip("run", "--params-file", str(path), "--output", str(out), env=ros_env,
+                     timeout=timeouts.COMMAND)
+    assert done.returncode == 2, done.stderr[-3000:]
+    (line,) = done.stderr.splitlines()
+    assert line.startswith("antislip: error: --params-file ") and str(path) in line, line
+    assert not out.exists()
+
