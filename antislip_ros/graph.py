@@ -492,7 +492,19 @@ def check_params_file(path: str) -> None:
 
 def run_graph(args) -> int:
     """``antislip run``: exit code 0 when the run reached its end cleanly, else one of
-    :data:`EXIT_FAILED` ... (one line on stderr says why)."""
+    :data:`EXIT_FAILED` ... (one line on stderr says why). A bag directory (and --output)
+    it created and left empty is removed."""
+    created: list[Path] = []
+    try:
+        return _run_graph(args, created)
+    finally:
+        for path in created:  # the deepest first
+            if not path.is_dir() or any(path.iterdir()):
+                break
+            path.rmdir()
+
+
+def _run_graph(args, created: list[Path]) -> int:
     scenario = scenario_from_args(args, args.strategy)
     check_bag_name(args.bag_name)
     for path in args.params_file:
@@ -520,6 +532,7 @@ def run_graph(args) -> int:
         record_dir = Path(args.output).resolve()
         bag = record_dir / (args.bag_name or f"{scenario.strategy}_seed{scenario.run['seed']}_"
                             f"{time.strftime('%Y%m%d_%H%M%S')}")
+        created += [p for p in (bag, *bag.parents) if not p.exists()]
         try:
             prepare_bag_dir(bag)  # writable, with space, before anything starts
         except RecordingError as exc:

@@ -102,3 +102,27 @@ def test_a_bad_params_file_is_refused_before_any_node_starts(ros_env, tmp_path, 
     assert line.startswith("antislip: error: --params-file ") and str(path) in line, line
     assert not out.exists()
 
+
+def test_a_refused_run_leaves_no_empty_bag_directory(ros_env, tmp_path):
+    """Refused because something publishes a topic of the graph: the bag directory and the
+    --output it created are gone; an --output that was there stays."""
+    import rclpy
+    from sensor_msgs.msg import FluidPressure
+
+    from msg_defs import contract
+    rclpy.init()
+    node = rclpy.create_node("squatter")
+    pub = node.create_publisher(FluidPressure, contract.DISTRIBUTOR_PRESSURE.name, 10)
+    try:
+        kept = tmp_path / "kept"
+        kept.mkdir()
+        for out in (tmp_path / "runs" / "deeper", kept):
+            done = _antislip("run", "--output", str(out), "--bag-name", "b", env=ros_env,
+                             timeout=timeouts.COMMAND)
+            assert done.returncode == 2 and "another antislip graph" in done.stderr, \
+                done.stderr[-3000:]
+        assert sorted(p.name for p in tmp_path.iterdir()) == ["kept"] and not any(kept.iterdir())
+    finally:
+        node.destroy_publisher(pub)
+        node.destroy_node()
+        rclpy.try_shutdown()
