@@ -1,4 +1,15 @@
-"""Shared fixtures: every test that talks DDS gets a ROS domain of its own, on loopback only."""
+"""Shared fixtures and the suite's two speeds.
+
+Every test that talks DDS gets a ROS domain of its own, on loopback only (``ros_env``).
+
+The markers (registered in setup.cfg) say what a test needs beyond this process and numpy:
+``dds`` (ROS processes or in-process rclpy on a domain), ``cluster`` (a Dask cluster),
+``colcon`` (a colcon build or the upstream ROS 2 tools) and ``slow`` (a minute or more).
+``make check`` runs the tests with none of them, ``make test`` every test. The rule for a new
+test: mark it (a module-level ``pytestmark`` where a whole file is one kind). A test that
+takes ``ros_env`` is marked ``dds`` here, whether or not its file says so, so an unmarked test
+that would start DDS never lands in the fast subset; any other unmarked test is fast.
+"""
 from __future__ import annotations
 
 import os
@@ -9,6 +20,31 @@ import pytest
 from ros_domain import REPO, NoFreeDomain, ros_environment
 
 __all__ = ["REPO", "ros_env"]
+
+SLOW_MARKS = frozenset({"dds", "cluster", "colcon", "slow"})
+"""The markers that keep a test out of ``make check``."""
+
+
+def pytest_collection_modifyitems(items) -> None:
+    for item in items:
+        if "ros_env" in item.fixturenames and not item.get_closest_marker("dds"):
+            item.add_marker(pytest.mark.dds)
+
+
+def pytest_runtest_setup(item) -> None:
+    """Before the first marked test of a process: the kernels in numba's on-disk cache, so
+    that the processes such tests start (nodes, Dask workers) load them rather than compile
+    them, each on its own, against the test's timeouts. ``make`` has warmed the cache when it
+    installed the package; then this takes a second or two. The fast tests compile in this
+    process, if at all, whatever they call."""
+    global _warm
+    if not _warm and any(item.get_closest_marker(m) for m in SLOW_MARKS):
+        from antislip_ros.core.warm import warm
+        warm()
+        _warm = True
+
+
+_warm = False
 
 
 @pytest.fixture
@@ -23,50 +59,48 @@ def ros_env() -> dict:
         pytest.fail(str(exc), pytrace=False)
 
 
-@pytest.fixture(scope="session", autouse=True)
-def compiled_kernels() -> None:
-    """The core's kernels compiled into their on-disk cache once, before any test starts a
-    process (a node, a Dask worker) that would otherwise compile them itself."""
-    from antislip_ros.core.scenario import load_scenario
-    from antislip_ros.core.simulate import simulate
-    from antislip_ros.core.strategies import STRATEGIES
-
-    short = load_scenario("random_contamination").replace(run={"max_time": 1.0})
-    for strategy in STRATEGIES:
-        for measurement in ("true", "estimated"):
-            simulate(short.replace(control={"strategy": strategy, "q": {},
-                                            "measurement": measurement}), record=True)
-
-
 STALE_AGE_S = 60.0
 """A segment this old that no living process maps belongs to a process that has ended."""
 
 
-@pytest.fixture(scope="session", autouse=True)
-def no_segments_left_behind():
+def _segments() -> set[str]:
+    from antislip_ros import run_cleanup
+    shm = run_cleanup.SHM
+    return {shm + f for f in os.listdir(shm) if (shm + f).startswith(run_cleanup.SEGMENT)
+            and not f.endswith("_el")}
+
+
+def _age(path: str) -> float:
+    try:
+        return time.time() - os.stat(path).st_mtime
+    except OSError:
+        return 0.0
+
+
+_SEGMENTS_BEFORE = pytest.StashKey[set]()
+
+
+def pytest_sessionstart(session) -> None:
     """Fast DDS leaves its shared-memory segments in /dev/shm when a process is killed, as some
     tests do on purpose, and a participant that later gets the same port opens such a segment
     again. At the session's start the segments that no living process maps and that are older
     than :data:`STALE_AGE_S` (debris of killed runs, of any clone) are removed; at its end the
     segments created during it that no living process maps, each with its lock file and port
-    mutex. Those of other users' runs are mapped."""
+    mutex. Those of other users' runs are mapped. The process that runs the session does this,
+    not a pytest-xdist worker: a worker that ends first would take segments of another's test."""
+    if hasattr(session.config, "workerinput"):
+        return
     from antislip_ros import run_cleanup
-
-    def segments() -> set[str]:
-        shm = run_cleanup.SHM
-        return {shm + f for f in os.listdir(shm) if (shm + f).startswith(run_cleanup.SEGMENT)
-                and not f.endswith("_el")}
-
-    def age(path: str) -> float:
-        try:
-            return time.time() - os.stat(path).st_mtime
-        except OSError:
-            return 0.0
-
-    for path in segments() - run_cleanup.in_use():
-        if age(path) > STALE_AGE_S:
+    for path in _segments() - run_cleanup.in_use():
+        if _age(path) > STALE_AGE_S:
             run_cleanup.remove(path)
-    before = segments()
-    yield
-    for path in segments() - before - run_cleanup.in_use():
+    session.config.stash[_SEGMENTS_BEFORE] = _segments()
+
+
+def pytest_sessionfinish(session) -> None:
+    before = session.config.stash.get(_SEGMENTS_BEFORE, None)
+    if before is None:
+        return
+    from antislip_ros import run_cleanup
+    for path in _segments() - before - run_cleanup.in_use():
         run_cleanup.remove(path)

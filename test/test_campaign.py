@@ -34,6 +34,8 @@ SHIPPED = REPO / "antislip_ros" / "scenarios"
 ENV = {**os.environ, "PYTHONPATH": str(REPO)}
 ENV.pop("DASK_SCHEDULER_ADDRESS", None)
 
+pytestmark = pytest.mark.cluster
+
 
 def _stop(procs, grace_s: float = 10.0) -> None:
     """Stop the workers, then the scheduler (a worker may hang closing without its scheduler):

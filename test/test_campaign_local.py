@@ -25,6 +25,8 @@ from antislip_ros.campaign import dataset  # noqa: E402
 REPO = Path(__file__).resolve().parents[1]
 ENV = {**os.environ, "PYTHONPATH": str(REPO)}
 ENV.pop("DASK_SCHEDULER_ADDRESS", None)
+
+pytestmark = pytest.mark.cluster
 CHUNKS = 6
 
 

@@ -87,6 +87,7 @@ def optimised(tmp_path_factory):
     return json.loads(proc.stdout), out, proc.stderr
 
 
+@pytest.mark.cluster
 def test_short_optimisation_improves_on_the_default_q(optimised):
     result, _, stderr = optimised
     assert result["start"]["q"] == strategies.default_q("root")
@@ -102,6 +103,7 @@ def test_short_optimisation_improves_on_the_default_q(optimised):
     assert "3/3" in stderr  # the progress display
 
 
+@pytest.mark.cluster
 def test_best_q_is_a_scenario_that_simulate_runs_to_the_same_stops(optimised):
     result, out, _ = optimised
     best = load_scenario(out / "best.yaml")

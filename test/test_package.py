@@ -30,6 +30,8 @@ from colcon_core.python_install_path import get_python_install_path  # noqa: E40
 
 from antislip_ros.analysis import foxglove_layout  # noqa: E402
 
+pytestmark = pytest.mark.colcon
+
 REPO = Path(__file__).resolve().parents[1]
 PACKAGE = "antislip_ros"
 EXECUTABLES = (

@@ -16,6 +16,8 @@ from graph_helpers import wait_graph_within
 from msg_defs import contract
 from ros_domain import ros_environment
 
+pytestmark = pytest.mark.dds
+
 SCENARIO = load_scenario(None).replace(run={"max_time": 18.0})  # all four axles over the oil spot
 
 
