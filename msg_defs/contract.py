@@ -119,27 +119,64 @@ class QoS:
             depth=self.depth)
 
 
+def qos_remedy(policy: str, qos: QoS, side: str) -> str:
+    """What the other end must set when it is incompatible with an endpoint of ``side``
+    ('subscription' or 'publisher') with ``qos`` in ``policy`` (rmw's name: RELIABILITY,
+    DURABILITY, DEADLINE, LIVELINESS, ...)."""
+    if side == "subscription":
+        other, verb = "publisher", "offer"
+        value = {"RELIABILITY": qos.reliability, "DURABILITY": qos.durability}.get(policy)
+    else:
+        other, verb = "subscription", "request"
+        value = {"RELIABILITY": "best_effort" if qos.reliability == "best_effort" else None,
+                 "DURABILITY": "volatile" if qos.durability == "volatile" else None}.get(policy)
+    if value is not None:
+        return f"the {other} must {verb} {value}"
+    return f"the {other} must keep the default {policy.lower()} (this graph sets none)"
+
+
+def qos_incompatible(topic: str, policy: str, qos: QoS, side: str) -> str:
+    """One line for a peer of a ``side`` endpoint of ``topic`` (full name) with ``qos`` that is
+    incompatible in ``policy``: the topic, the policy and what the peer must set."""
+    other = "publisher" if side == "subscription" else "subscription"
+    return (f"{topic}: a {other} with incompatible QoS ({policy}) is not matched, no message "
+            f"passes between them: {qos_remedy(policy, qos, side)} (this {side}: {qos.text()})")
+
+
 STEP_QOS = QoS("reliable", "volatile", "keep_last", 1000)
 """Per-step topics: reliable; 1000 samples cover a subscriber lagging 1000 steps (the recorder,
 when a loaded machine holds it up for a second or two)."""
 PH_QOS = QoS("reliable", "transient_local", "keep_last", 1000)
-"""Distributor pressure: as STEP_QOS; a late joiner gets p_h(t_0) (subscribe transient_local)."""
+"""Distributor pressure: as STEP_QOS, and kept for a late joiner. Its publisher is always the
+graph's distributor_valve, which sends p_h(t_0) at its start, before any reader may have matched:
+the plant and the recorder request transient_local to get it."""
 STATE_QOS = QoS("reliable", "transient_local", "keep_last", 1000)
-"""The state of a step: as STEP_QOS, and kept for a subscriber that matches late (subscribe
-transient_local), so that a controller whose subscription matches only after the plant has sent
-the state of step 0 still gets it."""
+"""The state of a step: as STEP_QOS, and kept for a subscriber that matches late: a reader of
+either durability matches."""
 COMMAND_QOS = QoS("reliable", "transient_local", "keep_last", 1000)
-"""A controller's commands: as STEP_QOS, and kept for a transient-local reader whose match the
-controller's publisher learns of late (the recorder: the plant's start waits for the recorder's
-side of each match, not for the controller's side)."""
+"""What a controller offers for its commands: as STEP_QOS; transient_local, so that a reader of
+either durability matches it. A controller may offer volatile as well (any depth): the plant and
+the recorder request :data:`COMMAND_READER_QOS`."""
+COMMAND_READER_QOS = QoS("reliable", "volatile", "keep_last", 1000)
+"""What the plant and the recorder request for the commands: volatile, which matches a
+controller's publisher of either durability (an outside controller written to an earlier
+contract offers volatile, depth 200). Nothing is needed from before the match: the plant starts
+step 0 only once its subscriptions have matched, and the graph's controllers send their first
+command only once their publisher has matched every subscription the graph shows on the topic
+(:data:`HANDSHAKE`, item 1)."""
 STATE_READER_QOS = QoS("reliable", "transient_local", "keep_last", 1)
-"""What a controller requests for its inputs: the latest state, also when it matches late."""
+"""What a controller requests for its state: the latest state, also when it matches late (the
+state of step 0 sent just before). Transient_local because the state's publisher is always the
+graph's plant, which offers it so."""
 CYLINDER_READER_QOS = QoS("reliable", "transient_local", "keep_last", 10)
-"""What a controller requests for its cylinder pressure: deeper than the state's reader, so that
-a message of an outside publisher arriving with the plant's cannot push the plant's out of the
-history before it is read (the controller drops the outsider's by its frame_id)."""
+"""What a controller requests for its cylinder pressure (publisher: always the plant): deeper
+than the state's reader, so that a message of an outside publisher arriving with the plant's
+cannot push the plant's out of the history before it is read (the controller drops the
+outsider's by its frame_id)."""
 LATCHED_QOS = QoS("reliable", "transient_local", "keep_last", 1)
-"""Published once per run; late joiners get it (subscribe transient_local)."""
+"""Published once per run, each by a node of the graph (track_tribology, the plant, the
+recorder), possibly before a reader has matched: late joiners get it (readers request
+transient_local)."""
 DIAGNOSTICS_QOS = QoS("reliable", "volatile", "keep_last", 10)
 """/diagnostics as ROS tools publish and read it (rclcpp's default profile, depth 10)."""
 
@@ -156,6 +193,14 @@ class Topic:
     subscribers: tuple[str, ...]
     stamp: str
     description: str
+    reader: QoS | None = None
+    """What the graph's subscribers request when it differs from ``qos``: the durability and
+    reliability matter, each subscriber picks its depth."""
+
+    @property
+    def reader_qos(self) -> QoS:
+        """What the graph's subscribers request: ``reader``, else ``qos``."""
+        return self.reader or self.qos
 
     @property
     def per_axle(self) -> bool:
@@ -297,7 +342,8 @@ COMMAND = Topic(
     "t_k of the state it answers",
     "The controller's answer to the state of step k. The plant rejects and counts a command "
     "that is not finite, negative, above p_max, for another axle (frame_id), not stamped t_k, "
-    "or from another publisher than the one it bound the topic to (foreign).")
+    "or from another publisher than the one it bound the topic to (foreign).",
+    COMMAND_READER_QOS)
 
 CYLINDER = Topic(
     "/axle{axle}/cylinder_pressure", "sensor_msgs/msg/FluidPressure",
@@ -439,7 +485,9 @@ END_OF_RUN = Topic(
      "rejected (per axle and reason), failsafe_events, timing, published and received "
      "(messages per full topic name, in the plant's namespace; received: from the bound "
      "publishers only), foreign (messages of other publishers per topic), conflict (why an "
-     "aborted run did not start), realtime (scheduling of the plant)",),
+     "aborted run did not start), realtime (scheduling of the plant), recorder_match (per "
+     "command topic whose publisher cannot confirm its match with the recorder: why the "
+     "recording of it rests on the recorder's side of the match)",),
     LATCHED_QOS, PLANT, (DISTRIBUTOR, _ALL_CONTROLLERS, TRACK, RECORDER),
     "unstamped; once, at the end",
     "The run is over (standstill or max time); every node of the run exits on it. A node with a "
@@ -474,12 +522,28 @@ STEP_RULE = (
     "Such commands are rejected and counted; "
     "a controller ignores a state it has already answered.")
 
+CONFIRM_TIMEOUT_S = 0.5
+"""Longest wall time a controller of the graph holds its first command until its publisher has
+matched every subscription the graph shows on the topic (:data:`HANDSHAKE`, item 1): below the
+plant's default command_timeout, so that a subscription that never matches costs no fail-safe."""
+
 HANDSHAKE = (
     "Before step 0 the plant waits until every expected participant is matched (the controllers' "
     "command publishers, the subscribers of its state and demand topics, each of its step "
     "publishers and command subscriptions matched with every peer it has discovered) and it "
     "holds the tribology grid, the patches and p_h(t_0). When it expects a recorder, it also "
-    "waits for /recorder/ready and for the recorder's subscription on each of its step topics.",
+    "waits for /recorder/ready and for the recorder's subscription on each of its step topics. "
+    "Every publishing node confirms the recorder's match on its own writer before a message the "
+    "recorder could miss: the plant before step 0 (each step publisher matched with every "
+    "subscriber it has discovered); the graph's controllers before their first command (held "
+    "until the command publisher has matched every subscription the graph shows on the topic, "
+    f"at most {CONFIRM_TIMEOUT_S:g} s); the distributor, the track and the plant's latched "
+    "topics publish transient_local, which the recorder requests there. An outside command "
+    "publisher cannot confirm: the recording of its topic rests on the recorder's side of the "
+    "match, as /run/end says (recorder_match). Command subscriptions request volatile and so "
+    "match publishers of either durability. An endpoint that meets an incompatible QoS logs it "
+    "in one line (topic, policy, what to set); a controller whose command publisher cannot match "
+    "the plant's counts as not found, and its axle starts fail-safe naming that cause.",
     "Step k, lock-step: the plant, once it holds p_h(t_k), publishes /axleN/cylinder_pressure, "
     "/wheelsets/adhesion_peak, /wheelsets/joint_states and /wheelsets/slip (both with p_h(t_k) "
     "as effort) stamped t_k, then /brake_demand stamped t_k (a topic only the recorder reads "
@@ -488,8 +552,9 @@ HANDSHAKE = (
     "/wheelsets/joint_states when it estimates the reference speed itself; its "
     "/axleN/cylinder_pressure; /wheelsets/adhesion_peak for the adaptive_oracle strategy), "
     "publishes its command stamped t_k on "
-    "/axleN/cylinder_pressure_command. It subscribes to its inputs transient_local with depth 1, "
-    "so that it gets the current state even when it matches the plant after it was sent.",
+    "/axleN/cylinder_pressure_command (reliable, of either durability). It subscribes to its "
+    "inputs transient_local with depth 1, so that it gets the current state even when it "
+    "matches the plant after it was sent.",
     "The plant, once it holds a valid command stamped t_k from every axle not in fail-safe, "
     "advances to t_{k+1}; /clock and "
     "/plant/diagnostics stamped t_k follow while it waits for the "
@@ -516,6 +581,13 @@ HANDSHAKE = (
 )
 
 
+def _qos_cell(t: Topic) -> str:
+    if t.reader is None:
+        return t.qos.text()
+    return (f"{t.qos.text()}<br>subscribers request {t.reader.reliability}, "
+            f"{t.reader.durability}: publishers may offer either durability")
+
+
 def markdown_table() -> str:
     """The interface table of the README, rendered from :data:`TOPICS`."""
     rows = ["| Topic | Type | Fields and units | QoS | Publisher | Subscribers | Stamp |",
@@ -523,7 +595,7 @@ def markdown_table() -> str:
     for t in TOPICS:
         name = t.name.replace("{axle}", "N")
         rows.append("| " + " | ".join((
-            f"`{name}`", f"`{t.type}`", "<br>".join(t.fields), t.qos.text(), t.publisher,
+            f"`{name}`", f"`{t.type}`", "<br>".join(t.fields), _qos_cell(t), t.publisher,
             ", ".join(t.subscribers), t.stamp)).replace("\n", " ") + " |")
     return "\n".join(rows) + "\n"
 

@@ -109,6 +109,9 @@ class AxleControllerNode(GraphNode):
     def _answer(self) -> None:
         if len(self.held) < len(self.inputs) or self.answered_ns == self.current_ns:
             return
+        if not self.out.confirmed():  # the recorder is to get the first command (HANDSHAKE)
+            self.when_confirmed(self.out, self._answer)
+            return
         nu, eps = self._measure()
         peak = {}
         if self.needs_peak:

@@ -7,14 +7,17 @@ import json
 import os
 import sys
 import threading
+import time
 
 import rclpy
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType
 from rclpy.duration import Duration
+from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
 from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
+from rclpy.qos import QoSProfile, qos_policy_name_from_kind
 
 from msg_defs import contract
 from msg_defs.convert import message_class  # the nodes import it from here
@@ -32,6 +35,28 @@ must arrive: the plant's last step and /run/end, the replay's last messages."""
 TEARDOWN_TIMEOUT_S = 5.0
 """Wall time the ROS teardown of a finished node may take before the process exits anyway: Fast
 DDS 3.2 can deadlock destroying a publisher while peers leave (event thread against discovery)."""
+CONFIRM_POLL_S = 0.005
+
+
+def as_qos(profile: QoSProfile) -> contract.QoS:
+    """The contract's plain form of an rclpy ``profile``."""
+    return contract.QoS(profile.reliability.name.lower(), profile.durability.name.lower(),
+                        "keep_last", profile.depth)
+
+
+def qos_events(node: Node, name: str, qos: contract.QoS, side: str, found: dict):
+    """Event callbacks for a ``side`` ('subscription' or 'publisher') endpoint of the topic
+    ``name`` (full) with ``qos``: a peer with incompatible QoS is logged in one line (topic,
+    policy, what the peer must set, :func:`contract.qos_incompatible`) and the text is kept in
+    ``found[name]``. They replace rclpy's default message, which does not say what to set."""
+    def on_incompatible(event) -> None:
+        text = contract.qos_incompatible(name, qos_policy_name_from_kind(event.last_policy_kind),
+                                         qos, side)
+        found[name] = text
+        node.get_logger().warning(text)
+    if side == "subscription":
+        return SubscriptionEventCallbacks(incompatible_qos=on_incompatible)
+    return PublisherEventCallbacks(incompatible_qos=on_incompatible)
 
 
 def descriptor(text: str, *, read_only: bool = True, kind: int | None = None,
@@ -76,6 +101,8 @@ class GraphNode(Node):
     def __init__(self, name: str, *, listen_for_end: bool = True, realtime: bool = False,
                  below_plant: bool = False, **kwargs):
         super().__init__(name, **kwargs)
+        self.incompatible: dict[str, str] = {}
+        """Full topic name -> the last incompatible-QoS peer of this node's endpoint on it."""
         self.executor_kind = self.declare_parameter("executor", "events", descriptor(
             "rclpy executor: 'events' (rclpy.experimental.EventsExecutor) or 'single' "
             "(SingleThreadedExecutor)", kind=ParameterType.PARAMETER_STRING,
@@ -126,16 +153,52 @@ class GraphNode(Node):
 
     def publisher(self, topic: contract.Topic, axle: int | None = None):
         """A publisher of ``topic`` (of ``axle``) under its relative name, in this node's
-        namespace; its ``topic_name`` is the full name."""
-        return self.create_publisher(message_class(topic), topic.endpoint(axle),
-                                     topic.qos.profile())
+        namespace, with the topic's QoS; its ``topic_name`` is the full name. An incompatible
+        subscription is logged (:func:`qos_events`)."""
+        name = topic.endpoint(axle)
+        return self.create_publisher(message_class(topic), name, topic.qos.profile(),
+                                     event_callbacks=qos_events(
+                                         self, self.resolve_topic_name(name), topic.qos,
+                                         "publisher", self.incompatible))
 
     def subscribe(self, topic: contract.Topic, callback, axle: int | None = None,
                   raw: bool = False, qos: contract.QoS | None = None):
-        """A subscription as :meth:`publisher`. ``raw``: ``callback`` gets the serialized bytes
-        (read them with :mod:`.cdr`); ``qos`` instead of the topic's."""
-        return self.create_subscription(message_class(topic), topic.endpoint(axle), callback,
-                                        (qos or topic.qos).profile(), raw=raw)
+        """A subscription as :meth:`publisher`, with the QoS the topic's subscribers request
+        (``Topic.reader_qos``), or ``qos``. ``raw``: ``callback`` gets the serialized bytes (read
+        them with :mod:`.cdr`)."""
+        name, qos = topic.endpoint(axle), qos or topic.reader_qos
+        return self.create_subscription(
+            message_class(topic), name, callback, qos.profile(), raw=raw,
+            event_callbacks=qos_events(self, self.resolve_topic_name(name), qos, "subscription",
+                                       self.incompatible))
+
+    def when_confirmed(self, out: StepOutput, action) -> None:
+        """Call ``action()`` once ``out``'s publisher has matched every subscription the graph
+        shows on its topic (:meth:`StepOutput.confirmed`): at once when it has, else from a timer,
+        after ``contract.CONFIRM_TIMEOUT_S`` anyway, with a warning. A volatile subscription gets
+        only what is sent after its match: so the recorder gets the first message."""
+        if out.confirmed():
+            action()
+            return
+        if out.waiting is not None:
+            return
+        out.waiting = time.monotonic() + contract.CONFIRM_TIMEOUT_S
+
+        def check() -> None:
+            late = time.monotonic() > out.waiting
+            if not (out.confirmed() or late):
+                return
+            self.destroy_timer(timer)
+            if late:
+                self.get_logger().warning(
+                    f"{out.name}: its publisher matched {out.pub.get_subscription_count()} of "
+                    f"the {self.count_subscribers(out.name)} subscriptions the graph shows within "
+                    f"{contract.CONFIRM_TIMEOUT_S:g} s; sending anyway (one may miss the first "
+                    "messages)")
+                out.confirm()
+            out.waiting = None
+            action()
+        timer = self.create_timer(CONFIRM_POLL_S, check)
 
     def is_peer(self, info) -> bool:
         """Whether the endpoint ``info`` (``get_*_info_by_topic``) is of a node in this node's
@@ -177,6 +240,23 @@ class StepOutput:
         self.set_stamp = self.template.set_stamp
         self.view = self.template.view
         self.sent = 0
+        self.node = node
+        self._confirmed = False
+        self.waiting: float | None = None
+        """Wall time until which :meth:`GraphNode.when_confirmed` waits, while it does."""
+
+    def confirmed(self) -> bool:
+        """Whether the publisher has matched every subscription the graph shows on the topic, and
+        at least one (from its own side: ``get_subscription_count`` counts matched readers); once
+        true, it stays true."""
+        if not self._confirmed:
+            self._confirmed = self.pub.get_subscription_count() >= max(
+                1, self.node.count_subscribers(self.name))
+        return self._confirmed
+
+    def confirm(self) -> None:
+        """Take the publisher as confirmed from now on."""
+        self._confirmed = True
 
     def send(self) -> None:
         self.pub.publish(self.template.data())

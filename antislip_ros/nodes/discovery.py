@@ -29,6 +29,9 @@ class Missing:
     """The run cannot start without these."""
     controllers: list[int] = field(default_factory=list)
     """Axles whose controller was not found: they start fail-safe."""
+    causes: dict[int, str] = field(default_factory=dict)
+    """Why a controller of ``controllers`` counts as not found, when it is known (its command
+    publisher's QoS cannot match the plant's subscription)."""
     matches: list[str] = field(default_factory=list)
     """Subscribers that may miss the first messages."""
     recorder: list[str] = field(default_factory=list)
@@ -37,9 +40,13 @@ class Missing:
     def __bool__(self) -> bool:
         return bool(self.essential or self.controllers or self.matches or self.recorder)
 
+    def cause(self, axle: int) -> str:
+        """`` (why)`` when the cause of a missing controller is known, else ''."""
+        return f" ({self.causes[axle]})" if axle in self.causes else ""
+
     def lines(self) -> list[str]:
         return (list(self.essential)
-                + [f"the controller of axle {a}; its axle starts fail-safe"
+                + [f"the controller of axle {a}{self.cause(a)}; its axle starts fail-safe"
                    for a in self.controllers]
                 + [f"{text}; a subscriber may miss the first messages" for text in self.matches]
                 + [f"{text}; the recording may miss the first messages" for text in self.recorder])
@@ -75,7 +82,8 @@ class Discovery:
 
     def _controllers(self, out: Missing) -> None:
         """A controller counts once its command publisher and a state subscription are seen
-        (the topics' full names, in the plant's namespace)."""
+        (the topics' full names, in the plant's namespace), unless its command publisher is
+        unmatched for incompatible QoS (``node.incompatible``)."""
         node = self.node
         readers = set()
         for state in (self.topics.slip, self.topics.joint):
@@ -84,8 +92,11 @@ class Discovery:
         for axle, sub in self.command_subs.items():
             name = sub.topic_name
             publishers = node.get_publishers_info_by_topic(name)
-            if not {(e.node_namespace, e.node_name) for e in publishers} & readers:
+            cause = None if sub.get_publisher_count() else node.incompatible.get(name)
+            if cause or not {(e.node_namespace, e.node_name) for e in publishers} & readers:
                 out.controllers.append(axle)
+                if cause:
+                    out.causes[axle] = cause
             elif sub.get_publisher_count() < len(publishers):  # else its first commands are lost
                 out.matches.append(f"a match with every publisher of {name}")
 

@@ -3,7 +3,9 @@
 Subscribes (raw: the serialized CDR bytes as received, never decoded) to every topic of the wire
 contract ``msg_defs.contract.TOPICS`` (``/clock`` included) plus ``/rosout`` and
 ``/parameter_events``, with the contract's QoS (reliability and durability as offered, so
-TRANSIENT_LOCAL data is received too, and a deeper history so a burst is not dropped). It
+TRANSIENT_LOCAL data is received too, but volatile on the command topics, whose publishers may
+offer either, and a deeper history so a burst is not dropped); a publisher with incompatible QoS
+is logged in one line. It
 subscribes at start-up, under the contract's relative names: the recorder records the graph of
 its own namespace, and each topic goes into the bag under its full name (``/rig1/wheelsets/slip``
 under ``-r __ns:=/rig1``; ``/clock`` stays ``/clock``). Once each subscription has matched
@@ -52,7 +54,12 @@ from rclpy.serialization import deserialize_message, serialize_message
 from rclpy.signals import SignalHandlerOptions
 from std_msgs.msg import String
 
-from antislip_ros.nodes.common import descriptor, exit_after_teardown_timeout
+from antislip_ros.nodes.common import (
+    as_qos,
+    descriptor,
+    exit_after_teardown_timeout,
+    qos_events,
+)
 from antislip_ros.nodes.diagnostics import ERROR, OK, WARN, Diagnostics
 from antislip_ros.recording import BagWriter, RecordingError, load_run_info_file
 from msg_defs import contract
@@ -73,6 +80,8 @@ class RecordedTopic:
     type: str
     qos: QoSProfile
     expect_publisher: bool = True
+    requested: QoSProfile | None = None
+    """What the recorder requests, when it differs from the offer ``qos``."""
 
 
 SYSTEM_TOPICS = (
@@ -85,14 +94,17 @@ SYSTEM_TOPICS = (
 def contract_topics() -> list[RecordedTopic]:
     """Every topic of the wire contract (per-axle topics once per axle) under the name its
     nodes use (relative, but ``/clock``), then the system topics it does not list."""
-    topics = [RecordedTopic(t.endpoint(a), t.type, t.qos.profile())
+    topics = [RecordedTopic(t.endpoint(a), t.type, t.qos.profile(),
+                            requested=t.reader and t.reader.profile())
               for t in contract.TOPICS for a in (contract.AXLES if t.per_axle else (None,))]
     names = {t.name for t in topics}
     return topics + [t for t in SYSTEM_TOPICS if t.name not in names]
 
 
 def subscription_qos(offered: QoSProfile) -> QoSProfile:
-    """What the recorder requests: the offer's reliability and durability, a deep history."""
+    """What the recorder requests for the offer ``offered`` (or for the QoS the contract's
+    subscribers request, ``RecordedTopic.requested``): its reliability and durability, a deep
+    history."""
     return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=max(RECORD_DEPTH, offered.depth),
                       reliability=offered.reliability, durability=offered.durability)
 
@@ -141,10 +153,11 @@ class McapRecorder(Node):
             channel = self.writer.add_topic(full_name, topic.type, [topic.qos])
             if full_name == end_topic:
                 self._end_channel = channel
+            qos = subscription_qos(topic.requested or topic.qos)
             sub = self.create_subscription(
                 message_class(topic.type), full_name,
-                functools.partial(self._on_message, channel),
-                subscription_qos(topic.qos), raw=True)
+                functools.partial(self._on_message, channel), qos, raw=True,
+                event_callbacks=qos_events(self, full_name, as_qos(qos), "subscription", {}))
             self._recorded.append(sub)
             if topic.expect_publisher:
                 self._awaited.append(sub)

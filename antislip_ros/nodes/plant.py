@@ -36,6 +36,7 @@ from .common import (
     GraphNode,
     descriptor,
     message_class,
+    qos_events,
     run_node,
     setting_parameter,
 )
@@ -46,7 +47,7 @@ from .plant_inputs import DistributorPressures, TrackInputs
 from .plant_report import end_report, report_json, summary_line
 from .plant_topics import PlantTopics
 from .scenario_params import declare_scenario
-from .sources import InputWait, Sources
+from .sources import InputWait, Sources, node_of
 
 INPUTS_NODE = contract.PLANT + "_inputs"
 """The node of the plant's input subscriptions, which no executor spins. Its own ``__node``
@@ -117,6 +118,8 @@ class Plant(GraphNode):
         self.phase: str | None = None
         """'running', 'ended: <reason>' or 'aborted'; None during discovery."""
         self.last_obs = None
+        self.recorder_match: dict[str, str] = {}
+        """Command topics whose recording rests on the recorder's side of the match only."""
 
     def _pacing_class(self):
         mode = self.declare_parameter("timing_mode", contract.TIMING_MODES[0], descriptor(
@@ -142,9 +145,16 @@ class Plant(GraphNode):
             f"{text}; '' = none", kind=ParameterType.PARAMETER_STRING)).value
 
     def _input(self, topic: contract.Topic, callback, axle: int | None = None):
-        """A raw subscription of the inputs node; ``callback(data, message_info)``."""
-        return self.inputs.create_subscription(message_class(topic), topic.endpoint(axle),
-                                               callback, topic.qos.profile(), raw=True)
+        """A raw subscription of the inputs node, with the QoS the topic's subscribers request;
+        ``callback(data, message_info)``. Its QoS events are served by this node's executor."""
+        name, qos = topic.endpoint(axle), topic.reader_qos
+        sub = self.inputs.create_subscription(
+            message_class(topic), name, callback, qos.profile(), raw=True,
+            event_callbacks=qos_events(self, self.resolve_topic_name(name), qos, "subscription",
+                                       self.incompatible))
+        for handler in sub.event_handlers:
+            self.add_waitable(handler)
+        return sub
 
     def _spin(self, timeout: float) -> None:
         """Wait for an input up to ``timeout`` s; then serve one event of the plant node (timers,
@@ -158,6 +168,9 @@ class Plant(GraphNode):
     def destroy_node(self) -> None:
         if hasattr(self, "input_wait"):  # not when __init__ refused a parameter before it
             self.input_wait.close()
+            for sub in self.inputs.subscriptions:
+                for handler in sub.event_handlers:
+                    self.remove_waitable(handler)
         self.inputs.destroy_node()
         super().destroy_node()
 
@@ -187,6 +200,21 @@ class Plant(GraphNode):
         """Messages of the bound publishers per full topic name (in this node's namespace)."""
         return {self.sources.p_h.topic: 0, **{t: 0 for t in self.command_topics.values()},
                 **self.sources.received()}
+
+    def _unconfirmed(self) -> dict[str, str]:
+        """Per command topic whose publisher is not one of the graph's controllers (which hold
+        their first command until their publisher has matched every subscription, see
+        ``contract.HANDSHAKE``): why its recording rests on the recorder's side of the match."""
+        out = {}
+        for axle, source in self.sources.commands.items():
+            own = contract.CONTROLLER.format(axle=axle)
+            others = sorted(node_of(e) for e in source.publishers()
+                            if e.node_name != own or not self.is_peer(e))
+            if others:
+                out[source.topic] = (f"{', '.join(others)} cannot confirm that its publisher has "
+                                  f"matched {contract.RECORDER}'s subscription: the recording "
+                                  "rests on the recorder's side of the match")
+        return out
 
     def _check_intruders(self) -> None:
         for axle, source in self.sources.commands.items():
@@ -219,11 +247,14 @@ class Plant(GraphNode):
             self.finish(2)
             return
         self.sources.bind()
+        if self.discovery.wait_recorder:
+            self.recorder_match = self._unconfirmed()
         if self.started_file:
             with open(self.started_file, "w", encoding="utf-8") as f:
                 f.write("step 0\n")
         for axle in missing.controllers:
-            self.gate.mark_failsafe(axle, "controller not found before step 0")
+            self.gate.mark_failsafe(axle, "controller not found before step 0"
+                                    + missing.cause(axle))
         x0, dx, names, values = self.track.grid
         grid = TribologyGrid(x0, dx, names, values[None], self.track.patches)
         acc = kpi_accumulator(scenario, 1)
@@ -245,7 +276,7 @@ class Plant(GraphNode):
                           self._timing(steps), self.topics.published(), self.received(),
                           run_id=self.run_id, foreign=self.sources.foreign(),
                           conflict="; ".join(self.conflicts) or None,
-                          realtime=self.realtime.as_dict())
+                          realtime=self.realtime.as_dict(), recorder_match=self.recorder_match)
 
     # --- the transport of core.lockstep ------------------------------------------------------
     def wants_peak(self, k: int) -> bool:
