@@ -18,8 +18,8 @@ cylinder pressure of its axle on /axleN/cylinder_pressure_command, with the stat
 header.frame_id 'axleN'. It subscribes to the state transient_local with depth 1, so it gets the
 current state even when it matches the plant after the plant has sent it; a state it has already
 answered is ignored. Its command publisher is reliable; volatile would do as well as the
-transient_local of COMMAND_QOS, at any depth (the plant and the recorder subscribe volatile). The law is the paper's square-root strategy (section 3.1.3): the pressure
-reduction
+transient_local of COMMAND_QOS, at any depth (the plant and the recorder subscribe volatile).
+The law is the paper's square-root strategy (section 3.1.3): the pressure reduction
     g = min(c p_full, max(l_nu |nu - nu_0|^(1/2) if nu < nu_0,
                           l_eps |eps - eps_0|^(1/2) if eps < eps_0, 0))
 and the command p_h - g, never below 0; on an unreadable input it commands p_h (p_full when p_h
