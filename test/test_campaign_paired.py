@@ -136,6 +136,8 @@ def _precision(short, out, *args) -> dict:
     assert [r["n"] for r in summary["paired"]] == [last["seeds"]]
     assert last["max_half_width_m"] == pytest.approx(summary["paired"][0]["ci95_half_width_m"])
     assert f"precision: {precision['target_m']} m" in proc.stderr
+    if "--resume" in args:
+        assert summary["runs_this_invocation"] == 8, "the lost chunk alone"
     return precision
 
 
@@ -152,9 +154,18 @@ def test_precision_adds_seeds_until_the_intervals_are_narrow_enough(tmp_path, sh
     summary_txt = (tmp_path / "b" / "summary.txt").read_text()
     assert f"{found['rounds'][-1]['seeds']} seeds in {len(widths)} rounds" in summary_txt
 
-    capped = _precision(short, tmp_path / "c", "--seeds", 8, "--precision", 1e-9,
-                        "--max-seeds", 16)
-    assert not capped["reached"] and capped["rounds"][-1]["seeds"] == 16
+    # a chunk of the last round lost: --resume runs it alone and takes the same rounds
+    last = max((tmp_path / "b" / "runs").glob("*.parquet"), key=lambda p: int(
+        p.stem.rsplit("-", 1)[1]))
+    last.unlink()
+    again = _precision(short, tmp_path / "b", "--seeds", 8, "--precision", target,
+                       "--max-seeds", 64, "--resume")
+    assert again == found
+
+    # seeds that are no whole number of chunks; the cap
+    capped = _precision(short, tmp_path / "c", "--seeds", 10, "--precision", 1e-9,
+                        "--max-seeds", 20)
+    assert not capped["reached"] and [r["seeds"] for r in capped["rounds"]] == [10, 20]
     assert math.isfinite(capped["rounds"][-1]["max_half_width_m"])
 
 

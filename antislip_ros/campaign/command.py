@@ -150,7 +150,9 @@ def prepare_output(args, chunks, entries) -> tuple[Path, dict, set[str]]:
             raise ParameterError(f"--output: {out} already holds a campaign; add --resume to "
                                  "complete it, or choose another directory")
         old = dataset.read_manifest(out)
-        if [c["key"] for c in old["chunks"]] != [c["key"] for c in manifest["chunks"]]:
+        keys, old_keys = [c["key"] for c in manifest["chunks"]], [c["key"] for c in old["chunks"]]
+        # --precision added chunks to the plan; it adds the same ones again
+        if old_keys[:len(keys) if args.precision else None] != keys:
             raise ParameterError(f"--resume: {out} holds a different campaign (scenarios, "
                                  "strategies, q, seeds or chunk size differ)")
         manifest["created_utc"] = old["created_utc"]
@@ -244,7 +246,8 @@ def run_campaign(args) -> int:
                 dataset.write_manifest(out, manifest)
                 failed = run_chunks(client, out, pending) if pending else []
                 if args.precision and not failed:
-                    ran += add_seeds(args, client, out, manifest)
+                    more, failed = add_seeds(args, client, out, manifest)
+                    ran += more
     except KeyboardInterrupt:
         written = len(dataset.written_keys(out) & {c["key"] for c in manifest["chunks"]})
         print(f"antislip: interrupted: {written} of {len(manifest['chunks'])} chunks written "
@@ -254,46 +257,47 @@ def run_campaign(args) -> int:
     return finish(args, out, manifest, failed, wall, ran, where)
 
 
-def add_seeds(args, client, out: Path, manifest: dict) -> int:
+def add_seeds(args, client, out: Path, manifest: dict) -> tuple[int, list]:
     """``--precision``: rounds of more seeds until every paired t interval's half-width is at
     most the target or ``--max-seeds`` is reached. The next round's seeds are the count the
     widest interval needs (its half-width falls as one over the root of n), rounded up to whole
-    chunks, at least one more chunk. The rounds (seeds, widest half-width) go into the manifest's
-    ``precision``; returns the runs added."""
-    seeds, target, ran = parse_seeds(args.seeds), args.precision, 0
-    rounds = []
+    chunks, at least one more chunk; its chunks are added to the plan. Each round reads only the
+    planned seeds, so a resumed campaign takes the same rounds. The rounds (seeds, widest
+    half-width) go into the manifest's ``precision``; returns the runs added and the failed
+    chunks."""
+    seeds, target, ran, failed, rounds = parse_seeds(args.seeds), args.precision, 0, [], []
     while True:
-        rows = summary.paired_block(dataset.load_campaign(out), manifest, manifest["paired"],
-                            bootstrap=False)
+        df = dataset.load_campaign(out)
+        df = df[(df["seed"] >= seeds.start) & (df["seed"] < seeds.stop)]
+        rows = summary.paired_block(df, manifest, manifest["paired"], bootstrap=False)
         widths = [(r["ci95_half_width_m"], f"{r['scenario']} {r['strategy']}") for r in rows]
         width, widest = max(((math.inf if w is None else w), name) for w, name in widths)
         rounds.append({"seeds": len(seeds), "max_half_width_m": width, "widest": widest})
         reached = width <= target
-        if reached or len(seeds) >= args.max_seeds:
+        if reached or len(seeds) >= args.max_seeds or failed:
             break
         need = len(seeds) * (width / target) ** 2 if math.isfinite(width) else 0
         total = max(len(seeds) + args.chunk, math.ceil(need / args.chunk) * args.chunk)
-        seeds = range(seeds.start, seeds.start + min(total, args.max_seeds))
+        more = range(seeds.stop, seeds.start + min(total, args.max_seeds))
         print(f"precision: widest paired 95 % CI half-width {width:.4f} m ({widest}) > "
-              f"{target} m at {rounds[-1]['seeds']} seeds; running {len(seeds)}",
+              f"{target} m at {len(seeds)} seeds; running {len(seeds) + len(more)}",
               file=sys.stderr)
-        args.seeds = f"{seeds.start}:{seeds.stop}"
-        chunks, _ = campaign_plan(args)
-        manifest["chunks"], manifest["seeds"] = chunk_entries(chunks), [seeds.start, seeds.stop]
+        chunks, _ = campaign_plan(argparse.Namespace(**{**vars(args),
+                                                        "seeds": f"{more.start}:{more.stop}"}))
+        seeds = range(seeds.start, more.stop)
+        manifest["chunks"] += chunk_entries(chunks)
+        manifest["seeds"] = [seeds.start, seeds.stop]
         dataset.write_manifest(out, manifest)
         pending = [c for c in chunks if c.key not in dataset.written_keys(out)]
         failed = run_chunks(client, out, pending)
         ran += sum(len(c.seeds) for c in pending)
-        if failed:
-            raise ParameterError(f"--precision: {len(failed)} chunks failed; first error: "
-                                 f"{_one_line(failed[0][1])}")
     print(f"precision: {target} m {'reached' if reached else 'not reached'} with "
           f"{rounds[-1]['seeds']} seeds (widest half-width {width:.4f} m, {widest})",
           file=sys.stderr)
     manifest["precision"] = {"target_m": target, "max_seeds": args.max_seeds,
                              "reached": reached, "rounds": rounds}
     dataset.write_manifest(out, manifest)
-    return ran
+    return ran, failed
 
 
 def finish(args, out: Path, manifest: dict, failed: list, wall: float, ran: int,
