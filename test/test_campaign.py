@@ -226,3 +226,70 @@ def test_a_scheduler_address_without_a_scheduler_is_a_one_line_error(tmp_path):
         assert code == 2 and out == ""
         assert err.startswith("antislip: error: --scheduler") and err.count("\n") == 1, err
         assert address in err
+
+
+def _server(reply: bytes | None):
+    """A TCP server on 127.0.0.1 that is not Dask: to each connection it sends ``reply`` (None:
+    it accepts and stays silent); ``(address, stop)``."""
+    import socket
+    import threading
+
+    sock = socket.create_server(("127.0.0.1", 0))
+    held = []
+
+    def serve():
+        while True:
+            try:
+                conn, _ = sock.accept()
+            except OSError:
+                return
+            held.append(conn)
+            if reply is not None:
+                try:
+                    conn.sendall(reply)
+                except OSError:
+                    pass
+
+    threading.Thread(target=serve, daemon=True).start()
+
+    def stop():
+        sock.close()
+        for c in held:
+            c.close()
+    return f"tcp://127.0.0.1:{sock.getsockname()[1]}", stop
+
+
+@pytest.mark.parametrize("kind", ["silent", "garbage", "http", "nothing on 127.0.0.2"])
+def test_a_scheduler_address_that_is_not_dask_is_one_line_within_the_connect_timeout(
+        tmp_path, kind):
+    """Loopback only. The command's own start-up (imports, the plan) is measured with an
+    address it refuses at once, and allowed on top of the 10 s."""
+    import random
+    import socket
+
+    from antislip_ros.campaign.cluster import CONNECT_TIMEOUT_S
+
+    def attempt(address):
+        t0 = time.monotonic()
+        code, out, err = finished(campaign("oil_spot", "--seeds", "10", "--scheduler", address,
+                                           "--output", tmp_path / "c"))
+        return code, out, err, time.monotonic() - t0
+
+    *_, startup = attempt("not-an-address")
+    stop = lambda: None  # noqa: E731
+    if kind == "nothing on 127.0.0.2":
+        with socket.socket() as s:  # a port nothing listens on, on another loopback address
+            s.bind(("127.0.0.2", 0))
+            address = f"tcp://127.0.0.2:{s.getsockname()[1]}"
+    else:
+        reply = {"silent": None, "garbage": random.Random(5).randbytes(1 << 16),
+                 "http": b"HTTP/1.1 400 Bad Request\r\nContent-Length: 0\r\n\r\n"}[kind]
+        address, stop = _server(reply)
+    try:
+        code, out, err, took = attempt(address)
+    finally:
+        stop()
+    assert code == 2 and out == "", err[-2000:]
+    assert err.startswith("antislip: error: --scheduler") and err.count("\n") == 1, err
+    assert address in err and "Traceback" not in err
+    assert took < startup + CONNECT_TIMEOUT_S + 5.0, (took, startup)

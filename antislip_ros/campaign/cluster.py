@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import logging
 import os
+import threading
 from collections.abc import Iterator
 from contextlib import contextmanager
 
@@ -82,8 +83,26 @@ def _connect(client_class, address: str, timeout: float):
         f"--scheduler or ${SCHEDULER_ENV}"
     if "://" not in address:
         raise ParameterError(f"{where}: {address!r} is not an address like tcp://HOST:PORT")
-    try:
-        return client_class(address, timeout=timeout)
-    except (OSError, TimeoutError, ValueError, TypeError) as exc:
-        text = " ".join(str(exc).split()) or type(exc).__name__
-        raise ParameterError(f"{where}: cannot connect to {address}: {text}") from None
+    found: dict = {}
+
+    def connect() -> None:
+        try:
+            found["client"] = client_class(address, timeout=timeout)
+        except BaseException as exc:  # noqa: BLE001 (garbage read as a frame length: MemoryError)
+            found["error"] = exc
+
+    # Client's own timeout does not bound its handshake: a server that accepts and stays
+    # silent holds it for minutes. The daemon thread is left to the interpreter's exit.
+    thread = threading.Thread(target=connect, name="antislip-dask-connect", daemon=True)
+    thread.start()
+    thread.join(timeout)
+    if thread.is_alive():
+        raise ParameterError(f"{where}: no Dask scheduler answered at {address} within "
+                             f"{timeout:g} s")
+    exc = found.get("error")
+    if exc is None:
+        return found["client"]
+    text = " ".join(str(exc).split()) or type(exc).__name__
+    if isinstance(exc, (OSError, TimeoutError)):
+        raise ParameterError(f"{where}: cannot connect to {address}: {text}")
+    raise ParameterError(f"{where}: {address} does not answer as a Dask scheduler: {text[:200]}")
