@@ -162,3 +162,17 @@ def test_the_cli_and_the_analysis_package_import_no_heavy_dependency():
     out = subprocess.run([sys.executable, "-c", code], env=ENV, cwd=REPO, text=True,
                          capture_output=True, timeout=timeouts.COMMAND, check=True).stdout
     assert out.strip() == "[]"
+
+
+@pytest.mark.parametrize("there", [False, True])
+def test_resume_of_a_directory_without_a_campaign_is_one_line_and_exit_2(tmp_path, there):
+    out = tmp_path / "c"
+    if there:
+        out.mkdir()
+    proc = campaign("oil_spot", "--seeds", "4", "--output", out, "--resume")
+    _, err = proc.communicate(timeout=timeouts.COMMAND)
+    assert proc.returncode == 2, err[-2000:]
+    (line,) = err.splitlines()
+    assert line.startswith("antislip: error: --resume: ") and str(out) in line, line
+    assert ("holds no campaign" if there else "does not exist") in line
+    assert out.exists() == there and (not there or not any(out.iterdir()))

@@ -145,6 +145,10 @@ def prepare_output(args, chunks, entries) -> tuple[Path, dict, set[str]]:
         "chunks": chunk_entries(chunks),
     }
     done: set[str] = set()
+    if args.resume and not dataset.is_campaign(out):
+        what = "holds no campaign" if out.exists() else "does not exist"
+        raise ParameterError(f"--resume: {out} {what}; nothing to resume (without --resume a "
+                             "new campaign starts)")
     if dataset.is_campaign(out):
         if not args.resume:
             raise ParameterError(f"--output: {out} already holds a campaign; add --resume to "
