@@ -235,6 +235,7 @@ def write_forest(rows: list[dict], out: Path) -> Path:
         ax.set_yticks(range(len(mine)), [r["strategy"] for r in mine])
         ax.invert_yaxis()
         ax.set_xscale("symlog", linthresh=1.0)
+        ax.margins(x=0.08)
         ax.set_xlabel(f"stop - stop of {mine[0]['reference']} [m] "
                       "(95 % CI: black t, orange bootstrap)")
         ax.set_title(scenario)
