@@ -16,9 +16,8 @@ DEMO_ARGS ?= run
 PYTEST_ARGS ?=
 # The tests run in this many pytest-xdist processes, each file in one (a test that talks DDS holds
 # a ROS domain of its own, so such tests run side by side). `make check` runs those without a
-# marker of setup.cfg: no DDS, Dask cluster, colcon or minutes (test/conftest.py).
+# marker of setup.cfg: no DDS, Dask cluster, colcon or minutes (pytest --fast: test/conftest.py).
 TEST_WORKERS ?= auto
-FAST_TESTS   := not (dds or cluster or colcon or slow)
 
 ROS_WHEELS := "ros-rclpy>=9.1,<10" ros-std-msgs ros-sensor-msgs ros-rosgraph-msgs \
               ros-diagnostic-msgs ros-rmw-fastrtps-cpp ros-ament-index-python
@@ -46,7 +45,7 @@ test: $(WARM)
 	ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST $(PYTEST) $(PYTEST_ARGS)
 
 check: $(WARM)
-	$(PYTEST) -m "$(FAST_TESTS)" $(PYTEST_ARGS)
+	$(PYTEST) --fast $(PYTEST_ARGS)
 
 bench: $(WARM)
 	@set -e; scripts="$(wildcard bench/bench_*.py)"; \

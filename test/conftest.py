@@ -2,13 +2,14 @@
 
 Every test that talks DDS gets a ROS domain of its own, on loopback only (``ros_env``).
 
-The markers (registered in setup.cfg) say what a test needs beyond this process and numpy:
-``dds`` (ROS processes or in-process rclpy on a domain), ``cluster`` (a Dask cluster),
-``colcon`` (a colcon build or the upstream ROS 2 tools) and ``slow`` (a minute or more).
-``make check`` runs the tests with none of them, ``make test`` every test. The rule for a new
-test: mark it (a module-level ``pytestmark`` where a whole file is one kind). A test that
-takes ``ros_env`` is marked ``dds`` here, whether or not its file says so, so an unmarked test
-that would start DDS never lands in the fast subset; any other unmarked test is fast.
+The markers (registered in setup.cfg) say what a test needs beyond this process: ``dds`` (ROS
+processes, or in-process rclpy on a domain), ``cluster`` (a Dask cluster), ``colcon`` (a colcon
+build or the upstream ROS 2 tools) and ``slow`` (a minute or more). ``pytest --fast`` (``make
+check``) runs the tests with none of them; ``make test`` runs every test. The rule for a new
+test: mark what it needs, with a module-level ``pytestmark`` where a whole file is one kind. A
+test that takes ``ros_env`` is marked ``dds`` here whether its file says so or not, so a test
+that starts DDS never lands in the fast subset; any other unmarked test is in both (the full
+suite is the gate, so a test is never lost, and a slow one shows in ``--durations``).
 """
 from __future__ import annotations
 
@@ -21,14 +22,26 @@ from ros_domain import REPO, NoFreeDomain, ros_environment
 
 __all__ = ["REPO", "ros_env"]
 
-SLOW_MARKS = frozenset({"dds", "cluster", "colcon", "slow"})
-"""The markers that keep a test out of ``make check``."""
+SLOW_MARKS = ("dds", "cluster", "colcon", "slow")
+"""The markers that keep a test out of ``pytest --fast``."""
 
 
-def pytest_collection_modifyitems(items) -> None:
+def pytest_addoption(parser) -> None:
+    parser.addoption("--fast", action="store_true",
+                     help=f"only the tests marked none of {', '.join(SLOW_MARKS)} (make check)")
+
+
+def _slow(item) -> bool:
+    return any(item.get_closest_marker(m) for m in SLOW_MARKS)
+
+
+def pytest_collection_modifyitems(config, items) -> None:
     for item in items:
         if "ros_env" in item.fixturenames and not item.get_closest_marker("dds"):
             item.add_marker(pytest.mark.dds)
+    if config.getoption("fast"):
+        config.hook.pytest_deselected(items=[i for i in items if _slow(i)])
+        items[:] = [i for i in items if not _slow(i)]
 
 
 def pytest_runtest_setup(item) -> None:
@@ -38,7 +51,7 @@ def pytest_runtest_setup(item) -> None:
     installed the package; then this takes a second or two. The fast tests compile in this
     process, if at all, whatever they call."""
     global _warm
-    if not _warm and any(item.get_closest_marker(m) for m in SLOW_MARKS):
+    if not _warm and _slow(item):
         from antislip_ros.core.warm import warm
         warm()
         _warm = True

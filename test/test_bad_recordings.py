@@ -138,9 +138,8 @@ def test_report_of_a_bad_recording_is_one_line_too(tmp_path, kind):
 
 @pytest.fixture(scope="module")
 def real_bag(tmp_path_factory) -> Path:
-    """The bag (and report.json) of a short recorded run of the node graph."""
-    from test_graph_helpers import short_scenario
-
+    """The bag (and report.json) of a short recorded run of the node graph (its tests: dds)."""
+    from graph_helpers import short_scenario
     from ros_domain import ros_environment
 
     base = tmp_path_factory.mktemp("real")
@@ -186,6 +185,7 @@ def _chunks(path: Path) -> list:
         return make_reader(f).get_summary().chunk_indexes
 
 
+@pytest.mark.dds
 def test_recover_leaves_a_whole_recording_as_it_is(real_bag, tmp_path):
     bag = _copy(real_bag, tmp_path)
     before = (bag / "real.mcap").read_bytes()
@@ -195,6 +195,7 @@ def test_recover_leaves_a_whole_recording_as_it_is(real_bag, tmp_path):
     assert (bag / "real.mcap").read_bytes() == before
 
 
+@pytest.mark.dds
 def test_a_bag_cut_by_one_byte_is_rewritten_whole(real_bag, tmp_path):
     bag = _copy(real_bag, tmp_path)
     path = bag / "real.mcap"
@@ -216,6 +217,7 @@ def _flip(path: Path, start: int, count: int = 20) -> None:
     path.write_bytes(data)
 
 
+@pytest.mark.dds
 def test_bytes_flipped_in_a_chunk_cannot_be_made_whole(real_bag, tmp_path):
     bag = _copy(real_bag, tmp_path)
     path = bag / "real.mcap"
@@ -231,6 +233,7 @@ def test_bytes_flipped_in_a_chunk_cannot_be_made_whole(real_bag, tmp_path):
     assert {p.name: p.read_bytes() for p in bag.iterdir()} == before
 
 
+@pytest.mark.dds
 def test_bytes_flipped_in_the_summary_are_repaired(real_bag, tmp_path):
     bag = _copy(real_bag, tmp_path)
     path = bag / "real.mcap"
@@ -245,6 +248,7 @@ def test_bytes_flipped_in_the_summary_are_repaired(real_bag, tmp_path):
     assert _verified_count(bag) == n
 
 
+@pytest.mark.dds
 @pytest.mark.parametrize("seed", range(6))
 def test_a_recording_with_20_random_bytes_flipped_is_whole_or_refused(real_bag, tmp_path, seed):
     """Whatever recover says is true: exit 0 and the file reads back whole with both readers,

@@ -20,6 +20,8 @@ scipy_stats = pytest.importorskip("scipy.stats")
 REPO = Path(__file__).resolve().parents[1]
 ENV = {**os.environ, "PYTHONPATH": str(REPO)}
 ENV.pop("DASK_SCHEDULER_ADDRESS", None)
+
+pytestmark = pytest.mark.cluster
 SHORT = """\
 run: {v0: 12.0, seed: 1}
 patches:
