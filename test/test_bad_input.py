@@ -48,6 +48,8 @@ BAD = {
     "duplicate key": ("run:\n  v0: 10\n  v0: 20\n", ["duplicate key 'v0'", "line 3"]),
     "no brake demand": ("run:\n  demand_pressure: 0\n  max_time: 1200\n  dt: 0.001\n",
                         ["run.demand_pressure", "does not brake"]),
+    "demand after the end": ("run:\n  max_time: 5\n  demand_start: 8\n",
+                             ["run.demand_start", "8 s", "run.max_time = 5 s"]),
     "long strategy name": ("control: {strategy: " + "x" * 10000 + "}\n",
                            ["control.strategy", "..."]),
     "two documents": ("run: {}\n---\nrun: {}\n", ["another document", "line 2"]),
@@ -93,7 +95,8 @@ def test_bad_scenario_files_give_one_line_and_exit_code_2(tmp_path):
         _check(proc, path, words, started)
 
 
-@pytest.mark.parametrize("name", ["unstable substep", "no brake demand", "billion laughs"])
+@pytest.mark.parametrize("name", ["unstable substep", "no brake demand", "billion laughs",
+                                  "demand after the end"])
 def test_run_refuses_them_too_before_starting_nodes(tmp_path, name):
     content, words = BAD[name]
     path = _write(tmp_path, name, content)

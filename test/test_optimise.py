@@ -137,3 +137,13 @@ def test_bad_input_is_one_line(tmp_path, args, says):
     assert len(lines) == 1 and lines[0].startswith("antislip: error: "), proc.stderr
     assert says in lines[0]
     assert not (tmp_path / "out").exists() or not any((tmp_path / "out").iterdir())
+
+
+def test_result_json_takes_numpy_scalars_and_arrays():
+    import numpy as np
+
+    from antislip_ros.campaign.optimise_output import to_json
+    result = {"infeasible": np.int64(3), "f": np.float64(1.5), "stopped": np.bool_(True),
+              "d": np.array([1.0, 2.0]), "runs": 2}
+    assert json.loads(to_json(result)) == {"infeasible": 3, "f": 1.5, "stopped": True,
+                                           "d": [1.0, 2.0], "runs": 2}

@@ -11,7 +11,6 @@ beside the starting ``q``, so that overfitting to the training seeds shows.
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import sys
 from datetime import datetime, timezone
@@ -139,7 +138,7 @@ def optimise(client, scenario, space: Space, train: range, test: range, args,
             best = {"q": qs[i], "f": fs[i], "train": figs[i], "generation": generation}
         history.append({"generation": generation, "best_f": best["f"], "generation_best_f": fs[i],
                         "generation_median_f": float(np.median(fs)), "sigma": float(es.sigma),
-                        "infeasible": sum(f >= PENALTY_M for f in fs),
+                        "infeasible": int(sum(f >= PENALTY_M for f in fs)),
                         "evaluations": sum(f is not None for f in figs) * len(train)})
         if progress is not None:
             progress(history[-1])
@@ -258,7 +257,7 @@ def run_optimise(args) -> int:
                    "command_line": " ".join(["antislip", *sys.argv[1:]])})
     paths = optimise_output.write(out, scenario, result)
     if args.json:
-        print(json.dumps(result, indent=1))
+        print(optimise_output.to_json(result))
     else:
         print(optimise_output.table(result))
         print("wrote " + ", ".join(str(p) for p in paths), file=sys.stderr)

@@ -5,6 +5,8 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import numpy as np
+
 from antislip_ros.analysis.summary import table as text_table
 
 BEST = "best.yaml"
@@ -27,9 +29,20 @@ def write(out: Path, scenario, result: dict) -> list[Path]:
               f"{result['start']['test']['mean_m']:.2f} m with the starting q ({change})\n")
     paths = [out / BEST, out / RESULT, out / PLOT]
     paths[0].write_text(header + scenario_yaml(best))
-    paths[1].write_text(json.dumps(result, indent=1) + "\n")
+    paths[1].write_text(to_json(result) + "\n")
     plot(result, paths[2])
     return paths
+
+
+def to_json(result: dict) -> str:
+    """``result`` as JSON, numpy scalars and arrays as the Python numbers and lists they hold."""
+    def plain(value):
+        if isinstance(value, np.generic):
+            return value.item()
+        if isinstance(value, np.ndarray):
+            return value.tolist()
+        raise TypeError(f"{type(value).__name__} is not JSON serialisable")
+    return json.dumps(result, indent=1, default=plain)
 
 
 def _change(result, seeds, key) -> str:

@@ -263,6 +263,10 @@ def check_consistency(sections: Mapping, patches=()) -> None:
             f"run.demand_pressure: {run['demand_pressure']:g} Pa does not brake (the pads clamp "
             f"only above brake.return_pressure = {clamp:g} Pa): the run would coast until "
             f"run.max_time")
+    if run["demand_start"] >= run["max_time"]:
+        raise ParameterError(
+            f"run.demand_start: {run['demand_start']:g} s is not before run.max_time = "
+            f"{run['max_time']:g} s: the run would end before the brake is applied")
     _check_track_contents(track, sections["contamination"], patches)
 
 
