@@ -173,3 +173,17 @@ def test_pressures_plot_command_and_actual_of_every_axle_and_p_h(layout):
     assert values == {f"{name}.fluid_pressure" for name in (
         *contract.COMMAND.names(), *contract.CYLINDER.names(),
         contract.DISTRIBUTOR_PRESSURE.name)}
+
+
+def test_every_panel_has_its_title_for_foxglove_and_for_lichtblick(layout):
+    for panel_id, config in layout["configById"].items():
+        titles = {config.get(k) for k in ("foxglovePanelTitle", "lichtblickPanelTitle")}
+        assert len(titles) == 1 and all(titles), (panel_id, titles)
+
+
+def test_readme_states_the_layouts_reference_line():
+    strategy, thresholds = foxglove_layout.creepage_thresholds()
+    text = " ".join((Path(__file__).resolve().parents[1] / "README.md").read_text().split())
+    stated = re.search(r"default scenario's strategy \((\w+): `(\w+) = (-?[\d.]+)`\)", text)
+    assert stated, "the README's Foxglove section no longer names the reference line"
+    assert (stated[1], {stated[2]: float(stated[3])}) == (strategy, thresholds)

@@ -15,7 +15,8 @@ a react-mosaic tree of panel ids ``"<PanelType>!<id>"``, ``globalVariables``, ``
 reference line, ``isReferenceLinePlotPathType``), ``panels/diagnostics/util.ts``
 (``DiagnosticSummaryConfig``), ``panels/RawMessages/types.ts`` (``RawMessagesPanelConfig``),
 ``context/CurrentLayoutContext/actions.ts`` (``LayoutData``) and ``util/layout.ts``
-(``foxglovePanelTitle``).
+(``foxglovePanelTitle``; Lichtblick, the open-source fork, reads ``lichtblickPanelTitle``: both
+are written).
 
 The plots use ``timestampMethod: receiveTime``: their x axis is the recording's log time (the
 recorder's receive time) since the start of the recording. Plotting by ``headerStamp`` would put
@@ -39,7 +40,12 @@ COMMAND_COLOURS = ("#aec7e8", "#ffbb78", "#98df8a", "#ff9896")
 """The lighter shade of each axle's colour, for its commanded pressure."""
 NEUTRAL = "#7f7f7f"
 
-PANEL_TITLE = "foxglovePanelTitle"
+PANEL_TITLES = ("foxglovePanelTitle", "lichtblickPanelTitle")
+"""The panel title keys of Foxglove and of its open-source fork Lichtblick; each reads its own."""
+
+
+def _titled(title: str) -> dict[str, str]:
+    return dict.fromkeys(PANEL_TITLES, title)
 
 
 def diagnostics_topic() -> str:
@@ -72,7 +78,7 @@ def _series(value: str, label: str, color: str) -> dict:
 
 
 def _plot(title: str, paths: list[dict]) -> dict:
-    return {PANEL_TITLE: title, "paths": paths, "showLegend": True, "legendDisplay": "floating",
+    return {**_titled(title), "paths": paths, "showLegend": True, "legendDisplay": "floating",
             "showPlotValuesInLegend": False, "showXAxisLabels": True, "showYAxisLabels": True,
             "isSynced": True, "xAxisVal": "timestamp", "sidebarDimension": 240}
 
@@ -106,10 +112,10 @@ def panels() -> dict[str, dict]:
         "Plot!creepage": _plot("Creepage per axle", creepage),
         "Plot!pressures": _plot("Cylinder pressures: commanded, actual, distributor", pressures),
         "DiagnosticSummary!diagnostics": {
-            PANEL_TITLE: "Diagnostics", "minLevel": 0, "pinnedIds": [], "hardwareIdFilter": "",
+            **_titled("Diagnostics"), "minLevel": 0, "pinnedIds": [], "hardwareIdFilter": "",
             "topicToRender": diagnostics_topic(), "sortByLevel": True},
         "RawMessages!run_end": {
-            PANEL_TITLE: "End of run", "topicPath": contract.END_OF_RUN.name,
+            **_titled("End of run"), "topicPath": contract.END_OF_RUN.name,
             "diffEnabled": False, "diffMethod": "custom", "diffTopicPath": "",
             "showFullMessageForDiff": False, "autoExpandMode": "auto"},
     }
