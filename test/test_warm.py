@@ -1,0 +1,52 @@
+"""``python -m antislip_ros.core.warm`` compiles into an empty numba cache every kernel that a
+later process needs for a whole stop of each strategy, either measurement, and a controller node's
+period: such a process then loads them all and compiles none (numba's cache log says which)."""
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+
+import pytest
+
+import timeouts
+from antislip_ros.core.kernel import COMPILED
+from ros_domain import REPO
+
+pytestmark = [pytest.mark.slow,
+              pytest.mark.skipif(not COMPILED, reason="numba is missing or switched off")]
+
+NODE_PERIOD = """
+from antislip_ros.core.scenario import load_scenario
+from antislip_ros.core.simulate import make_controller, make_estimator
+for strategy in ("root", "adaptive", "adaptive_oracle"):
+    scenario = load_scenario(None).replace(control={"strategy": strategy, "q": {}})
+    make_controller(scenario, (1,)).step([0.01], [0.0], [3.0e5], [0.02], [0.1], [2.0e5])
+make_estimator(scenario, 1).step([[50.0, 50.0, 49.0, 50.0]])
+"""
+"""As the axle controller node builds and steps its controller and estimator (one axle)."""
+
+
+def _python(cache, *args) -> str:
+    """stdout and stderr of ``python ARGS`` with ``cache`` as numba's cache, logging it."""
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(cache), "NUMBA_DEBUG_CACHE": "1",
+           "PYTHONPATH": str(REPO)}
+    env.pop("NUMBA_DISABLE_JIT", None)
+    done = subprocess.run([sys.executable, *args], env=env, cwd=REPO, capture_output=True,
+                          text=True, timeout=timeouts.BUILD)
+    assert done.returncode == 0, done.stderr
+    return done.stdout + done.stderr
+
+
+def test_after_the_warm_up_a_process_compiles_no_kernel(tmp_path):
+    cache = tmp_path / "numba"
+    first = _python(cache, "-m", "antislip_ros.core.warm")
+    assert "[cache] data saved" in first
+    assert "[cache] data saved" not in _python(cache, "-m", "antislip_ros.core.warm")
+    for measurement in ("true", "estimated"):
+        log = _python(cache, "-m", "antislip_ros.cli", "simulate", "--strategy", "all",
+                      "--measurement", measurement, "--runs", "2", "--json")
+        assert "[cache] data loaded" in log
+        assert "[cache] data saved" not in log, measurement
+    log = _python(cache, "-c", NODE_PERIOD)
+    assert "[cache] data saved" not in log
