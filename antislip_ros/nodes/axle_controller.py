@@ -24,7 +24,7 @@ from msg_defs import contract, convert
 from ..core import control
 from ..core.simulate import make_controller, make_estimator
 from . import cdr
-from .common import GraphNode, StepOutput, descriptor, message_class, run_node
+from .common import GraphNode, StepOutput, descriptor, exit_process, message_class, run_node
 from .diagnostics import OK, WARN, Diagnostics
 from .scenario_params import declare_scenario
 
@@ -202,7 +202,7 @@ def _axle_from_args() -> int | None:
 
 
 def main(args=None) -> None:
-    sys.exit(run_node(AxleControllerNode, args))
+    exit_process(run_node(AxleControllerNode, args))
 
 
 if __name__ == "__main__":

@@ -32,7 +32,7 @@ from rcl_interfaces.msg import ParameterType
 from msg_defs import contract, convert
 
 from . import cdr
-from .common import GraphNode, StepOutput, descriptor, message_class, run_node
+from .common import GraphNode, StepOutput, descriptor, exit_process, message_class, run_node
 from .scenario_params import declare_scenario
 
 NAME = "can_bridge"
@@ -285,7 +285,7 @@ def main(args=None) -> None:
     except ImportError:
         print(f"{NAME}: error: {MISSING_EXTRA}", file=sys.stderr)
         sys.exit(2)
-    sys.exit(run_node(CanBridge, args))
+    exit_process(run_node(CanBridge, args))
 
 
 if __name__ == "__main__":

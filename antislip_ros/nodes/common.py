@@ -2,6 +2,7 @@
 executor, the run loop."""
 from __future__ import annotations
 
+import contextlib
 import faulthandler
 import json
 import os
@@ -283,6 +284,17 @@ def exit_after_teardown_timeout(code: int) -> None:
     timer = threading.Timer(TEARDOWN_TIMEOUT_S, force)
     timer.daemon = True
     timer.start()
+
+
+def exit_process(code: int):
+    """``sys.exit(code)`` without the interpreter's finalization, for a node whose ROS teardown
+    is done (:func:`run_node`): with numba, scipy and rclpy loaded, that finalization (its
+    garbage collection of the modules, ``Py_FinalizeEx``) took more than 10 s in every node under
+    ``ros2 launch`` on a loaded machine, and the teardown watchdog then ended the node with 1."""
+    for stream in (sys.stdout, sys.stderr):
+        with contextlib.suppress(OSError, ValueError):
+            stream.flush()
+    os._exit(code)
 
 
 def run_node(factory, args=None) -> int:

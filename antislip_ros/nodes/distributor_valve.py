@@ -9,7 +9,6 @@ for a step already answered, or not finite is rejected with a warning; one of an
 from __future__ import annotations
 
 import math
-import sys
 
 import numpy as np
 
@@ -17,7 +16,7 @@ from msg_defs import contract, convert
 
 from ..core.pneumatics import DistributorValve as Valve
 from . import cdr
-from .common import GraphNode, StepOutput, message_class, run_node
+from .common import GraphNode, StepOutput, exit_process, message_class, run_node
 from .diagnostics import OK, WARN, Diagnostics
 from .scenario_params import declare_scenario
 
@@ -81,7 +80,7 @@ class DistributorValve(GraphNode):
 
 
 def main(args=None) -> None:
-    sys.exit(run_node(DistributorValve, args))
+    exit_process(run_node(DistributorValve, args))
 
 
 if __name__ == "__main__":

@@ -13,7 +13,6 @@ reference of the KPIs is the core's run of the same stop without patches.
 """
 from __future__ import annotations
 
-import sys
 import time
 
 import numpy as np
@@ -35,6 +34,7 @@ from .common import (
     FINAL_ACK_TIMEOUT_S,
     GraphNode,
     descriptor,
+    exit_process,
     message_class,
     qos_events,
     run_node,
@@ -357,7 +357,7 @@ class Plant(GraphNode):
 
 
 def main(args=None) -> None:
-    sys.exit(run_node(Plant, args))
+    exit_process(run_node(Plant, args))
 
 
 if __name__ == "__main__":

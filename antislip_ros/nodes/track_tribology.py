@@ -8,14 +8,13 @@ joining later still gets them. The node stays up until /run/end.
 from __future__ import annotations
 
 import array
-import sys
 
 from std_msgs.msg import MultiArrayDimension
 
 from msg_defs import contract, convert
 
 from ..core.tribology import realise
-from .common import GraphNode, message_class, run_node
+from .common import GraphNode, exit_process, message_class, run_node
 from .diagnostics import OK, Diagnostics
 from .scenario_params import declare_scenario
 
@@ -57,7 +56,7 @@ class TrackTribology(GraphNode):
 
 
 def main(args=None) -> None:
-    sys.exit(run_node(TrackTribology, args))
+    exit_process(run_node(TrackTribology, args))
 
 
 if __name__ == "__main__":
