@@ -18,7 +18,7 @@
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>ament_index_python</exec_depend>
-  <exec_depend>ros2launch</exec_depend>  <!-- ros2 launch of launch/*.launch.yaml -->
+  <exec_depend>ros2launch</exec_depend>  <!-- ros2 launch of launch/antislip.launch.py -->
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-numba</exec_depend>  <!-- the core's compiled kernels -->
   <exec_depend>python3-yaml</exec_depend>

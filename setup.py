@@ -34,7 +34,7 @@ setup(
         (f"share/{PACKAGE}", ["package.xml"]),
         (f"share/{PACKAGE}/config", sorted(glob("config/*.yaml"))),
         (f"share/{PACKAGE}/foxglove", ["foxglove/antislip.json"]),
-        (f"share/{PACKAGE}/launch", sorted(glob("launch/*.launch.yaml"))),
+        (f"share/{PACKAGE}/launch", sorted(glob("launch/*.launch.py"))),
     ],
     # rclpy and the message packages come from the ROS 2 install or the ros-* wheels.
     install_requires=["setuptools", "numpy", "numba>=0.60", "pyyaml", "mcap"],

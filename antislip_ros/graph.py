@@ -280,8 +280,8 @@ def graph_nodes(*, mode: str = contract.TIMING_MODES[0], external=(),
 
     ``external``: axles whose controller is served from outside (left out; the plant still
     expects their commands). ``record_dir``: the recorder writes its bag there (None: no
-    recorder, and the plant does not wait for one). ``launch/antislip.launch.yaml`` starts the
-    same nodes (test/test_launch_file.py checks it).
+    recorder, and the plant does not wait for one). ``launch/antislip.launch.py`` starts the
+    nodes this lists.
     """
     ns = absolute_namespace(namespace)
     sim_time = {"use_sim_time": True}

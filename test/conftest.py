@@ -20,7 +20,7 @@ import pytest
 
 from ros_domain import REPO, NoFreeDomain, ros_environment
 
-__all__ = ["REPO", "ros_env"]
+__all__ = ["REPO", "colcon_prefix", "ros_env"]
 
 SLOW_MARKS = ("dds", "cluster", "colcon", "slow")
 """The markers that keep a test out of ``pytest --fast``."""
@@ -70,6 +70,18 @@ def ros_env() -> dict:
             yield env
     except NoFreeDomain as exc:
         pytest.fail(str(exc), pytrace=False)
+
+
+@pytest.fixture(scope="session")
+def colcon_prefix(tmp_path_factory):
+    """Install prefix of the package after ``colcon build`` in a fresh workspace, built once
+    for every test that needs it, across pytest-xdist workers (ros2_tools.colcon_build_once)."""
+    pytest.importorskip("colcon_core", reason="colcon is not installed")
+    pytest.importorskip("colcon_ros", reason="colcon-ros (ament_python builds) is not installed")
+    from ros2_tools import colcon_build_once
+
+    base = tmp_path_factory.getbasetemp()
+    return colcon_build_once(base.parent if os.environ.get("PYTEST_XDIST_WORKER") else base)
 
 
 STALE_AGE_S = 60.0

@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import os
 import re
-import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -44,9 +43,6 @@ EXECUTABLES = (
     "can_bridge",
 )
 PYTHON_PACKAGES = (PACKAGE, "msg_defs")
-SOURCES = ("package.xml", "setup.py", "setup.cfg", "resource", "config",
-           "foxglove", "launch") + PYTHON_PACKAGES
-COLCON = "import sys; from colcon_core.command import main; sys.exit(main())"
 
 
 def _source_version() -> str:
@@ -54,29 +50,10 @@ def _source_version() -> str:
     return re.search(r'^__version__ = "([^"]+)"', text, re.MULTILINE).group(1)
 
 
-@pytest.fixture(scope="module")
-def prefix(tmp_path_factory) -> Path:
-    """Install prefix of the package after ``colcon build`` in a fresh workspace."""
-    ws = tmp_path_factory.mktemp("colcon_ws")
-    src = ws / "src" / PACKAGE
-    src.mkdir(parents=True)
-    ignore = shutil.ignore_patterns("__pycache__", "*.egg-info", "*.pyc")
-    for name in SOURCES:
-        path = REPO / name
-        if path.is_dir():
-            shutil.copytree(path, src / name, ignore=ignore)
-        elif path.is_file():
-            shutil.copy2(path, src / name)
-    env = {k: v for k, v in os.environ.items()
-           if k not in ("AMENT_PREFIX_PATH", "COLCON_PREFIX_PATH", "CMAKE_PREFIX_PATH")}
-    env["COLCON_HOME"] = str(ws / "colcon_home")
-    cmd = [sys.executable, "-c", COLCON, "--log-base", str(ws / "log"), "build",
-           "--base-paths", str(ws / "src"), "--build-base", str(ws / "build"),
-           "--install-base", str(ws / "install")]
-    done = subprocess.run(cmd, cwd=ws, env=env, capture_output=True, text=True,
-                          timeout=timeouts.BUILD)
-    assert done.returncode == 0, f"colcon build failed:\n{done.stdout}\n{done.stderr}"
-    return ws / "install" / PACKAGE
+@pytest.fixture()
+def prefix(colcon_prefix) -> Path:
+    """Install prefix of the package after the suite's ``colcon build`` (conftest.py)."""
+    return colcon_prefix
 
 
 @pytest.fixture()
@@ -133,13 +110,13 @@ def test_foxglove_layout_is_installed_as_generated(ament_env):
 
 
 def test_launch_file_is_installed_where_ros2_launch_finds_it(ament_env):
-    """``ros2 launch antislip_ros antislip.launch.yaml`` looks in share/antislip_ros/ and its
+    """``ros2 launch antislip_ros antislip.launch.py`` looks in share/antislip_ros/ and its
     subdirectories (launch/ by convention) for the file name."""
     share = Path(get_package_share_directory(PACKAGE))
-    installed = share / "launch" / "antislip.launch.yaml"
+    installed = share / "launch" / "antislip.launch.py"
     assert installed.is_file()
-    assert installed.read_text() == (REPO / "launch" / "antislip.launch.yaml").read_text()
-    expected = sorted(p.name for p in (REPO / "launch").glob("*.launch.yaml"))
+    assert installed.read_text() == (REPO / "launch" / "antislip.launch.py").read_text()
+    expected = sorted(p.name for p in (REPO / "launch").glob("*.launch.py"))
     assert sorted(p.name for p in (share / "launch").iterdir()) == expected
 
 
