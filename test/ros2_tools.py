@@ -1,19 +1,18 @@
 """The upstream ``ros2`` command line (``ros2 launch``, ``run``, ``param``, ``topic``, ``node``)
 against the package built with colcon, for tests:
 
-    from ros2_tools import ros2, ros2_env, ros2_test
+    from ros2_tools import DIRECT, ros2, ros2_env, ros2_test
 
     @ros2_test
     def test_x(ros_env, colcon_prefix):
-        done = ros2("node", "list", "--no-daemon", env=ros2_env(ros_env, colcon_prefix))
+        done = ros2("node", "list", *DIRECT, env=ros2_env(ros_env, colcon_prefix))
 
 The tools come from a ROS 2 installation or, in the venv, from the upstream wheels the Makefile
 installs (``ROS_TOOL_WHEELS``); without them :data:`needs_ros2` skips, with the reason. They
 find packages through ``AMENT_PREFIX_PATH``, which :func:`ros2_env` sets as ``source
 install/setup.bash`` would, plus the venv, where the ``ros-*`` wheels keep their ament index.
 ``colcon_prefix`` (a session fixture of conftest.py) is the one colcon build of the suite,
-:func:`colcon_build`. Pass ``--no-daemon`` to the verbs that have it: a ROS 2 daemon would
-outlive the test's domain.
+:func:`colcon_build`. Pass :data:`DIRECT` to the verbs that look at the graph.
 """
 from __future__ import annotations
 
@@ -44,6 +43,10 @@ MISSING = [m for m in TOOLS if importlib.util.find_spec(m) is None] + ([] if ROS
 needs_ros2 = pytest.mark.skipif(
     bool(MISSING), reason=f"the upstream ROS 2 tools are not installed ({', '.join(MISSING)}): "
     "make ROS_TOOL_WHEELS=DIR (see ../shared/wheels/README.md) or a ROS 2 installation")
+DIRECT = ("--no-daemon", "--spin-time", "5")
+"""Options of the verbs that look at the graph (``ros2 node``, ``param``, ``topic list``): no
+ROS 2 daemon, which would outlive the test's domain, and 5 s of discovery of their own (the
+default 0.5 s may find nothing on a loaded machine)."""
 ROS2_MARKS = (needs_ros2, pytest.mark.colcon, pytest.mark.dds)
 """The marks of a test that runs the ``ros2`` tools: ``pytestmark = list(ROS2_MARKS)``, or
 :func:`ros2_test` on each."""
