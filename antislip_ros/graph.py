@@ -466,10 +466,13 @@ def degraded_reasons(report: dict) -> list[str]:
     return out
 
 
-def check_params_file(path: str) -> None:
+def check_params_file(path: str, strategy: str) -> None:
     """A ParameterError, in one line, unless ``path`` is a readable ROS parameter file (YAML, a
-    mapping of node names to ``ros__parameters``), so that no node starts to fail on it."""
+    mapping of node names to ``ros__parameters``) that keeps the run's ``strategy`` and gives
+    only its ``control.q``, so that no node starts to fail on it."""
     import yaml
+
+    from .nodes.scenario_params import check_q_names
 
     try:
         doc = yaml.safe_load(Path(path).read_bytes().decode("utf-8"))
@@ -480,14 +483,36 @@ def check_params_file(path: str) -> None:
     except yaml.YAMLError as exc:
         raise ParameterError(f"--params-file {path}: not YAML: "
                              f"{' '.join(str(exc).split())}") from None
+    names: dict = {}
+
+    def flat(tree, prefix: str = "") -> None:
+        for k, v in tree.items():
+            if isinstance(v, dict):
+                flat(v, f"{prefix}{k}.")
+            else:
+                names[f"{prefix}{k}"] = v
 
     def params(node) -> bool:
-        return isinstance(node, dict) and bool(node) and all(
-            isinstance(v, dict) if k == "ros__parameters" else params(v)
-            for k, v in node.items())
+        if not isinstance(node, dict) or not node:
+            return False
+        for k, v in node.items():
+            if k == "ros__parameters" and isinstance(v, dict):
+                flat(v)
+            elif k == "ros__parameters" or not params(v):
+                return False
+        return True
     if not params(doc):
         raise ParameterError(f"--params-file {path}: not a ROS parameter file (node name: "
                              "ros__parameters: {name: value})")
+    given = names.get("control.strategy", strategy)
+    if given != strategy:
+        raise ParameterError(f"--params-file {path}: control.strategy {given} would override "
+                             f"the run's {strategy} but not its q; leave it out of the file, "
+                             f"or give --strategy {given}")
+    try:
+        check_q_names(names, strategy)
+    except ParameterError as exc:
+        raise ParameterError(f"--params-file {path}: {exc}") from None
 
 
 def run_graph(args) -> int:
@@ -508,7 +533,7 @@ def _run_graph(args, created: list[Path]) -> int:
     scenario = scenario_from_args(args, args.strategy)
     check_bag_name(args.bag_name)
     for path in args.params_file:
-        check_params_file(path)
+        check_params_file(path, scenario.strategy)
     rt_priority = (args.rt_priority if args.rt_priority is not None
                    else contract.RT_PRIORITY_DEFAULT if args.mode == "realtime" else 0)
     if not 0 <= rt_priority <= 99:

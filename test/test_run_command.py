@@ -85,7 +85,8 @@ def test_nodes_discover_on_localhost_unless_the_range_is_set():
         {"ROS_AUTOMATIC_DISCOVERY_RANGE": "SUBNET", "ROS_DOMAIN_ID": "7"}
 
 
-@pytest.mark.parametrize("kind", ["missing", "binary", "not yaml", "not ros parameters"])
+@pytest.mark.parametrize("kind", ["missing", "binary", "not yaml", "not ros parameters",
+                                  "another strategy", "another strategy's q"])
 def test_a_bad_params_file_is_refused_before_any_node_starts(ros_env, tmp_path, kind):
     path = tmp_path / "params.yaml"
     if kind == "binary":
@@ -94,6 +95,10 @@ def test_a_bad_params_file_is_refused_before_any_node_starts(ros_env, tmp_path, 
         path.write_text("/**: {ros__parameters: [1, 2\n")
     elif kind == "not ros parameters":
         path.write_text("run:\n  v0: 12.0\n")
+    elif kind == "another strategy":  # it would run quadratic with root's q
+        path.write_text("/**:\n  ros__parameters:\n    control:\n      strategy: quadratic\n")
+    elif kind == "another strategy's q":  # root has no T_nu
+        path.write_text("/**:\n  ros__parameters:\n    control.q.T_nu: 0.1\n")
     out = tmp_path / "runs"
     done = _antislip("run", "--params-file", str(path), "--output", str(out), env=ros_env,
                      timeout=timeouts.COMMAND)
@@ -101,6 +106,8 @@ def test_a_bad_params_file_is_refused_before_any_node_starts(ros_env, tmp_path, 
     (line,) = done.stderr.splitlines()
     assert line.startswith("antislip: error: --params-file ") and str(path) in line, line
     assert not out.exists()
+    if kind.startswith("another"):
+        assert ("quadratic" if kind == "another strategy" else "control.q.T_nu") in line
 
 
 def test_a_refused_run_leaves_no_empty_bag_directory(ros_env, tmp_path):

@@ -67,13 +67,11 @@ def _plain(value):
     return value if isinstance(value, (str, int, float, bool)) else list(value)
 
 
-def _refuse_foreign_q(node, strategy: str) -> None:
-    """A ParameterError if a parameter file or ``-p`` gives ``control.q`` keys that
+def check_q_names(names, strategy: str) -> None:
+    """A ParameterError if the flat parameter ``names`` hold ``control.q`` keys that
     ``strategy`` does not have (another strategy's q, which would otherwise be half applied)."""
     own = control.q_specs(strategy)
-    # rclpy keeps the overrides of parameter files and -p in _parameter_overrides (no public
-    # accessor); a key the node never declares is otherwise dropped without a word
-    foreign = sorted(k for k in node._parameter_overrides
+    foreign = sorted(k for k in names
                      if k.startswith("control.q.") and k.split(".", 2)[2] not in own)
     if foreign:
         raise ParameterError(
@@ -94,7 +92,9 @@ def declare_scenario(node, prefixes: tuple[str, ...] | None = None) -> Scenario:
         "control.strategy", base.strategy, descriptor_for("control.strategy", None, "")).value
     if strategy != base.strategy:
         base = base.replace(control={"strategy": strategy, "q": {}})
-    _refuse_foreign_q(node, strategy)
+    # rclpy keeps the overrides of parameter files and -p in _parameter_overrides (no public
+    # accessor); a key the node never declares would otherwise be dropped without a word
+    check_q_names(node._parameter_overrides, strategy)
     flat = base.flat()
     names = [k for k in flat if k != "control.strategy"
              and (prefixes is None or k.startswith(prefixes))]
