@@ -135,12 +135,15 @@ def qos_remedy(policy: str, qos: QoS, side: str) -> str:
     return f"the {other} must keep the default {policy.lower()} (this graph sets none)"
 
 
-def qos_incompatible(topic: str, policy: str, qos: QoS, side: str) -> str:
-    """One line for a peer of a ``side`` endpoint of ``topic`` (full name) with ``qos`` that is
-    incompatible in ``policy``: the topic, the policy and what the peer must set."""
+def qos_incompatible(topic: str, policy: str, qos: QoS, side: str) -> tuple[str, str]:
+    """For a peer of a ``side`` endpoint of ``topic`` (full name) with ``qos`` that is
+    incompatible in ``policy``: the cause in short (topic, policy, what the peer must set) and
+    the log line."""
     other = "publisher" if side == "subscription" else "subscription"
-    return (f"{topic}: a {other} with incompatible QoS ({policy}) is not matched, no message "
-            f"passes between them: {qos_remedy(policy, qos, side)} (this {side}: {qos.text()})")
+    remedy = qos_remedy(policy, qos, side)
+    return (f"{topic}: incompatible QoS ({policy}), {remedy}",
+            f"{topic}: a {other} with incompatible QoS ({policy}) is not matched, no message "
+            f"passes between them: {remedy} (this {side}: {qos.text()})")
 
 
 STEP_QOS = QoS("reliable", "volatile", "keep_last", 1000)

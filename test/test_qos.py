@@ -64,10 +64,19 @@ def test_outside_controller_of_either_durability_gives_the_cores_stop(ros_env, t
 def test_an_incompatible_command_publisher_is_named_with_its_policy(ros_env, tmp_path):
     """A best-effort command publisher never matches the plant's reliable subscription: the plant
     and the recorder each name the topic, the policy and what to set, in one line, and axle 2
-    starts fail-safe for that cause; the others are controlled."""
+    starts fail-safe for that cause; the others are controlled. A transient_local subscription
+    of the volatile /brake_demand is named by the plant's publisher."""
+    import rclpy
+    from rclpy.qos import DurabilityPolicy, QoSProfile
+    from sensor_msgs.msg import FluidPressure
+
     scenario = load_scenario(short_scenario(tmp_path))
     outside = _outside(ros_env, "best_effort", "volatile", "10")
     log_path = tmp_path / "graph.log"
+    rclpy.init()
+    listener = rclpy.create_node("late_listener")
+    listener.create_subscription(FluidPressure, contract.BRAKE_DEMAND.name, lambda _: None,
+                                 QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL))
     try:
         with open(log_path, "w") as log:
             run = graph.start_graph(scenario, tmp_path, output=log, external=(2,),
@@ -76,8 +85,14 @@ def test_an_incompatible_command_publisher_is_named_with_its_policy(ros_env, tmp
             report = wait_graph_within(run, timeouts.RUN, log_path)
     finally:
         outside.kill()
+        listener.destroy_node()
+        rclpy.shutdown()
     text = log_path.read_text()
     assert report is not None, text[-3000:]
+    demand = (f"[plant]: {contract.BRAKE_DEMAND.name}: a subscription with incompatible QoS "
+              "(DURABILITY) is not matched, no message passes between them: the subscription "
+              "must request volatile")
+    assert demand in text, text[-3000:]
     line = (f"{TOPIC}: a publisher with incompatible QoS (RELIABILITY) is not matched, no "
             "message passes between them: the publisher must offer reliable")
     named = [s for s in text.splitlines() if line in s]
@@ -85,7 +100,42 @@ def test_an_incompatible_command_publisher_is_named_with_its_policy(ros_env, tmp
         text[-3000:]
     events = report["failsafe_events"]
     assert [(e["axle"], e["event"], e["t_s"]) for e in events] == [(2, "failsafe", 0.0)]
-    assert events[0]["reason"].startswith("controller not found before step 0") \
-        and line in events[0]["reason"]
-    assert line in graph.degraded_reasons(report)[0]
+    cause = f"{TOPIC}: incompatible QoS (RELIABILITY), the publisher must offer reliable"
+    assert events[0]["reason"] == f"controller not found before step 0 ({cause})"
+    assert cause in graph.degraded_reasons(report)[0]
     assert report["reason"] == "standstill" and not any(report["rejected"].values())
+
+
+def test_what_the_other_side_must_set():
+    reader, writer = contract.COMMAND_READER_QOS, contract.STEP_QOS
+    assert contract.qos_remedy("RELIABILITY", reader, "subscription") == \
+        "the publisher must offer reliable"
+    assert contract.qos_remedy("DURABILITY", contract.STATE_READER_QOS, "subscription") == \
+        "the publisher must offer transient_local"
+    assert contract.qos_remedy("DURABILITY", writer, "publisher") == \
+        "the subscription must request volatile"
+    assert contract.qos_remedy("DEADLINE", writer, "publisher") == \
+        "the subscription must keep the default deadline (this graph sets none)"
+    cause, line = contract.qos_incompatible("/t", "DURABILITY", writer, "publisher")
+    assert cause == "/t: incompatible QoS (DURABILITY), the subscription must request volatile"
+    assert line.startswith("/t: a subscription with incompatible QoS (DURABILITY)")
+    assert "\n" not in line and writer.text() in line
+
+
+def test_every_reader_of_an_outside_publishers_topic_matches_either_durability():
+    """The command topics, which outside controllers publish, are read volatile; transient_local
+    readers only on topics whose publisher is always one of the graph's nodes."""
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+
+    from antislip_ros.nodes.common import can_match
+
+    volatile = QoSProfile(depth=200, durability=DurabilityPolicy.VOLATILE)
+    kept = QoSProfile(depth=1000, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    best_effort = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)
+    command = contract.COMMAND.reader_qos.profile()
+    assert can_match(volatile, command) and can_match(kept, command)
+    assert not can_match(best_effort, command)
+    ours = {contract.PLANT, contract.TRACK, contract.DISTRIBUTOR, contract.RECORDER}
+    for topic in contract.TOPICS:
+        if topic.reader_qos.durability == "transient_local":
+            assert topic.publisher in ours, topic.name

@@ -18,7 +18,12 @@ from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValu
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
-from rclpy.qos import QoSProfile, qos_policy_name_from_kind
+from rclpy.qos import (
+    DurabilityPolicy,
+    QoSProfile,
+    ReliabilityPolicy,
+    qos_policy_name_from_kind,
+)
 
 from msg_defs import contract
 from msg_defs.convert import message_class  # the nodes import it from here
@@ -45,16 +50,32 @@ def as_qos(profile: QoSProfile) -> contract.QoS:
                         "keep_last", profile.depth)
 
 
+def can_match(offered: QoSProfile, requested: QoSProfile) -> bool:
+    """Whether a publisher offering ``offered`` and a subscription requesting ``requested`` match
+    in reliability and durability, the policies the graph sets: a best-effort publisher serves no
+    reliable subscription, a volatile one no transient_local subscription."""
+    return not ((offered.reliability == ReliabilityPolicy.BEST_EFFORT
+                 and requested.reliability == ReliabilityPolicy.RELIABLE)
+                or (offered.durability == DurabilityPolicy.VOLATILE
+                    and requested.durability == DurabilityPolicy.TRANSIENT_LOCAL))
+
+
+def matchable_subscriptions(node: Node, pub) -> int:
+    """The subscriptions of ``pub``'s topic that ``node``'s graph shows and that can match it."""
+    return sum(can_match(pub.qos_profile, e.qos_profile)
+               for e in node.get_subscriptions_info_by_topic(pub.topic_name))
+
+
 def qos_events(node: Node, name: str, qos: contract.QoS, side: str, found: dict):
     """Event callbacks for a ``side`` ('subscription' or 'publisher') endpoint of the topic
     ``name`` (full) with ``qos``: a peer with incompatible QoS is logged in one line (topic,
-    policy, what the peer must set, :func:`contract.qos_incompatible`) and the text is kept in
+    policy, what the peer must set, :func:`contract.qos_incompatible`) and the cause is kept in
     ``found[name]``. They replace rclpy's default message, which does not say what to set."""
     def on_incompatible(event) -> None:
-        text = contract.qos_incompatible(name, qos_policy_name_from_kind(event.last_policy_kind),
-                                         qos, side)
-        found[name] = text
-        node.get_logger().warning(text)
+        cause, line = contract.qos_incompatible(
+            name, qos_policy_name_from_kind(event.last_policy_kind), qos, side)
+        found[name] = cause
+        node.get_logger().warning(line)
     if side == "subscription":
         return SubscriptionEventCallbacks(incompatible_qos=on_incompatible)
     return PublisherEventCallbacks(incompatible_qos=on_incompatible)
@@ -103,7 +124,8 @@ class GraphNode(Node):
                  below_plant: bool = False, **kwargs):
         super().__init__(name, **kwargs)
         self.incompatible: dict[str, str] = {}
-        """Full topic name -> the last incompatible-QoS peer of this node's endpoint on it."""
+        """Full topic name -> why the last incompatible peer of this node's endpoint on it cannot
+        match (:func:`qos_events`)."""
         self.executor_kind = self.declare_parameter("executor", "events", descriptor(
             "rclpy executor: 'events' (rclpy.experimental.EventsExecutor) or 'single' "
             "(SingleThreadedExecutor)", kind=ParameterType.PARAMETER_STRING,
@@ -247,12 +269,12 @@ class StepOutput:
         """Wall time until which :meth:`GraphNode.when_confirmed` waits, while it does."""
 
     def confirmed(self) -> bool:
-        """Whether the publisher has matched every subscription the graph shows on the topic, and
-        at least one (from its own side: ``get_subscription_count`` counts matched readers); once
-        true, it stays true."""
+        """Whether the publisher has matched every subscription the graph shows on the topic that
+        can match it (:func:`can_match`), and at least one (from its own side:
+        ``get_subscription_count`` counts matched readers); once true, it stays true."""
         if not self._confirmed:
             self._confirmed = self.pub.get_subscription_count() >= max(
-                1, self.node.count_subscribers(self.name))
+                1, matchable_subscriptions(self.node, self.pub))
         return self._confirmed
 
     def confirm(self) -> None:

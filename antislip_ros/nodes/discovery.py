@@ -13,6 +13,8 @@ from dataclasses import dataclass, field
 
 from msg_defs import contract
 
+from .common import matchable_subscriptions
+
 
 class Phase(enum.Enum):
     DISCOVERING = "discovering"
@@ -101,12 +103,14 @@ class Discovery:
                 out.matches.append(f"a match with every publisher of {name}")
 
     def _outputs(self, out: Missing) -> None:
-        """Every step publisher matched with each subscriber seen, the recorder's among them:
-        a node named ``mcap_recorder`` in the plant's namespace."""
+        """Every step publisher matched with each subscriber seen that can match it (an
+        incompatible one is logged, not waited for), the recorder's among them: a node named
+        ``mcap_recorder`` in the plant's namespace."""
         for step_out in self.topics.outputs:
             # a volatile sample reaches only the subscribers its publisher has matched
             subscribers = self.node.get_subscriptions_info_by_topic(step_out.name)
-            if step_out.pub.get_subscription_count() < len(subscribers):
+            if step_out.pub.get_subscription_count() < matchable_subscriptions(self.node,
+                                                                               step_out.pub):
                 out.matches.append(f"a match with every subscriber of {step_out.name}")
             recorders = sum(e.node_name == contract.RECORDER and self.node.is_peer(e)
                             for e in subscribers)

@@ -56,6 +56,7 @@ from std_msgs.msg import String
 
 from antislip_ros.nodes.common import (
     as_qos,
+    can_match,
     descriptor,
     exit_after_teardown_timeout,
     qos_events,
@@ -174,9 +175,15 @@ class McapRecorder(Node):
 
     def unmatched(self) -> list[str]:
         """Awaited topics whose subscription has matched fewer publishers than this node has
-        discovered on the topic, or none."""
-        return [sub.topic_name for sub in self._awaited
-                if sub.get_publisher_count() < max(1, self.count_publishers(sub.topic_name))]
+        discovered on the topic (of those that can match it: an incompatible one is logged, not
+        waited for), or none has been discovered."""
+        out = []
+        for sub in self._awaited:
+            infos = self.get_publishers_info_by_topic(sub.topic_name)
+            needed = sum(can_match(e.qos_profile, sub.qos_profile) for e in infos) if infos else 1
+            if sub.get_publisher_count() < needed:
+                out.append(sub.topic_name)
+        return out
 
     def _check_matched(self) -> None:
         missing = self.unmatched()
