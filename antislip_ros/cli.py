@@ -129,7 +129,8 @@ def _progress(label):
 
 
 def build_parser(load: str | None = None) -> argparse.ArgumentParser:
-    """The command line; the sub-command ``load`` (run, report, replay) gets its full arguments.
+    """The command line; the sub-command ``load`` (run, report, replay) gets its full arguments,
+    every sub-command with ``load="*"`` (the manual's command-line reference).
 
     Those sub-commands import rclpy or matplotlib, so their modules are imported only when used.
     """
@@ -141,7 +142,7 @@ def build_parser(load: str | None = None) -> argparse.ArgumentParser:
     simulate.set_defaults(func=run_simulate)
     for name, (module, add, run, text) in COMMANDS.items():
         p = sub.add_parser(name, help=text)
-        if name == load:
+        if load in (name, "*"):
             mod = importlib.import_module(module)
             getattr(mod, add)(p)
             p.set_defaults(func=getattr(mod, run))
