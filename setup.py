@@ -44,6 +44,8 @@ setup(
         # antislip campaign and optimise: Dask cluster, Parquet dataset, progress, CMA-ES,
         # the statistics of the paired comparisons
         "campaign": ["dask[distributed]", "pyarrow", "pandas", "polars", "tqdm", "cma", "scipy"],
+        # make docs: the Sphinx manual in doc/ (MyST Markdown, the argparse reference, the theme)
+        "docs": ["sphinx>=7", "myst-parser>=2", "sphinx-argparse>=0.4", "furo"],
     },
     zip_safe=False,
     entry_points={

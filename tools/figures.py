@@ -1,0 +1,348 @@
+"""The figures the manual quotes, regenerated from the code: ``make figures``.
+
+    python tools/figures.py [NAME ...] [--cheap] [--campaign DIR] [--optimise DIR] [--out DIR]
+
+Each figure runs the commands or the core functions behind one table or set of numbers and writes
+its files into ``doc/figures/`` (``--out``): text and Markdown tables the pages include, and its
+numbers into ``values.json``, which the pages quote as ``{{ name }}`` (MyST substitutions). Without
+NAME every figure is made; ``--cheap`` makes only the quick ones, which ``test/test_docs.py``
+re-runs and compares with the committed files. ``campaign`` runs ``antislip campaign`` (about ten
+minutes on two cores) and ``optimise`` ``antislip optimise`` (about as long) unless
+``--campaign DIR`` or ``--optimise DIR`` names a finished directory of the same command.
+"""
+from __future__ import annotations
+
+import argparse
+import contextlib
+import io
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from antislip_ros import cli  # noqa: E402
+from antislip_ros.core import control  # noqa: E402
+from antislip_ros.core.scenario import load_scenario  # noqa: E402
+from antislip_ros.core.simulate import simulate  # noqa: E402
+
+OUT = ROOT / "doc" / "figures"
+CAMPAIGN = ("random_contamination", "oil_spot")
+CAMPAIGN_SEEDS = 200
+OPTIMISE = ("root", "random_contamination", "--generations", "10", "--train-seeds", "20",
+            "--test-seeds", "1001:1041")
+LOCK_M = 0.01
+"""A run locks a wheel when an axle slides locked more than this [m] (the campaign's P(lock))."""
+
+
+def _cli(*argv: str) -> str:
+    """The standard output of ``antislip ARGV`` run in this process."""
+    out = io.StringIO()
+    with contextlib.redirect_stdout(out):
+        code = cli.main(list(argv))
+    if code:
+        raise RuntimeError(f"antislip {' '.join(argv)} exited {code}")
+    return out.getvalue()
+
+
+def _stop(scenario, strategy, seeds=None, **kw):
+    """The KPI rows of ``strategy`` on ``scenario``."""
+    return simulate(cli.with_strategy(scenario, strategy), seeds, **kw).kpis
+
+
+def _r(x, digits=2):
+    return float(round(float(x), digits))
+
+
+def fig_simulate():
+    """``antislip simulate --strategy all`` on the default scenario, and its numbers."""
+    text = _cli("simulate", "--strategy", "all")
+    rows = {r["strategy"]: r for r in map(json.loads, _cli("simulate", "--strategy", "all",
+                                                           "--json").splitlines())}
+    none, root = rows["none"], rows["root"]
+    locked = [a for a in none["axles"] if a["locked_distance_m"] > LOCK_M]
+    feedback_locks = max(r["max_locked_distance_m"] for name, r in rows.items() if name != "none")
+    values = {
+        "sim_none_stop": _r(none["stopping_distance_m"]),
+        "sim_root_stop": _r(root["stopping_distance_m"]),
+        "sim_clean_stop": _r(none["clean_rail_stopping_distance_m"]),
+        "sim_root_minus_none": _r(root["stopping_distance_m"] - none["stopping_distance_m"]),
+        "sim_none_locked_axles": len(locked),
+        "sim_none_slid_locked": _r(none["max_locked_distance_m"], 1),
+        "sim_device_worst_locked": _r(feedback_locks),
+    }
+    return {"simulate_all.txt": text}, values
+
+
+def fig_valves():
+    """Root against no device with faster valves and a lighter wheelset (the cost's causes)."""
+    base = load_scenario()
+    fast = {"cylinder": {"vent_rate": 100e5, "refill_rate": 50e5}}
+    light = {**fast, "vehicle": {"J_wheelset": base.vehicle["J_wheelset"] / 4}}
+    cases = (("default (vent {vent:g} bar/s, refill {refill:g} bar/s, J = {J:g} kg m^2)", {}),
+             ("near-instant valves (vent 100 bar/s, refill 50 bar/s)", fast),
+             ("near-instant valves, J / 4", light))
+    rows = ["| valves and wheelset | none [m] | root [m] | root - none [m] |", "|---|---|---|---|"]
+    values = {}
+    for i, (label, change) in enumerate(cases):
+        s = base.replace(**change) if change else base
+        none = _stop(s, "none", clean_rail=False)[0]["stopping_distance_m"]
+        root = _stop(s, "root", clean_rail=False)[0]["stopping_distance_m"]
+        label = label.format(vent=base.cylinder["vent_rate"] / 1e5,
+                             refill=base.cylinder["refill_rate"] / 1e5,
+                             J=base.vehicle["J_wheelset"])
+        rows.append(f"| {label} | {none:.2f} | {root:.2f} | {root - none:+.2f} |")
+        values[f"valves_{i}_diff"] = _r(root - none)
+    return {"valves.md": "\n".join(rows) + "\n"}, values
+
+
+def fig_thresholds():
+    """``antislip thresholds``: the creep-curve derivation of the default thresholds."""
+    from antislip_ros.analysis.thresholds import derivation
+
+    d = derivation()
+    dry, oil = (np.asarray(d["peaks"][r]["nu_peak"]) for r in ("dry", "oil"))
+    values = {"dry_peak_low_speed": _r(dry[0], 3), "dry_peak_high_speed": _r(dry[-1], 3),
+              "oil_peak_low_speed": _r(oil[0], 3), "oil_peak_high_speed": _r(oil[-1], 3),
+              "nu_act": d["in_use"]["nu_act"], "nu_shallow": d["in_use"]["nu_shallow"],
+              "nu_margin": d["margin"]}
+    return {"thresholds.txt": _cli("thresholds")}, values
+
+
+def fig_recovery():
+    """Adhesion recovery: a stop without the device from 12 m/s over 60 m of oil, on and off."""
+    oil = {"name": "oil", "start_m": 30.0, "length_m": 60.0}
+    points = np.linspace(oil["start_m"] + 10.0, oil["start_m"] + oil["length_m"] - 10.0, 25)
+    values = {}
+    for enabled in (1, 0):
+        s = load_scenario().replace(run={"v0": 12.0}, patches=[oil],
+                                    recovery={"enabled": enabled})
+        result = simulate(cli.with_strategy(s, "none"), record=True, clean_rail=False)
+        x, peak = result.trace["axle_x"][0], result.trace["mu_peak"][0]
+        seen = [float(np.interp(points, x[:, a], peak[:, a]).mean()) for a in range(4)]
+        tag = "on" if enabled else "off"
+        values[f"recovery_{tag}_stop"] = _r(result.kpis[0]["stopping_distance_m"], 1)
+        values.update({f"recovery_{tag}_peak_{a + 1}": _r(m, 3) for a, m in enumerate(seen)})
+    return {}, values
+
+
+def fig_scenarios():
+    """The shipped scenarios' stops quoted in the guide and the model pages."""
+    values = {}
+    oily = load_scenario("oily_section")
+    rows = {s: _stop(oily, s)[0] for s in control.STRATEGIES}
+    none, root = rows["none"], rows["root"]
+    near = [s for s in control.STRATEGIES if s not in ("none", "two_tact", "three_tact")]
+    values.update({
+        "oily_none_stop": _r(none["stopping_distance_m"], 1),
+        "oily_clean_stop": _r(none["clean_rail_stopping_distance_m"], 1),
+        "oily_none_ext_pct": _r(none["stopping_distance_extension_pct"], 0),
+        "oily_none_locked_min": _r(min(a["locked_distance_m"] for a in none["axles"]), 0),
+        "oily_none_locked_max": _r(max(a["locked_distance_m"] for a in none["axles"]), 0),
+        "oily_root_stop": _r(root["stopping_distance_m"], 1),
+        "oily_root_ext_pct": _r(root["stopping_distance_extension_pct"], 1),
+        "oily_root_air": _r(root["air_consumption_l"], 0),
+        "oily_root_locked": _r(root["max_locked_distance_m"]),
+        "oily_spread_m": _r(max(abs(rows[s]["stopping_distance_m"] - root["stopping_distance_m"])
+                                for s in near), 1),
+        **{f"oily_util_{s}": _r(rows[s]["low_adhesion_utilisation"]) for s in rows},
+        "oily_util_device_min": _r(min(rows[s]["low_adhesion_utilisation"] for s in near)),
+        "oily_util_device_max": _r(max(rows[s]["low_adhesion_utilisation"] for s in near)),
+        "oily_whole_min": _r(min(r["whole_stop_adhesion_utilisation"] for r in rows.values())),
+        "oily_whole_max": _r(max(r["whole_stop_adhesion_utilisation"] for r in rows.values())),
+    })
+    uniform = load_scenario("uniform_oil")
+    u_none = _stop(uniform, "none", clean_rail=False)[0]
+    u_root = _stop(uniform, "root", clean_rail=False)[0]
+    long_timer = uniform.replace(control={"safety_timer_s": 120.0})
+    estimated = uniform.replace(control={"measurement": "estimated"})
+    values.update({
+        "uniform_none_stop": _r(u_none["stopping_distance_m"], 1),
+        "uniform_root_stop": _r(u_root["stopping_distance_m"], 1),
+        "uniform_root_timer120_stop": _r(
+            _stop(long_timer, "root", clean_rail=False)[0]["stopping_distance_m"], 1),
+        "uniform_root_estimated_stop": _r(
+            _stop(estimated, "root", clean_rail=False)[0]["stopping_distance_m"], 1),
+    })
+    random = load_scenario("random_contamination")
+    seeds = list(range(1, 201))
+    for strategy in ("none", "root"):
+        rows = _stop(random, strategy, seeds)
+        d = np.array([r["stopping_distance_m"] for r in rows])
+        ext = np.array([r["stopping_distance_extension_m"] for r in rows])
+        values[f"rc200_{strategy}_unaffected_pct"] = _r(100 * np.mean(ext < 0.1), 0)
+        p5, p50, p95 = np.percentile(d, [5, 50, 95])
+        values.update({f"rc200_{strategy}_p5": _r(p5, 1), f"rc200_{strategy}_p50": _r(p50, 1),
+                       f"rc200_{strategy}_p95": _r(p95, 1),
+                       f"rc200_{strategy}_mean": _r(d.mean(), 1),
+                       f"rc200_{strategy}_max": _r(d.max(), 1),
+                       f"rc200_{strategy}_spread_pct": _r(100 * (p95 - p5) / d.mean(), 1)})
+    return {}, values
+
+
+def fig_step_size():
+    """Stopping distance of every strategy at 2, 4, 8 and 16 substeps per control period."""
+    scenarios = {"oil_spot": load_scenario(), "oily_section": load_scenario("oily_section"),
+                 "uniform_oil": load_scenario("uniform_oil")}
+    steps = (2, 4, 8, 16)
+    head = " | ".join(f"{name} {' / '.join(map(str, steps))} [m]" for name in scenarios)
+    rows = [f"| strategy | {head} | largest 4 vs 8 or 16 |", "|---" * (len(scenarios) + 2) + "|"]
+    worst = 0.0
+    for strategy in control.STRATEGIES:
+        cells, off = [], 0.0
+        for s in scenarios.values():
+            d = {n: _stop(s.replace(run={"substeps": n}), strategy,
+                          clean_rail=False)[0]["stopping_distance_m"] for n in steps}
+            cells.append(" / ".join(f"{d[n]:.2f}" for n in steps))
+            off = max(off, *(abs(d[4] - d[n]) / d[n] for n in (8, 16)))
+        worst = max(worst, off)
+        rows.append(f"| {strategy} | {' | '.join(cells)} | {100 * off:.2f} % |")
+    return {"step_size.md": "\n".join(rows) + "\n"}, {"substeps_worst_pct": _r(100 * worst)}
+
+
+def _campaign_dir(given: Path | None) -> Path:
+    if given is not None:
+        return given
+    out = ROOT / "build" / "figures-campaign"
+    command = [sys.executable, "-m", "antislip_ros.cli", "campaign", *CAMPAIGN,
+               "--seeds", str(CAMPAIGN_SEEDS), "--output", str(out)]
+    if (out / "manifest.json").exists():
+        command.append("--resume")
+    subprocess.run(command, check=True, cwd=ROOT)
+    return out
+
+
+def fig_campaign(campaign: Path | None = None):
+    """The campaign of the results page: its summary and the paired figures drawn from it."""
+    from antislip_ros.analysis import load_campaign
+
+    directory = _campaign_dir(campaign)
+    summary = (directory / "summary.txt").read_text(encoding="utf-8")
+    df = load_campaign(directory)
+    values = {}
+
+    def wide(scenario, column):
+        part = df[df.scenario == scenario]
+        return part.pivot(index="seed", columns="strategy", values=column)
+
+    for scenario, tag in (("oil_spot", "os"), ("random_contamination", "rc")):
+        stop = wide(scenario, "stopping_distance_m")
+        slid = wide(scenario, "max_locked_distance_m")
+        diff = stop["root"] - stop["none"]
+        values.update({
+            f"{tag}_runs": int(len(stop)),
+            f"{tag}_root_minus_none": _r(diff.mean(), 1),
+            f"{tag}_root_shorter_pct": _r(100 * (diff < 0).mean(), 0),
+            f"{tag}_least_device_minus_none": _r(min(
+                (stop[s] - stop["none"]).min() for s in stop.columns if s != "none")),
+            f"{tag}_none_lock_pct": _r(100 * (slid["none"] > LOCK_M).mean(), 1),
+            f"{tag}_none_slid_min": _r(slid["none"].min(), 1),
+            f"{tag}_none_slid_max": _r(slid["none"].max(), 1 if tag == "os" else 0),
+            f"{tag}_root_lock_pct": _r(100 * (slid["root"] > LOCK_M).mean(), 1),
+            f"{tag}_root_slid_max": _r(slid["root"].max()),
+            **{f"{tag}_mean_{s}": _r(stop[s].mean()) for s in stop.columns},
+        })
+        sliding = slid["none"] > 1.0
+        values[f"{tag}_none_slides_1m_seeds"] = int(sliding.sum())
+        values[f"{tag}_root_minus_none_when_sliding"] = _r(diff[sliding].mean(), 1)
+        feedback = [s for s in ("piecewise_linear", "quadratic", "root", "exponential")
+                    if s in stop.columns]
+        means = stop[feedback].mean()
+        values[f"{tag}_feedback_spread"] = _r(means.max() - means.min())
+        if "quadratic" in stop.columns:
+            pair = stop["root"] - stop["quadratic"]
+            values[f"{tag}_root_minus_quadratic"] = _r(pair.mean())
+            values[f"{tag}_root_minus_quadratic_sd"] = _r(pair.std())
+        for s in ("adaptive", "adaptive_oracle", "three_tact", "two_tact"):
+            if s in stop.columns:
+                values[f"{tag}_{s}_minus_root"] = _r((stop[s] - stop["root"]).mean(), 1)
+    return {"campaign_summary.txt": summary}, values
+
+
+def fig_optimise(directory: Path | None = None):
+    """``antislip optimise root random_contamination``: the table and the numbers quoted."""
+    from antislip_ros.campaign.optimise_output import table
+
+    if directory is None:
+        directory = ROOT / "build" / "figures-optimise"
+        subprocess.run([sys.executable, "-m", "antislip_ros.cli", "optimise", *OPTIMISE,
+                        "--output", str(directory)], check=True, cwd=ROOT)
+    result = json.loads((directory / "result.json").read_text(encoding="utf-8"))
+    start, best = result["start"], result["best"]
+    test = (best["test"], start["test"])
+    runs = len(test[0]["stopping_distance_m"])
+    values = {"opt_generation": best["generation"], "opt_generations": len(result["history"]),
+              **{f"opt_best_{k}": float(f"{v:.3g}") for k, v in best["q"].items()},
+              "opt_test_change_m": _r(test[0]["mean_m"] - test[1]["mean_m"]),
+              "opt_test_change_pct": _r(100 * (test[0]["mean_m"] / test[1]["mean_m"] - 1), 1),
+              "opt_test_p95_change_m": _r(test[0]["p95_m"] - test[1]["p95_m"], 1),
+              "opt_test_worst_slid_m": _r(test[0]["worst_slid_m"]),
+              "opt_start_test_worst_slid_m": _r(test[1]["worst_slid_m"]),
+              "opt_test_locks": int(round(test[0]["p_lock"] * runs)), "opt_test_runs": runs}
+    return {"optimise.txt": table(result) + "\n"}, values
+
+
+def fig_picture():
+    """The front page's picture: creepage per axle without the device and with root."""
+    from antislip_ros.analysis.simulate_plots import write_plots
+
+    base = load_scenario()
+    recorded = [(s, simulate(s, record=True, clean_rail=False))
+                for s in (cli.with_strategy(base, name) for name in ("none", "root"))]
+    out = ROOT / "build" / "figures-picture"
+    out.mkdir(parents=True, exist_ok=True)
+    creepage = next(p for p in write_plots(out, recorded) if p.name == "creepage.png")
+    return {"creepage.png": creepage.read_bytes()}, {}
+
+
+FIGURES = {"simulate": fig_simulate, "valves": fig_valves, "thresholds": fig_thresholds,
+           "recovery": fig_recovery, "scenarios": fig_scenarios, "step_size": fig_step_size,
+           "campaign": fig_campaign, "optimise": fig_optimise, "picture": fig_picture}
+CHEAP = ("simulate", "valves", "thresholds", "recovery")
+"""The figures that take seconds: the drift test re-runs these."""
+
+
+def make(names, out: Path = OUT, campaign: Path | None = None,
+         optimise: Path | None = None) -> dict:
+    """Make the figures ``names`` into ``out``; their values merged into ``out/values.json``."""
+    out.mkdir(parents=True, exist_ok=True)
+    store = out / "values.json"
+    values = json.loads(store.read_text(encoding="utf-8")) if store.exists() else {}
+    for name in names:
+        given = {"campaign": campaign, "optimise": optimise}.get(name)
+        files, found = FIGURES[name](given) if given else FIGURES[name]()
+        for file, content in files.items():
+            path = out / file
+            if isinstance(content, bytes):
+                path.write_bytes(content)
+            else:
+                path.write_text(content, encoding="utf-8")
+        values.update({k: (f"{v:g}" if isinstance(v, float) else v) for k, v in found.items()})
+        print(f"{name}: {', '.join(files) or 'values only'}", file=sys.stderr)
+    store.write_text(json.dumps(dict(sorted(values.items())), indent=1) + "\n", encoding="utf-8")
+    return values
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("names", nargs="*", metavar="NAME",
+                        help=f"figures to make (default: all): {', '.join(FIGURES)}")
+    parser.add_argument("--cheap", action="store_true", help=f"only {', '.join(CHEAP)}")
+    parser.add_argument("--campaign", type=Path, help="a finished campaign directory to use")
+    parser.add_argument("--optimise", type=Path, help="a finished optimise directory to use")
+    parser.add_argument("--out", type=Path, default=OUT, help="output directory")
+    args = parser.parse_args(argv)
+    unknown = sorted(set(args.names) - set(FIGURES))
+    if unknown:
+        parser.error(f"unknown figure(s) {', '.join(unknown)}; known: {', '.join(FIGURES)}")
+    names = args.names or (CHEAP if args.cheap else tuple(FIGURES))
+    make(names, args.out, args.campaign, args.optimise)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
