@@ -151,11 +151,11 @@ def test_unit_law_is_the_cores_square_root_law_on_the_decoded_state(codec, tmp_p
     assert reduced > 100
 
 
-def test_readme_can_table_is_rendered_from_the_dbc(codec):
-    text = (REPO / "README.md").read_text(encoding="utf-8")
+def test_can_frames_page_is_rendered_from_the_dbc(codec):
+    text = (REPO / "doc" / "reference" / "can-frames.md").read_text(encoding="utf-8")
     assert frames.README_BEGIN in text and frames.README_END in text
     assert frames.render_readme(text, codec) == text, \
-        "render: python -m antislip_ros.can.frames README.md"
+        "render: python -m antislip_ros.can.frames doc/reference/can-frames.md"
 
 
 def test_the_package_works_without_the_can_extra():

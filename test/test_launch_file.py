@@ -1,9 +1,10 @@
 """``launch/antislip.launch.py`` run by the real ``ros2 launch`` (upstream launch, with the
 package built once by colcon, see ros2_tools.py): its arguments (``--show-args``) are those of
-the README, with ``antislip run``'s defaults; it runs the graph to standstill and records a bag
-whose stop is the core's; a plant that refuses fails the launch (exit code 1, the only non-zero
-code launch 3.7 has). Also the graph's nodes (:func:`graph.graph_nodes`, which the launch file
-starts) against setup.py's executables and the README's ``ros2 run`` lines.
+the manual's guide to running the graph, with ``antislip run``'s defaults; it runs the graph to
+standstill and records a bag whose stop is the core's; a plant that refuses fails the launch
+(exit code 1, the only non-zero code launch 3.7 has). Also the graph's nodes
+(:func:`graph.graph_nodes`, which the launch file starts) against setup.py's executables and the
+manual's ``ros2 run`` lines.
 """
 from __future__ import annotations
 
@@ -26,7 +27,9 @@ from msg_defs import contract
 from ros2_tools import PACKAGE, ros2, ros2_env, ros2_test, start_ros2, stop
 
 LAUNCH = ("launch", PACKAGE, "antislip.launch.py")
-README = REPO / "README.md"
+RUN_PAGE = REPO / "doc" / "guide" / "run.md"
+LAUNCH_PAGES = (REPO / "README.md", RUN_PAGE, REPO / "doc" / "guide" / "install.md")
+"""The pages that name ``ros2 launch`` commands."""
 TIMEOUTS = (f"discovery_timeout:={timeouts.MATCH}", f"command_timeout:={timeouts.SILENCE}")
 """The plant's wall-time limits where they are not what a test checks."""
 
@@ -84,13 +87,16 @@ def test_show_args_lists_the_arguments_with_antislip_runs_defaults(shown):
 
 
 @ros2_test
-def test_readme_names_the_launch_arguments_and_commands(shown):
-    text = README.read_text(encoding="utf-8")
-    listed = text.split("Its arguments (`ros2 launch antislip_ros antislip.launch.py "
-                        "--show-args`):", 1)[1].split("Every node", 1)[0]
+def test_manual_names_the_launch_arguments_and_commands(shown):
+    """The arguments the run guide lists are those ``--show-args`` shows, and every ``ros2
+    launch`` command of the README and the manual takes arguments the file declares."""
+    listed = RUN_PAGE.read_text(encoding="utf-8").split(
+        "Its arguments (`ros2 launch antislip_ros antislip.launch.py --show-args`):",
+        1)[1].split("Every node", 1)[0]
     assert re.findall(r"`(\w+)`", re.sub(r"\([^)]*\)", "", listed)) == list(shown)
+    text = "\n".join(p.read_text(encoding="utf-8") for p in LAUNCH_PAGES)
     commands = re.findall(r"ros2 launch antislip_ros antislip\.launch\.py([^\n`]*)", text)
-    assert commands, "README.md lacks the ros2 launch command"
+    assert commands, "neither README.md nor the manual names the ros2 launch command"
     for tail in commands:
         for arg in shlex.split(tail.split("#", 1)[0]):
             if arg.startswith("-"):
@@ -179,28 +185,27 @@ def test_node_arguments_quote_strings_so_they_stay_strings():
     assert graph.absolute_namespace("rig1/") == "/rig1" and graph.absolute_namespace("/") == ""
 
 
-# --- the README's ways to start the graph ------------------------------------------------------
-README = REPO / "README.md"
+# --- the manual's ways to start the graph ------------------------------------------------------
 
 
-def _readme_ros2_run_lines() -> list[list[str]]:
-    """The ``ros2 run`` lines of the README's section on starting the graph."""
-    text = README.read_text(encoding="utf-8")
-    section = text.split("### Starting the graph", 1)[1].split("\n#", 1)[0]
+def _manual_ros2_run_lines() -> list[list[str]]:
+    """The ``ros2 run`` lines of the manual's section on starting the graph."""
+    text = RUN_PAGE.read_text(encoding="utf-8")
+    section = text.split("## Starting the graph", 1)[1].split("\n#", 1)[0]
     lines = [line.strip() for line in section.splitlines()]
     return [shlex.split(line.split("#", 1)[0]) for line in lines
             if line.startswith("ros2 run antislip_ros ") and "--ros-args" in line
             and "antislip " not in line]
 
 
-def test_readme_ros2_run_lines_start_the_graph_with_its_parameters():
+def test_manual_ros2_run_lines_start_the_graph_with_its_parameters():
     """One ``ros2 run`` line per node of the default graph, with the node's own parameters
     (those that differ from the node's default in code)."""
     code_defaults = {"use_sim_time": False, "timing_mode": contract.TIMING_MODES[0],
                      "recorder": False, "bag_name": "",
                      **{k: s.default for k, s in contract.PLANT_SETTINGS.items()}}
     runs = {}
-    for argv in _readme_ros2_run_lines():
+    for argv in _manual_ros2_run_lines():
         assert argv[:3] == ["ros2", "run", PACKAGE] and argv[4] == "--ros-args", argv
         params = {}
         rest = argv[5:]

@@ -1,4 +1,4 @@
-"""The wire contract: topic table, README agreement, conversions and command validation."""
+"""The wire contract: topic table, the manual's agreement, conversions and command validation."""
 from __future__ import annotations
 
 import math
@@ -46,10 +46,10 @@ def test_qos_profiles_build_with_rclpy():
     assert contract.CLOCK.qos.profile().durability == QoSDurabilityPolicy.VOLATILE
 
 
-def test_readme_interface_section_is_the_rendered_contract():
-    text = (ROOT / "README.md").read_text(encoding="utf-8")
+def test_contract_page_interface_section_is_the_rendered_contract():
+    text = (ROOT / "doc" / "reference" / "contract.md").read_text(encoding="utf-8")
     begin, end = "<!-- interface:begin -->", "<!-- interface:end -->"
-    assert begin in text and end in text, "README.md lacks the interface markers"
+    assert begin in text and end in text, "doc/reference/contract.md lacks the interface markers"
     section = text.split(begin, 1)[1].split(end, 1)[0]
     assert section.strip() == contract.markdown_table().strip()
 
