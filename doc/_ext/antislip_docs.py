@@ -25,8 +25,9 @@ def spec_table(specs: dict[str, Spec], prefix: str = "") -> str:
     rows = ["| Key | Default | Unit | Range | Meaning | Source |", "|---|---|---|---|---|---|"]
     for name, s in specs.items():
         unit = "" if s.unit == "1" else s.unit
-        rows.append(f"| `{prefix}{name}` | {s.default:g} | {_cell(unit)} | "
-                    f"[{s.lo:g}, {s.hi:g}]{' (integer)' if s.integer else ''} | "
+        num = (lambda x: str(int(x))) if s.integer else (lambda x: f"{x:g}")
+        rows.append(f"| `{prefix}{name}` | {num(s.default)} | {_cell(unit)} | "
+                    f"[{num(s.lo)}, {num(s.hi)}]{' (integer)' if s.integer else ''} | "
                     f"{_cell(s.description)} | {_cell(s.source)} |")
     return "\n".join(rows) + "\n"
 
