@@ -2,8 +2,8 @@
 """An anti-slip controller for one axle, served from outside the antislip_ros graph.
 
 The template for a hardware bridge: it uses only rclpy and standard messages, and the topics,
-units, QoS and stamping rules of the README's "Interface" section; it imports nothing from
-antislip_ros. Run the graph without axle N's controller and start this in its place:
+units, QoS and stamping rules of the wire contract (doc/reference/contract.md); it imports
+nothing from antislip_ros. Run the graph without axle N's controller and start this in its place:
 
     antislip run --external-controller 2 &
     python3 examples/external_controller.py --ros-args -p axle:=2
@@ -39,7 +39,7 @@ P_FULL = 3.8e5  # Pa, full-service cylinder pressure (gauge)
 LAMBDA_NU = P_FULL / math.sqrt(0.02)  # Pa: full reduction 0.02 below the creepage threshold
 LAMBDA_EPS = P_FULL / math.sqrt(5.0)  # Pa/(rad/s^2)^0.5: full reduction 5 rad/s^2 below eps_0
 
-# The interface (README, "Interface"): topics, their types and the QoS this node uses on them.
+# The interface (doc/reference/contract.md): topics, their types and the QoS this node uses.
 # The names are relative: ROS resolves them in the node's namespace (/wheelsets/slip under /).
 STATE_TOPIC = "wheelsets/slip"  # sensor_msgs/msg/JointState, one per control step
 COMMAND_TOPIC = "axle{axle}/cylinder_pressure_command"  # sensor_msgs/msg/FluidPressure

@@ -13,7 +13,7 @@ Simulation time is integer nanoseconds: the control step k starts at ``t_k = k *
 Topic names are relative: every node creates its endpoints with :meth:`Topic.endpoint` (no
 leading '/'), which ROS resolves in the node's namespace, so a graph started under ``/rig1``
 publishes ``/rig1/wheelsets/slip``. ``Topic.name`` is the default name, under the root namespace
-``/``, as the README documents it; :func:`resolve` and :func:`default_name` convert between the
+``/``, as the manual documents it; :func:`resolve` and :func:`default_name` convert between the
 two. ``/clock`` (the ROS time source), ``/rosout`` and ``/parameter_events`` stay absolute.
 """
 from __future__ import annotations
@@ -592,7 +592,7 @@ def _qos_cell(t: Topic) -> str:
 
 
 def markdown_table() -> str:
-    """The interface table of the README, rendered from :data:`TOPICS`."""
+    """The interface table of the manual, rendered from :data:`TOPICS`."""
     rows = ["| Topic | Type | Fields and units | QoS | Publisher | Subscribers | Stamp |",
             "|---|---|---|---|---|---|---|"]
     for t in TOPICS:
@@ -620,7 +620,8 @@ def markdown_settings() -> str:
 
 README_SECTIONS = {"interface": markdown_table, "handshake": markdown_handshake,
                    "settings": markdown_settings}
-"""The README sections rendered from this module, between ``<!-- NAME:begin/end -->`` markers."""
+"""The manual's sections rendered from this module (doc/reference/contract.md), between
+``<!-- NAME:begin/end -->`` markers."""
 
 
 def render_readme(text: str) -> str:
@@ -638,6 +639,6 @@ if __name__ == "__main__":
     from pathlib import Path
 
     if len(sys.argv) != 2:
-        sys.exit("usage: python -m msg_defs.contract README.md  (renders its contract sections)")
+        sys.exit("usage: python -m msg_defs.contract FILE.md  (renders its contract sections)")
     readme = Path(sys.argv[1])
     readme.write_text(render_readme(readme.read_text(encoding="utf-8")), encoding="utf-8")

@@ -7,4 +7,4 @@ else of the package imports it.
 from pathlib import Path
 
 DBC_FILE = Path(__file__).resolve().with_name("antislip.dbc")
-"""The frames between the bridge and a wheel-slide protection unit (README, "CAN bridge")."""
+"""The frames between the bridge and a wheel-slide protection unit (doc/guide/can.md)."""

@@ -225,7 +225,8 @@ class Codec:
     # -- documentation ----------------------------------------------------------------------
 
     def markdown_table(self) -> str:
-        """The frames and signals as the README's Markdown table (axle N's ids as 0x..N)."""
+        """The frames and signals as a Markdown table (doc/reference/can-frames.md; axle N's ids
+        as 0x..N)."""
         rows = ["| Frame (id, axle N = 1..4) | From | Signal | Bits | Scale | Range | Unit | "
                 "SNA | Meaning |", "|---|---|---|---|---|---|---|---|---|"]
         for kind in KINDS:
@@ -279,6 +280,6 @@ if __name__ == "__main__":
     import sys
 
     if len(sys.argv) != 2:
-        sys.exit("usage: python -m antislip_ros.can.frames README.md  (renders its CAN table)")
+        sys.exit("usage: python -m antislip_ros.can.frames FILE.md  (renders its CAN table)")
     readme = Path(sys.argv[1])
     readme.write_text(render_readme(readme.read_text(encoding="utf-8")), encoding="utf-8")

@@ -6,7 +6,7 @@ test labs report after WSP tests under EN 15595 (as a test lab's public descript
 the standard's text, and with it its "WSP efficiency" formula, was not available): stopping
 distance and its extension against the same stop on clean rail, adhesion utilisation on the
 low-adhesion sections, air consumption, wheel-slide criteria (longest lock and longest slide
-per axle). Definitions: README, section "Figures of merit".
+per axle). Definitions: the manual, doc/reference/kpis.md.
 """
 from __future__ import annotations
 

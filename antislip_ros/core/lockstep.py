@@ -1,6 +1,7 @@
 """The order of one control period, written once for every transport.
 
-Step k of the lock-step handshake (README, rendered from ``msg_defs.contract.HANDSHAKE``):
+Step k of the lock-step handshake (doc/reference/contract.md, rendered from
+``msg_defs.contract.HANDSHAKE``):
 
 1. observe the coach at ``t_k`` and take the distributor pressure ``p_h(t_k)``;
 2. send the state, then the brake demand of step k (it does not depend on the commands, so the

@@ -3,7 +3,7 @@
 It serves the axles of its parameter ``axles`` (e.g. ``[2]``, run the graph with
 ``antislip run --external-controller 2``) for a unit on the bus ``interface``/``channel`` (any
 interface python-can supports: ``socketcan``/``can0`` on a rig, ``virtual`` in the tests). The
-frames are those of ``antislip_ros/can/antislip.dbc`` (README, "CAN bridge"):
+frames are those of ``antislip_ros/can/antislip.dbc`` (doc/guide/can.md):
 
 - on each /wheelsets/slip stamped t_k it sends ``WSP_State_AxleN`` of each of its axles
   (creepage, angular acceleration, p_h(t_k), StepCounter k mod 256); on each
