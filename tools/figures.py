@@ -54,8 +54,10 @@ def _stop(scenario, strategy, seeds=None, **kw):
     return simulate(cli.with_strategy(scenario, strategy), seeds, **kw).kpis
 
 
-def _r(x, digits=2):
-    return float(round(float(x), digits))
+def _r(x, digits=2) -> str:
+    """``x`` with ``digits`` decimals, as the pages quote it."""
+    text = f"{float(x):.{digits}f}"
+    return text[1:] if text.startswith("-") and float(text) == 0 else text
 
 
 def fig_simulate():
@@ -311,7 +313,7 @@ def make(names, out: Path = OUT, campaign: Path | None = None,
     """Make the figures ``names`` into ``out``; their values merged into ``out/values.json``."""
     out.mkdir(parents=True, exist_ok=True)
     store = out / "values.json"
-    values = json.loads(store.read_text(encoding="utf-8")) if store.exists() else {}
+    values = {}
     for name in names:
         given = {"campaign": campaign, "optimise": optimise}.get(name)
         files, found = FIGURES[name](given) if given else FIGURES[name]()
@@ -323,6 +325,8 @@ def make(names, out: Path = OUT, campaign: Path | None = None,
                 path.write_text(content, encoding="utf-8")
         values.update({k: (f"{v:g}" if isinstance(v, float) else v) for k, v in found.items()})
         print(f"{name}: {', '.join(files) or 'values only'}", file=sys.stderr)
+    if store.exists():  # the other figures' values, as they are now
+        values = {**json.loads(store.read_text(encoding="utf-8")), **values}
     store.write_text(json.dumps(dict(sorted(values.items())), indent=1) + "\n", encoding="utf-8")
     return values
 
