@@ -23,7 +23,9 @@ source_suffix = {".md": "markdown"}
 exclude_patterns = ["_build", "figures/*.md", "README.md"]
 myst_enable_extensions = ["dollarmath", "substitution", "colon_fence", "deflist"]
 myst_heading_anchors = 3
-myst_substitutions = json.loads((HERE / "figures" / "values.json").read_text(encoding="utf-8"))
+myst_substitutions = {name: value for figure in json.loads(
+    (HERE / "figures" / "values.json").read_text(encoding="utf-8")).values()
+    for name, value in figure.items()}
 
 html_theme = "furo"
 html_title = f"antislip_ros {release}"

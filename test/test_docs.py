@@ -58,7 +58,8 @@ def test_parameter_reference_has_every_spec():
 
 
 def test_every_quoted_figure_is_made():
-    values = json.loads((FIGURES / "values.json").read_text(encoding="utf-8"))
+    values = {k for figure in json.loads((FIGURES / "values.json").read_text("utf-8")).values()
+              for k in figure}
     for page in PAGES:
         text = page.read_text(encoding="utf-8")
         for name in re.findall(r"\{\{\s*(\w+)\s*\}\}", text):

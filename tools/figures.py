@@ -1,14 +1,17 @@
 """The figures the manual quotes, regenerated from the code: ``make figures``.
 
-    python tools/figures.py [NAME ...] [--cheap] [--campaign DIR] [--optimise DIR] [--out DIR]
+    python tools/figures.py [NAME ...] [--cheap] [--campaign DIR] [--long-campaign DIR]
+                            [--optimise DIR] [--out DIR]
 
 Each figure runs the commands or the core functions behind one table or set of numbers and writes
 its files into ``doc/figures/`` (``--out``): text and Markdown tables the pages include, and its
-numbers into ``values.json``, which the pages quote as ``{{ name }}`` (MyST substitutions). Without
+numbers into ``values.json`` (per figure), which the pages quote as ``{{ name }}`` (MyST
+substitutions). Without
 NAME every figure is made; ``--cheap`` makes only the quick ones, which ``test/test_docs.py``
 re-runs and compares with the committed files. ``campaign`` runs ``antislip campaign`` (about ten
 minutes on two cores) and ``optimise`` ``antislip optimise`` (about as long) unless
-``--campaign DIR`` or ``--optimise DIR`` names a finished directory of the same command.
+``--campaign DIR``, ``--long-campaign DIR`` or ``--optimise DIR`` names a finished directory of
+the same command.
 """
 from __future__ import annotations
 
@@ -33,6 +36,10 @@ from antislip_ros.core.simulate import simulate  # noqa: E402
 OUT = ROOT / "doc" / "figures"
 CAMPAIGN = ("random_contamination", "oil_spot")
 CAMPAIGN_SEEDS = 200
+MARGIN_M = 0.5
+"""The equivalence margin [m] of the paired comparisons the results page quotes."""
+LONG_CAMPAIGN = ("oily_section", "uniform_oil", "--strategies", "none,root,quadratic",
+                 "--seeds", "40")
 OPTIMISE = ("root", "random_contamination", "--generations", "10", "--train-seeds", "20",
             "--test-seeds", "1001:1041")
 LOCK_M = 0.01
@@ -206,63 +213,112 @@ def fig_step_size():
     return {"step_size.md": "\n".join(rows) + "\n"}, {"substeps_worst_pct": _r(100 * worst)}
 
 
-def _campaign_dir(given: Path | None) -> Path:
+def _campaign(given: Path | None, name: str, command: tuple) -> Path:
+    """The directory of ``antislip campaign COMMAND``: ``given``, or run into ``build/``."""
     if given is not None:
         return given
-    out = ROOT / "build" / "figures-campaign"
-    command = [sys.executable, "-m", "antislip_ros.cli", "campaign", *CAMPAIGN,
-               "--seeds", str(CAMPAIGN_SEEDS), "--output", str(out)]
-    if (out / "manifest.json").exists():
-        command.append("--resume")
-    subprocess.run(command, check=True, cwd=ROOT)
+    out = ROOT / "build" / name
+    argv = [sys.executable, "-m", "antislip_ros.cli", "campaign", *command, "--output", str(out)]
+    subprocess.run(argv + (["--resume"] if (out / "manifest.json").exists() else []),
+                   check=True, cwd=ROOT)
     return out
 
 
+def _report(directory: Path, reference: str) -> tuple[str, dict]:
+    """``antislip report DIR --reference REF --margin-m MARGIN``: its summary text and JSON."""
+    out = ROOT / "build" / f"figures-report-{directory.name}-{reference}"
+    argv = [sys.executable, "-m", "antislip_ros.cli", "report", str(directory), "--reference",
+            reference, "--margin-m", f"{MARGIN_M:g}", "--no-plots", "--output", str(out)]
+    subprocess.run(argv, check=True, cwd=ROOT, stdout=subprocess.DEVNULL)
+    return ((out / "summary.txt").read_text(encoding="utf-8"),
+            json.loads((out / "summary.json").read_text(encoding="utf-8")))
+
+
+def _ci(ci, digits=2, sign=False) -> str:
+    fmt = f"{{:{'+' if sign else ''}.{digits}f}}"
+    return "[" + ", ".join(fmt.format(x) for x in ci) + "]"
+
+
+def _paired(values: dict, tags: dict, rows: list[dict]):
+    """``<scenario tag>_<strategy>_<reference>_*``: the mean difference (``diff`` signed,
+    ``size`` without its sign; three decimals below 1 m, one above 100 m), its CIs, wins, ties
+    and losses, the p values."""
+    for r in rows:
+        key = f"{tags[r['scenario']]}_{r['strategy']}_{r['reference']}"
+        d = r["mean_diff_m"]
+        digits = 3 if abs(d) < 1 else 2 if abs(d) < 100 else 1
+        values.update({f"{key}_diff": f"{d:+.{digits}f}", f"{key}_size": _r(abs(d), digits),
+                       f"{key}_ci": _ci(r["ci95_m"], digits, sign=True),
+                       f"{key}_boot_ci": _ci(r["bootstrap_ci95_m"], digits, sign=True),
+                       f"{key}_wins": r["wins"], f"{key}_ties": r["ties"],
+                       f"{key}_losses": r["losses"],
+                       f"{key}_sign_p": f"{r['sign_test_p']:.1g}",
+                       f"{key}_holm_p": f"{r['sign_test_p_holm']:.1g}",
+                       f"{key}_tost_p": f"{r['tost_p']:.1g}"})
+
+
 def fig_campaign(campaign: Path | None = None):
-    """The campaign of the results page: its summary and the paired figures drawn from it."""
+    """The campaign of the results page, its summary as ``antislip report`` prints it, and the
+    figures the page quotes: paired differences with their 95 % CIs (against no device and
+    against root), P(lock) with its Wilson CI, and the bootstrap ranks of the devices."""
     from antislip_ros.analysis import load_campaign
+    from antislip_ros.campaign import paired
 
-    directory = _campaign_dir(campaign)
-    summary = (directory / "summary.txt").read_text(encoding="utf-8")
-    df = load_campaign(directory)
+    directory = _campaign(campaign, "figures-campaign",
+                          (*CAMPAIGN, "--seeds", str(CAMPAIGN_SEEDS)))
+    text, against_none = _report(directory, "none")
+    _, against_root = _report(directory, "root")
     values = {}
-
-    def wide(scenario, column):
+    tags = {"oil_spot": "os", "random_contamination": "rc"}
+    _paired(values, tags, against_none["paired"] + against_root["paired"])
+    for g in against_none["groups"]:
+        key = f"{tags[g['scenario']]}_{g['strategy']}"
+        values[f"{key}_mean"] = _r(g["stopping_distance_m"]["mean"])
+        values[f"{key}_lock_pct"] = _r(100 * g["p_any_lock"], 1)
+        values[f"{key}_lock_ci_pct"] = _ci([100 * x for x in g["p_any_lock_ci95"]], 1)
+        values[f"{key}_lock_ci"] = _ci(g["p_any_lock_ci95"], 3)
+        values[f"{key}_worst_slid"] = _r(g["worst_slid_m"], 2)
+    df = load_campaign(directory)
+    for scenario, tag in tags.items():
         part = df[df.scenario == scenario]
-        return part.pivot(index="seed", columns="strategy", values=column)
-
-    for scenario, tag in (("oil_spot", "os"), ("random_contamination", "rc")):
-        stop = wide(scenario, "stopping_distance_m")
-        slid = wide(scenario, "max_locked_distance_m")
-        diff = stop["root"] - stop["none"]
-        values.update({
-            f"{tag}_runs": int(len(stop)),
-            f"{tag}_root_minus_none": _r(diff.mean(), 1),
-            f"{tag}_root_shorter_pct": _r(100 * (diff < 0).mean(), 0),
-            f"{tag}_least_device_minus_none": _r(min(
-                (stop[s] - stop["none"]).min() for s in stop.columns if s != "none")),
-            f"{tag}_none_lock_pct": _r(100 * (slid["none"] > LOCK_M).mean(), 1),
-            f"{tag}_none_slid_min": _r(slid["none"].min(), 1),
-            f"{tag}_none_slid_max": _r(slid["none"].max(), 1 if tag == "os" else 0),
-            f"{tag}_root_lock_pct": _r(100 * (slid["root"] > LOCK_M).mean(), 1),
-            f"{tag}_root_slid_max": _r(slid["root"].max()),
-            **{f"{tag}_mean_{s}": _r(stop[s].mean()) for s in stop.columns},
-        })
+        stop = part.pivot(index="seed", columns="strategy", values="stopping_distance_m")
+        slid = part.pivot(index="seed", columns="strategy", values="max_locked_distance_m")
+        values[f"{tag}_runs"] = int(len(stop))
+        values[f"{tag}_none_slid_min"] = _r(slid["none"].min(), 1)
+        values[f"{tag}_none_slid_max"] = _r(slid["none"].max(), 1 if tag == "os" else 0)
         sliding = slid["none"] > 1.0
+        diff = (stop["root"] - stop["none"])[sliding]
         values[f"{tag}_none_slides_1m_seeds"] = int(sliding.sum())
-        values[f"{tag}_root_minus_none_when_sliding"] = _r(diff[sliding].mean(), 1)
-        feedback = [s for s in ("piecewise_linear", "quadratic", "root", "exponential")
-                    if s in stop.columns]
-        means = stop[feedback].mean()
-        values[f"{tag}_feedback_spread"] = _r(means.max() - means.min())
-        if "quadratic" in stop.columns:
-            pair = stop["root"] - stop["quadratic"]
-            values[f"{tag}_root_minus_quadratic"] = _r(pair.mean())
-            values[f"{tag}_root_minus_quadratic_sd"] = _r(pair.std())
-        for s in ("adaptive", "adaptive_oracle", "three_tact", "two_tact"):
-            if s in stop.columns:
-                values[f"{tag}_{s}_minus_root"] = _r((stop[s] - stop["root"]).mean(), 1)
-    return {"campaign_summary.txt": summary}, values
+        values[f"{tag}_root_none_when_sliding"] = _r(diff.mean(), 1)
+        values[f"{tag}_root_none_when_sliding_ci"] = _ci(paired.t_interval(diff.to_numpy()), 1)
+        devices = [s for s in stop.columns if s != "none"]
+        _, v = paired.common(df, scenario, devices, "stopping_distance_m")
+        ranks = paired.rank_probabilities(v)
+        for i, s in enumerate(devices):
+            seen = np.nonzero(ranks[i] > 0)[0] + 1
+            values[f"{tag}_{s}_best_device_pct"] = _r(100 * ranks[i, 0], 1)
+            values[f"{tag}_{s}_device_ranks"] = (f"{seen.min()}" if seen.min() == seen.max()
+                                                 else f"{seen.min()} to {seen.max()}")
+        values[f"{tag}_devices"] = len(devices)
+        feedback = [r for r in against_root["paired"] if r["scenario"] == scenario
+                    and r["strategy"] in ("piecewise_linear", "quadratic", "exponential")]
+        values[f"{tag}_feedback_tost_max"] = f"{max(r['tost_p'] for r in feedback):.1g}"
+    return {"campaign_summary.txt": text}, values
+
+
+def fig_long_campaign(campaign: Path | None = None):
+    """Long contamination: none, root and quadratic on ``oily_section`` and ``uniform_oil``."""
+    directory = _campaign(campaign, "figures-long-campaign", LONG_CAMPAIGN)
+    _, against_none = _report(directory, "none")
+    _, against_root = _report(directory, "root")
+    values = {}
+    tags = {"oily_section": "long_oily", "uniform_oil": "long_uniform"}
+    _paired(values, tags, against_none["paired"] + against_root["paired"])
+    for g in against_none["groups"]:
+        values[f"{tags[g['scenario']]}_{g['strategy']}_mean"] = _r(
+            g["stopping_distance_m"]["mean"], 1)
+    values["long_seeds"] = against_none["groups"][0]["runs"]
+    return {}, values
 
 
 def fig_optimise(directory: Path | None = None):
@@ -303,19 +359,21 @@ def fig_picture():
 
 FIGURES = {"simulate": fig_simulate, "valves": fig_valves, "thresholds": fig_thresholds,
            "recovery": fig_recovery, "scenarios": fig_scenarios, "step_size": fig_step_size,
-           "campaign": fig_campaign, "optimise": fig_optimise, "picture": fig_picture}
+           "campaign": fig_campaign, "long_campaign": fig_long_campaign,
+           "optimise": fig_optimise, "picture": fig_picture}
 CHEAP = ("simulate", "valves", "thresholds", "recovery")
 """The figures that take seconds: the drift test re-runs these."""
 
 
 def make(names, out: Path = OUT, campaign: Path | None = None,
-         optimise: Path | None = None) -> dict:
-    """Make the figures ``names`` into ``out``; their values merged into ``out/values.json``."""
+         optimise: Path | None = None, long_campaign: Path | None = None) -> dict:
+    """Make the figures ``names`` into ``out``; each one's values replace its entry of
+    ``out/values.json`` (``{figure: {name: value}}``)."""
     out.mkdir(parents=True, exist_ok=True)
-    store = out / "values.json"
-    values = {}
+    made = {}
     for name in names:
-        given = {"campaign": campaign, "optimise": optimise}.get(name)
+        given = {"campaign": campaign, "long_campaign": long_campaign,
+                 "optimise": optimise}.get(name)
         files, found = FIGURES[name](given) if given else FIGURES[name]()
         for file, content in files.items():
             path = out / file
@@ -323,12 +381,14 @@ def make(names, out: Path = OUT, campaign: Path | None = None,
                 path.write_bytes(content)
             else:
                 path.write_text(content, encoding="utf-8")
-        values.update({k: (f"{v:g}" if isinstance(v, float) else v) for k, v in found.items()})
+        made[name] = dict(sorted((k, f"{v:g}" if isinstance(v, float) else v)
+                                 for k, v in found.items()))
         print(f"{name}: {', '.join(files) or 'values only'}", file=sys.stderr)
-    if store.exists():  # the other figures' values, as they are now
-        values = {**json.loads(store.read_text(encoding="utf-8")), **values}
-    store.write_text(json.dumps(dict(sorted(values.items())), indent=1) + "\n", encoding="utf-8")
-    return values
+    store = out / "values.json"
+    values = json.loads(store.read_text(encoding="utf-8")) if store.exists() else {}
+    values = {**values, **made}  # the other figures' values, as they are now
+    store.write_text(json.dumps(values, indent=1, sort_keys=True) + "\n", encoding="utf-8")
+    return made
 
 
 def main(argv=None) -> int:
@@ -337,6 +397,8 @@ def main(argv=None) -> int:
                         help=f"figures to make (default: all): {', '.join(FIGURES)}")
     parser.add_argument("--cheap", action="store_true", help=f"only {', '.join(CHEAP)}")
     parser.add_argument("--campaign", type=Path, help="a finished campaign directory to use")
+    parser.add_argument("--long-campaign", type=Path,
+                        help="a finished campaign directory of the long contamination to use")
     parser.add_argument("--optimise", type=Path, help="a finished optimise directory to use")
     parser.add_argument("--out", type=Path, default=OUT, help="output directory")
     args = parser.parse_args(argv)
@@ -344,7 +406,7 @@ def main(argv=None) -> int:
     if unknown:
         parser.error(f"unknown figure(s) {', '.join(unknown)}; known: {', '.join(FIGURES)}")
     names = args.names or (CHEAP if args.cheap else tuple(FIGURES))
-    make(names, args.out, args.campaign, args.optimise)
+    make(names, args.out, args.campaign, args.optimise, args.long_campaign)
     return 0
 
 
