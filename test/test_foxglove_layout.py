@@ -181,9 +181,10 @@ def test_every_panel_has_its_title_for_foxglove_and_for_lichtblick(layout):
         assert len(titles) == 1 and all(titles), (panel_id, titles)
 
 
-def test_readme_states_the_layouts_reference_line():
+def test_recordings_guide_states_the_layouts_reference_line():
     strategy, thresholds = foxglove_layout.creepage_thresholds()
-    text = " ".join((Path(__file__).resolve().parents[1] / "README.md").read_text().split())
+    page = Path(__file__).resolve().parents[1] / "doc" / "guide" / "recordings.md"
+    text = " ".join(page.read_text().split())
     stated = re.search(r"default scenario's strategy \((\w+): `(\w+) = (-?[\d.]+)`\)", text)
-    assert stated, "the README's Foxglove section no longer names the reference line"
+    assert stated, "the manual's Foxglove section no longer names the reference line"
     assert (stated[1], {stated[2]: float(stated[3])}) == (strategy, thresholds)
