@@ -48,10 +48,20 @@ test: $(WARM)
 check: $(WARM)
 	$(PYTEST) --fast $(PYTEST_ARGS)
 
+# Every bench/bench_*.py; their output also goes into bench/RESULTS.md (with the date, the cores
+# and the load average at the start), which the manual's development page points to.
+BENCH_OUT := bench/RESULTS.md
+
 bench: $(WARM)
 	@set -e; scripts="$(wildcard bench/bench_*.py)"; \
-	if [ -z "$$scripts" ]; then echo "no bench/bench_*.py scripts"; fi; \
-	for script in $$scripts; do echo "== $$script"; $(BIN)/python $$script; done
+	if [ -z "$$scripts" ]; then echo "no bench/bench_*.py scripts"; exit 0; fi; \
+	out=$(BENCH_OUT); part=$$out.part; \
+	printf '# make bench\n\n%s, %s cores, load average %s at the start\n' \
+	  "$$(date -u '+%Y-%m-%d %H:%M UTC')" "$$(nproc)" "$$(cut -d' ' -f1-3 /proc/loadavg)" > $$out.tmp; \
+	for script in $$scripts; do \
+	  echo "== $$script"; $(BIN)/python $$script > $$part; cat $$part; \
+	  { printf '\n## %s\n\n```\n' "$$script"; cat $$part; printf '```\n'; } >> $$out.tmp; \
+	done; rm -f $$part; mv $$out.tmp $$out; echo "wrote $$out"
 
 # The manual, warnings as errors, into doc/_build/html; its reference pages come from the code.
 docs: $(STAMP)
