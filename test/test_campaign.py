@@ -228,14 +228,14 @@ def test_a_scheduler_address_without_a_scheduler_is_a_one_line_error(tmp_path):
         assert address in err
 
 
-def _server(reply: bytes | None):
+def _server(reply: bytes | None, held=None):
     """A TCP server on 127.0.0.1 that is not Dask: to each connection it sends ``reply`` (None:
-    it accepts and stays silent); ``(address, stop)``."""
+    it accepts and stays silent), and keeps it in ``held``; ``(address, stop)``."""
     import socket
     import threading
 
     sock = socket.create_server(("127.0.0.1", 0))
-    held = []
+    held = [] if held is None else held
 
     def serve():
         while True:
@@ -293,3 +293,25 @@ def test_a_scheduler_address_that_is_not_dask_is_one_line_within_the_connect_tim
     assert err.startswith("antislip: error: --scheduler") and err.count("\n") == 1, err
     assert address in err and "Traceback" not in err
     assert took < startup + CONNECT_TIMEOUT_S + 5.0, (took, startup)
+    assert not (tmp_path / "c").exists()  # the directory it made for the campaign is gone
+
+
+def test_ctrl_c_before_the_campaign_starts_leaves_nothing(tmp_path):
+    """Interrupted while it waits for a scheduler that stays silent: one line, 130, and the
+    directory it made is gone (there is no campaign to resume)."""
+    held = []
+    address, stop = _server(None, held)
+    try:
+        proc = campaign("oil_spot", "--seeds", "10", "--scheduler", address,
+                        "--output", tmp_path / "c")
+        deadline = time.monotonic() + timeouts.COMMAND
+        while not held and proc.poll() is None and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert held, "the campaign never connected"
+        proc.send_signal(signal.SIGINT)
+        code, out, err = finished(proc)
+    finally:
+        stop()
+    assert code == 130 and err == "antislip: interrupted before the campaign started; " \
+        "nothing written\n", err[-2000:]
+    assert not (tmp_path / "c").exists()

@@ -132,9 +132,10 @@ def chunk_entries(chunks: list) -> list[dict]:
              "seed_stop": c.seed_stop} for c in chunks]
 
 
-def prepare_output(args, chunks, entries) -> tuple[Path, dict, set[str]]:
-    """The campaign directory (checked writable), its manifest (written once the cluster is up)
-    and the keys of the chunks already written."""
+def prepare_output(args, chunks, entries) -> tuple[Path, dict, set[str], list[Path]]:
+    """The campaign directory (checked writable), its manifest (written once the cluster is up),
+    the keys of the chunks already written and the directories made for it (the deepest
+    first)."""
     out = Path(args.output or datetime.now(timezone.utc).strftime("campaign-%Y%m%d-%H%M%S"))
     command = " ".join(["antislip", *sys.argv[1:]])
     manifest = {
@@ -164,6 +165,7 @@ def prepare_output(args, chunks, entries) -> tuple[Path, dict, set[str]]:
         manifest["command_line"] = old["command_line"]
         dataset.remove_temporaries(out)
         done = dataset.written_keys(out) & {c.key for c in chunks}
+    made = [p for p in (out / dataset.RUNS, out, *out.parents) if not p.exists()]
     try:
         (out / dataset.RUNS).mkdir(parents=True, exist_ok=True)
         probe = out / dataset.RUNS / f"{dataset.TEMP}probe"
@@ -172,7 +174,15 @@ def prepare_output(args, chunks, entries) -> tuple[Path, dict, set[str]]:
     except OSError as exc:
         raise ParameterError(f"--output: cannot write to {out}: "
                              f"{exc.strerror or exc}") from None
-    return out, manifest, done
+    return out, manifest, done, made
+
+
+def _remove_empty(made: list[Path]) -> None:
+    """Remove the directories a campaign made and left empty (the deepest first)."""
+    for path in made:
+        if not path.is_dir() or any(path.iterdir()):
+            return
+        path.rmdir()
 
 
 def run_chunks(client, out: Path, chunks: list) -> list[tuple]:
@@ -233,7 +243,7 @@ def run_campaign(args) -> int:
 
     chunks, entries = campaign_plan(args)
     settings = check_paired(args, strategy_list(args.strategies))
-    out, manifest, done = prepare_output(args, chunks, entries)
+    out, manifest, done, made = prepare_output(args, chunks, entries)
     manifest["paired"] = settings
     pending = [c for c in chunks if c.key not in done]
     if not pending:
@@ -252,7 +262,15 @@ def run_campaign(args) -> int:
                 if args.precision and not failed:
                     more, failed = add_seeds(args, client, out, manifest)
                     ran += more
+    except ParameterError:  # the cluster refused (a bad --scheduler): nothing was written
+        _remove_empty(made)
+        raise
     except KeyboardInterrupt:
+        if not dataset.is_campaign(out):
+            _remove_empty(made)
+            print("antislip: interrupted before the campaign started; nothing written",
+                  file=sys.stderr)
+            return 130
         written = len(dataset.written_keys(out) & {c["key"] for c in manifest["chunks"]})
         print(f"antislip: interrupted: {written} of {len(manifest['chunks'])} chunks written "
               f"to {out}; complete it with --resume", file=sys.stderr)
