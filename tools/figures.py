@@ -19,6 +19,7 @@ import argparse
 import contextlib
 import io
 import json
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -214,13 +215,14 @@ def fig_step_size():
 
 
 def _campaign(given: Path | None, name: str, command: tuple) -> Path:
-    """The directory of ``antislip campaign COMMAND``: ``given``, or run into ``build/``."""
+    """The directory of ``antislip campaign COMMAND``: ``given``, or run afresh into ``build/``
+    (the runs of an earlier campaign there may be those of older code)."""
     if given is not None:
         return given
     out = ROOT / "build" / name
-    argv = [sys.executable, "-m", "antislip_ros.cli", "campaign", *command, "--output", str(out)]
-    subprocess.run(argv + (["--resume"] if (out / "manifest.json").exists() else []),
-                   check=True, cwd=ROOT)
+    shutil.rmtree(out, ignore_errors=True)
+    subprocess.run([sys.executable, "-m", "antislip_ros.cli", "campaign", *command, "--output",
+                    str(out)], check=True, cwd=ROOT)
     return out
 
 
