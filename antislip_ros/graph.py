@@ -640,7 +640,8 @@ def _report_beside(bag: Path, kpi: dict, quiet: bool) -> int:
 
 
 def graph_summary(report: dict) -> str:
-    """Rejected commands, fail-safe events and timing of a graph run, as text."""
+    """Rejected commands, fail-safe events, timing and what the recording of a graph run rests on,
+    as text."""
     t = report["timing"]
     lines = [f"{report['reason']} after {report['steps']} steps; {t['mode']} mode: "
              f"{t['ms_per_step']:.3f} ms per step, real-time factor {t['real_time_factor']:.1f}"]
@@ -661,4 +662,6 @@ def graph_summary(report: dict) -> str:
         lines.append(f"{topic}: {n} message(s) of a foreign publisher ignored")
     for text in report.get("realtime", {}).get("warnings", []):
         lines.append(f"plant real time: {text}")
+    for topic, text in report.get("recorder_match", {}).items():
+        lines.append(f"recording of {topic}: {text}")
     return "\n".join(lines)

@@ -503,8 +503,9 @@ RECORDER_READY = Topic(
     LATCHED_QOS, RECORDER, (PLANT, RECORDER),
     "unstamped; once, before step 0",
     "The recorder's subscription to every other topic of this table has matched each publisher "
-    "of it that its node has discovered, and at least one: from now on it receives every "
-    "message. A plant that expects a recorder does not start step 0 before it.")
+    "of it that its node has discovered (of those whose QoS can match: an incompatible one is "
+    "logged), and at least one: from now on it receives every message. A plant that expects a "
+    "recorder does not start step 0 before it.")
 
 TOPICS = (CLOCK, SLIP, JOINT_STATES, ADHESION_PEAK, COMMAND, CYLINDER, DISTRIBUTOR_PRESSURE,
           BRAKE_DEMAND, TRIBOLOGY, PATCHES, DIAGNOSTICS, SCENARIO, RECORDER_READY, END_OF_RUN,

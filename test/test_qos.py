@@ -56,6 +56,7 @@ def test_outside_controller_of_either_durability_gives_the_cores_stop(ros_env, t
     # the outside controller cannot confirm its match with the recorder: the report says so
     assert list(report["recorder_match"]) == [TOPIC]
     assert "/external_controller" in report["recorder_match"][TOPIC]
+    assert f"recording of {TOPIC}: /external_controller: not one of" in graph.graph_summary(report)
     (bag,) = [d for d in record.iterdir() if d.is_dir()]
     recorded = bag_reader.read(bag, [TOPIC]).topic(TOPIC)
     assert len(recorded) == report["received"][TOPIC] == report["steps"]  # none lost

@@ -5,7 +5,7 @@ contract ``msg_defs.contract.TOPICS`` (``/clock`` included) plus ``/rosout`` and
 ``/parameter_events``, with the contract's QoS (reliability and durability as offered, so
 TRANSIENT_LOCAL data is received too, but volatile on the command topics, whose publishers may
 offer either, and a deeper history so a burst is not dropped); a publisher with incompatible QoS
-is logged in one line. It
+is logged in one line and not waited for below. It
 subscribes at start-up, under the contract's relative names: the recorder records the graph of
 its own namespace, and each topic goes into the bag under its full name (``/rig1/wheelsets/slip``
 under ``-r __ns:=/rig1``; ``/clock`` stays ``/clock``). Once each subscription has matched

@@ -211,9 +211,10 @@ class Plant(GraphNode):
             others = sorted(node_of(e) for e in source.publishers()
                             if e.node_name != own or not self.is_peer(e))
             if others:
-                out[source.topic] = (f"{', '.join(others)} cannot confirm that its publisher has "
-                                  f"matched {contract.RECORDER}'s subscription: the recording "
-                                  "rests on the recorder's side of the match")
+                out[source.topic] = (f"{', '.join(others)}: not one of the graph's controllers, "
+                                  "which confirm that their publisher has matched "
+                                  f"{contract.RECORDER}'s subscription; the recording rests on "
+                                  "the recorder's side of the match")
         return out
 
     def _check_intruders(self) -> None:
