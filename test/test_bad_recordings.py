@@ -231,6 +231,11 @@ def test_bytes_flipped_in_a_chunk_cannot_be_made_whole(real_bag, tmp_path):
     assert "cannot be made whole" in line and "readable: " in line
     assert f"{len(_chunks(path)) - 1} of {len(_chunks(path))} chunks" in line
     assert {p.name: p.read_bytes() for p in bag.iterdir()} == before
+    for command in (("report", bag, "--no-plots"), ("replay", bag, "--delay", "0")):
+        proc = _cli(*command)  # neither reads the damaged chunk as if it were data
+        assert proc.returncode == 1, proc
+        (line,) = proc.stderr.splitlines()
+        assert "checksum mismatch" in line, line  # rosbags checks each chunk's CRC too
 
 
 @pytest.mark.dds
