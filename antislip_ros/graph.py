@@ -449,10 +449,24 @@ def graph_conflicts(namespace: str, external=(), wait_s: float = PREFLIGHT_S) ->
         rclpy.try_shutdown(context=context)
 
 
+def stall_text(report: dict) -> str | None:
+    """The plant's own stalls in words (None: none)."""
+    stalls = report.get("plant_stalls") or {}
+    if not stalls.get("count"):
+        return None
+    return (f"the plant stalled {stalls['count']} time(s), {stalls['total_s']:.2f} s in all, "
+            f"longest {stalls['longest_s']:.2f} s at t = {stalls['longest_t_s']:.3f} s (its "
+            "own process did not run; a wait or a controller's silence leaves it out)")
+
+
 def degraded_reasons(report: dict) -> list[str]:
     """Why a completed run is not a clean one: fail-safe events, rejected (or foreign)
-    commands, missing p_h; one text each."""
+    commands, missing p_h, in real time a stall of the plant (its ticks paused); one text
+    each."""
     out = []
+    stall = stall_text(report)
+    if stall and report["timing"]["mode"] == "realtime":
+        out.append(stall)
     events = [e for e in report["failsafe_events"] if e["event"] == "failsafe"]
     if events:
         out.append(f"{len(events)} fail-safe event(s), first axle{events[0]['axle']} at "
@@ -462,7 +476,9 @@ def degraded_reasons(report: dict) -> list[str]:
             out.append(f"{axle} commands rejected: "
                        + ", ".join(f"{r} {n}" for r, n in sorted(counts.items())))
     if report.get("distributor_pressure_missing"):
-        out.append(f"p_h missing in {report['distributor_pressure_missing']} step(s)")
+        out.append(f"p_h missing in {report['distributor_pressure_missing']} step(s): no p_h "
+                   f"from the distributor {report.get('distributor_pressure_deadline', '')}, "
+                   f"first at t = {report['distributor_pressure_first_missing_t_s']:.3f} s")
     return out
 
 
@@ -660,6 +676,10 @@ def graph_summary(report: dict) -> str:
         lines.append(f"axle{e['axle']} {e['event']} at {e['t_s']:.3f} s: {e['reason']}")
     for topic, n in report.get("foreign", {}).items():
         lines.append(f"{topic}: {n} message(s) of a foreign publisher ignored")
+    stall = stall_text(report)
+    if stall:
+        lines.append(stall + ("" if t["mode"] == "realtime" else
+                              "; lock-step: the trajectory does not depend on wall time"))
     for text in report.get("realtime", {}).get("warnings", []):
         lines.append(f"plant real time: {text}")
     for topic, text in report.get("recorder_match", {}).items():

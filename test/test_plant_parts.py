@@ -90,7 +90,6 @@ def _gate(hold=False, expected=(True, True, True, True)):
     log = Log()
     gate = CommandGate(np.array(expected), hold=hold, dt_ns=DT_NS, steps=100, p_max=P_MAX,
                        command_timeout=0.5, log=log)
-    gate.start_clock(0.0)
     return gate, log
 
 
@@ -150,18 +149,24 @@ def test_lockstep_gate_puts_a_silent_axle_fail_safe_and_restores_it_on_its_next_
 def test_realtime_gate_holds_the_latest_command_until_the_axle_is_silent_too_long():
     gate, _ = _gate(hold=True)
     gate.open(0)
+    gate.state_sent(0, 0.0)
     gate.receive(1, (0, "axle1", 1.5e5), now=0.001)
-    for k, now in ((1, 0.2), (2, 0.4)):
+    for k, sent, now in ((1, 0.05, 0.2), (2, 0.3, 0.4)):
         gate.open(k * DT_NS)
+        gate.state_sent(k, sent)
         command, failsafe = gate.resolve(3e5, now=now)
         assert command[0] == 1.5e5 and failsafe[0] == 0.0  # zero-order hold
     gate.open(3 * DT_NS)
+    gate.state_sent(3, 0.5)
     gate.receive(1, (0, "axle1", 1e5), now=0.45)  # not newer than the held one
     assert gate.rejected["axle1"] == {"stale": 1}
+    command, failsafe = gate.resolve(3e5, now=0.54)  # 0.49 s since the state of step 1
+    assert command[0] == 1.5e5 and failsafe[0] == 0.0
     command, failsafe = gate.resolve(3e5, now=0.6)  # silent for more than 0.5 s
     assert command[0] == 3e5 and failsafe[0] == 1.0
     gate.open(4 * DT_NS)
+    gate.state_sent(4, 0.605)
     gate.receive(1, (2 * DT_NS, "axle1", 0.5e5), now=0.61)  # a late command is held
     command, failsafe = gate.resolve(3e5, now=0.62)
     assert command[0] == 0.5e5 and failsafe[0] == 0.0
-    assert np.all(gate.missed == 4)  # one per step without a new command
+    assert np.all(gate.missed == 5)  # one per step without a new command

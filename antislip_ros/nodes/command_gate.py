@@ -6,7 +6,8 @@ and reason, and never applied. A command of a publisher other than the axle's bo
 rejected as ``foreign``, and a second publisher on an axle's command topic keeps the axle
 fail-safe until it is gone (:meth:`CommandGate.intrusion`). Each axle is either controlled or
 fail-safe (braking at p_h); the gate holds that state per axle and logs each change as an event.
-No ROS import: the plant feeds it decoded commands and wall times.
+No ROS import: the plant feeds it decoded commands and wall times (of its clock, which leaves
+out the plant's own stalls, :meth:`.pacing.Lockstep.clock`).
 """
 from __future__ import annotations
 
@@ -42,8 +43,6 @@ class CommandGate:
         self.missing = 0
         self.last_ns = np.full(N_AXLES, -1, dtype=np.int64)
         self.last_value = np.zeros(N_AXLES)
-        self.last_wall = np.zeros(N_AXLES)
-        self.heard_since = 0.0
         self.rejected: dict[str, dict[str, int]] = {name: {} for name in contract.AXLE_NAMES}
         self.events: list[dict] = []
         self.sent_wall = np.full(steps + 1, np.nan)
@@ -64,12 +63,9 @@ class CommandGate:
         self.missing = int(self.waiting.sum())
 
     def state_sent(self, k: int, wall: float) -> None:
-        """The state of step ``k`` left at wall time ``wall`` (for the command latency)."""
+        """The state of step ``k`` left at wall time ``wall`` (for the command latency, and an
+        axle's silence counts from it)."""
         self.sent_wall[k] = wall
-
-    def start_clock(self, wall: float) -> None:
-        """The run starts at wall time ``wall``: silence is measured from here at the latest."""
-        self.heard_since = wall
 
     def mark_failsafe(self, axle: int, why: str) -> None:
         """Axle ``axle`` (1..4) brakes at p_h from now on."""
@@ -87,7 +83,7 @@ class CommandGate:
         step = t_ns // self.dt_ns
         if step < self.sent_wall.size:
             self.latency[i].append(now - self.sent_wall[step])
-        self.last_ns[i], self.last_value[i], self.last_wall[i] = t_ns, value, now
+        self.last_ns[i], self.last_value[i] = t_ns, value
         if t_ns == self.expect_ns and not self.got[i]:
             self.got[i] = True
             self.got_value[i] = value
@@ -132,11 +128,13 @@ class CommandGate:
         self.intruded[axle - 1] = False
 
     def _held(self, i: int, p_h: float, now: float) -> float:
-        """Real time, no new command: the latest valid one, or p_h once the axle is fail-safe."""
+        """Real time, no new command: the latest valid one, or p_h once the axle is fail-safe.
+        The axle's silence counts from when the first state it has not answered went out."""
         if self.expected[i]:
             self.missed[i] += 1
-            heard = max(self.last_wall[i], self.heard_since)
-            if not self.failsafe[i] and now - heard > self.command_timeout:
+            first = self.last_ns[i] // self.dt_ns + 1 if self.last_ns[i] >= 0 else 0
+            since = self.sent_wall[first] if first < self.sent_wall.size else now
+            if not self.failsafe[i] and now - since > self.command_timeout:
                 self.mark_failsafe(i + 1, f"silent for more than {self.command_timeout:g} s")
         held = self.last_ns[i] >= 0 and not self.failsafe[i]
         return self.last_value[i] if held else p_h

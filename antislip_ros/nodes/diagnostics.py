@@ -141,13 +141,15 @@ def axle_statuses(diag: Diagnostics, gate, started: bool) -> list[DiagnosticStat
 
 
 def plant_status(diag: Diagnostics, *, phase: str, step: int, dt: float, mode: str,
-                 executor: str, wall_s: float, figures: dict) -> DiagnosticStatus:
+                 executor: str, wall_s: float, figures: dict,
+                 warning: str = "") -> DiagnosticStatus:
     """The plant's own status: ``phase`` (discovering, settling, running, ended: <reason>,
-    aborted), the current step, the timing and ``figures`` (speed, position, ...)."""
-    level = ERROR if phase == "aborted" else OK
+    aborted), the current step, the timing and ``figures`` (speed, position, ...); WARN with
+    ``warning`` (its own stalls in the window)."""
+    level = ERROR if phase == "aborted" else WARN if warning else OK
     sim_s = max(step, 0) * dt
     values = {"phase": phase, "step": step, "simulated time (s)": sim_s, "timing mode": mode,
               "executor": executor, "wall time (s)": wall_s,
               "real-time factor": sim_s / wall_s if wall_s > 0 and step >= 0 else None,
               "ms per step": 1e3 * wall_s / step if step > 0 else None, **figures}
-    return diag.status("run", level, phase, values)
+    return diag.status("run", level, f"{phase}; {warning}" if warning else phase, values)

@@ -1,10 +1,13 @@
 """``distributor_valve``: the common pressure p_h(t) that follows the brake demand.
 
-Publishes p_h(t_0) at start (transient-local, so late joiners get it); on each /brake_demand
-stamped t_k it advances its valve (``antislip_ros.core.pneumatics.DistributorValve``) by one
-control period and publishes p_h(t_{k+1}) stamped t_{k+1}. A demand stamped off the step grid,
-for a step already answered, or not finite is rejected with a warning; one of another run (its
-``header.frame_id`` is not the node's ``run_id``) is ignored and counted.
+Publishes p_h(t_0) at start (transient-local, so late joiners get it), once a scratch valve has
+taken one step: the first call of a compiled kernel loads it from numba's cache (about a second,
+more on a loaded machine), and p_h(t_0) tells the plant that this node can answer step 0. On
+each /brake_demand stamped t_k it advances its valve
+(``antislip_ros.core.pneumatics.DistributorValve``) by one control period and publishes
+p_h(t_{k+1}) stamped t_{k+1}. A demand stamped off the step grid, for a step already answered,
+or not finite is rejected with a warning; one of another run (its ``header.frame_id`` is not the
+node's ``run_id``) is ignored and counted.
 """
 from __future__ import annotations
 
@@ -29,6 +32,7 @@ class DistributorValve(GraphNode):
         self.dt = scenario.run["dt"]
         self.dt_ns = convert.dt_to_ns(self.dt)
         self.valve = Valve(scenario.distributor, (1,))
+        Valve(scenario.distributor, (1,)).step(np.zeros(1), self.dt)  # warm: see the module
         self.next_step = 0
         self.rejected = 0
         self.foreign = 0

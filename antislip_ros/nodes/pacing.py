@@ -2,7 +2,14 @@
 
 ``Lockstep`` waits for p_h(t_k) and for every expected command, within ``command_timeout`` of wall
 time, so the run is deterministic. ``Realtime`` starts step k on the wall-clock tick ``k * dt``
-and takes what has come by the next tick. Both spin the node's executor while they wait.
+and takes what has come by the next tick; its clock starts at a barrier, once the distributor
+and the controllers have answered step 0 (p_h(t_1) and the commands, within ``command_timeout``).
+Both spin the node's executor while they wait.
+
+Both measure the plant's own stalls: a gap of more than :data:`STALL_S` between two points of its
+progress (each wait, each step) beyond what it meant to wait is time its process did not run
+(stopped, starved of CPU). :meth:`Lockstep.clock` leaves the stalls out, so a timeout or a
+controller's silence never counts the plant's own stall; in real time the ticks pause for it.
 """
 from __future__ import annotations
 
@@ -12,6 +19,14 @@ import numpy as np
 
 from msg_defs import contract
 
+from .sources import WAIT_S
+
+STALL_S = 0.25
+"""A gap in the plant's progress beyond its wait longer than this [s] is a stall of its process:
+2.5 times its longest single wait (:data:`.sources.WAIT_S`)."""
+STALLS_KEPT = 20
+"""Stalls listed in the report (all are counted)."""
+
 
 class Lockstep:
     """Deterministic pacing: a step waits for its inputs."""
@@ -20,39 +35,88 @@ class Lockstep:
     zero_order_hold = False
 
     def __init__(self, spin, dt: float, steps: int, command_timeout: float):
-        self.spin = spin
+        self._spin = spin
         self.dt = dt
         self.command_timeout = command_timeout
         self.wall0 = 0.0
         self.wall_s = 0.0
+        self.step = -1
+        self.mark: float | None = None
+        """Wall time of the last point of progress; None outside the run."""
+        self.allowed = 0.0
+        """How long the plant meant to wait since then [s]."""
+        self.stalled_s = 0.0
+        self.stalls: list[tuple[int, float]] = []
+        """(step, duration [s]) of each stall."""
 
     def start(self) -> None:
-        self.wall0 = time.monotonic()
+        self.wall0 = self.mark = time.monotonic()
 
     def stop(self) -> None:
         self.wall_s = time.monotonic() - self.wall0
+        self.mark = None
+
+    def clock(self) -> float:
+        """Wall time [s] without the plant's stalls (a point of progress)."""
+        self._progress()
+        return time.monotonic() - self.stalled_s
+
+    def _progress(self) -> None:
+        """A point of progress: a stall if it comes more than ``STALL_S`` after the previous
+        one and the wait meant since."""
+        if self.mark is None:
+            return
+        now = time.monotonic()
+        stall = now - self.mark - self.allowed
+        self.mark, self.allowed = now, 0.0
+        if stall > STALL_S:
+            self.stalled_s += stall
+            self.stalls.append((self.step, stall))
+            self.stalled(stall)
+
+    def stalled(self, seconds: float) -> None:
+        """The plant's process did not run for ``seconds``."""
+
+    def spin(self, timeout: float) -> None:
+        self._progress()
+        self.allowed = min(timeout, WAIT_S)
+        self._spin(timeout)
+        self._progress()
 
     def begin_step(self, k: int) -> None:
         """Step ``k`` starts at once."""
+        self.step = k
+        self._progress()
 
     def wait_for_p_h(self, ready) -> None:
-        self.wait(ready, self.command_timeout)
+        self.wait(ready, self.clock() + self.command_timeout)
 
     def state_sent(self, k: int, wall: float) -> None:
         """Step ``k``'s state left at ``wall``."""
 
-    def wait_for_commands(self, k: int, gate) -> None:
-        self.wait(lambda: gate.complete, self.command_timeout)
+    def wait_for_commands(self, k: int, gate, p_h_next) -> None:
+        """Until every expected command is in, at most ``command_timeout`` after the state went
+        out (:meth:`clock`); ``p_h_next()``: whether p_h(t_{k+1}) is in."""
+        self.wait(lambda: gate.complete, gate.sent_wall[k] + self.command_timeout)
 
-    def wait(self, done, timeout: float) -> None:
-        """Spin until ``done()`` or ``timeout`` [s] of wall time has passed."""
-        deadline = time.monotonic() + timeout
-        while not done() and (rest := deadline - time.monotonic()) > 0:
+    def wait(self, done, deadline: float) -> None:
+        """Spin until ``done()`` or the :meth:`clock` passes ``deadline``."""
+        while not done() and (rest := deadline - self.clock()) > 0:
             self.spin(rest)
 
     def sleep_until(self, wall: float) -> None:
         while (rest := wall - time.monotonic()) > 0:
             self.spin(rest)
+
+    def stall_report(self) -> dict:
+        """The plant's stalls: how many, their sum and the longest [s], the first ones."""
+        longest = max(self.stalls, key=lambda s: s[1], default=None)
+        return {"count": len(self.stalls), "total_s": self.stalled_s,
+                "longest_s": longest[1] if longest else 0.0,
+                "longest_t_s": max(longest[0], 0) * self.dt if longest else None,
+                "threshold_s": STALL_S,
+                "first": [{"step": k, "t_s": max(k, 0) * self.dt, "s": s}
+                          for k, s in self.stalls[:STALLS_KEPT]]}
 
     def timing(self, steps: int, gate, executor: str) -> dict:
         """The timing part of the end-of-run report."""
@@ -70,11 +134,29 @@ class Realtime(Lockstep):
 
     def __init__(self, spin, dt: float, steps: int, command_timeout: float):
         super().__init__(spin, dt, steps, command_timeout)
+        self.tick0 = 0.0
+        """Wall time of tick 0 of the clock (moved by the start barrier and by stalls)."""
+        self.barrier_s = None
         self.starts = np.full(steps + 1, np.nan)
+        self.ticks = np.full(steps + 1, np.nan)
         self.wakes = np.full(steps + 1, np.nan)
 
+    def start(self) -> None:
+        super().start()
+        self.tick0 = self.wall0
+
+    def stalled(self, seconds: float) -> None:
+        self.tick0 += seconds
+
+    def sleep_until_tick(self, k: int) -> float:
+        """Spin until tick ``k``; its wall time."""
+        while (rest := self.tick0 + k * self.dt - time.monotonic()) > 0:
+            self.spin(rest)
+        return self.tick0 + k * self.dt
+
     def begin_step(self, k: int) -> None:
-        self.sleep_until(self.wall0 + k * self.dt)
+        super().begin_step(k)
+        self.ticks[k] = self.sleep_until_tick(k)
 
     def wait_for_p_h(self, ready) -> None:
         """The latest p_h is taken as it is."""
@@ -82,18 +164,24 @@ class Realtime(Lockstep):
     def state_sent(self, k: int, wall: float) -> None:
         self.starts[k] = wall
 
-    def wait_for_commands(self, k: int, gate) -> None:
-        self.sleep_until(self.wall0 + (k + 1) * self.dt)
+    def wait_for_commands(self, k: int, gate, p_h_next) -> None:
+        if k == 0:  # the start barrier: tick 1 comes once step 0 is answered
+            begin = time.monotonic()
+            self.wait(lambda: gate.complete and p_h_next(),
+                      gate.sent_wall[0] + self.command_timeout)
+            self.barrier_s = time.monotonic() - begin
+            self.tick0 = time.monotonic() - self.dt
+        self.sleep_until_tick(k + 1)
         self.wakes[k] = time.monotonic()
 
     def timing(self, steps: int, gate, executor: str) -> dict:
         out = super().timing(steps, gate, executor)
-        if steps < 2:
+        out["start_barrier_s"] = self.barrier_s
+        if steps < 3:
             return out
-        ticks = self.wall0 + self.dt * np.arange(steps)
-        starts = self.starts[:steps]
+        starts, ticks = self.starts[1:steps], self.ticks[1:steps]  # the clock runs from tick 1
         period = np.diff(starts)
-        tick_late = self.wakes[:steps - 1] - ticks[1:]
+        tick_late = self.wakes[1:steps - 1] - ticks[1:]
         out["period_jitter_p99_ms"] = float(1e3 * np.percentile(np.abs(period - self.dt), 99))
         out["start_lateness_p99_ms"] = float(1e3 * np.percentile(starts - ticks, 99))
         out["tick_lateness_p99_ms"] = float(1e3 * np.percentile(tick_late, 99))

@@ -94,7 +94,8 @@ class Plant(GraphNode):
         self.pub_scenario = self.publisher(contract.SCENARIO)
         self.pub_end = self.publisher(contract.END_OF_RUN)
         self.track = TrackInputs(self, wait_recorder)
-        self.p_h = DistributorPressures(p_max, self.dt_ns, log)
+        self.p_h = DistributorPressures(p_max, self.dt_ns, log, "by its tick"
+                                        if pacing.zero_order_hold else f"within {timeout:g} s")
         p_h_sub = self._input(contract.DISTRIBUTOR_PRESSURE, self._on_p_h)
         command_subs = {a: self._input(
             contract.COMMAND, lambda m, info, a=a: self._on_command(a, m, info), a)
@@ -190,7 +191,7 @@ class Plant(GraphNode):
             decoded = None
         source = self.sources.commands[axle]
         if source.accept(info):
-            self.gate.receive(axle, decoded, time.monotonic())
+            self.gate.receive(axle, decoded, self.pacing.clock())
             return
         self.gate.reject_foreign(axle, decoded)
         source.check_intruders()
@@ -259,10 +260,10 @@ class Plant(GraphNode):
         x0, dx, names, values = self.track.grid
         grid = TribologyGrid(x0, dx, names, values[None], self.track.patches)
         acc = kpi_accumulator(scenario, 1)
+        coach = Coach(scenario, grid, [seed])
         self.pacing.start()
         self.phase = "running"
-        self.gate.start_clock(self.pacing.wall0)
-        finish = run_lockstep(Coach(scenario, grid, [seed]), self, scenario.run, acc)
+        finish = run_lockstep(coach, self, scenario.run, acc)
         self.pacing.stop()
         self.phase = f"ended: {finish.reason}"
         if self.trace is not None:
@@ -273,8 +274,8 @@ class Plant(GraphNode):
         self.finish(0)
 
     def _report(self, reason: str, steps: int, t_s: float, kpi: dict | None) -> dict:
-        return end_report(reason, steps, t_s, kpi, self.gate, self.p_h.missing,
-                          self._timing(steps), self.topics.published(), self.received(),
+        return end_report(reason, steps, t_s, kpi, self.gate, self.p_h, self._timing(steps),
+                          self.pacing.stall_report(), self.topics.published(), self.received(),
                           run_id=self.run_id, foreign=self.sources.foreign(),
                           conflict="; ".join(self.conflicts) or None,
                           realtime=self.realtime.as_dict(), recorder_match=self.recorder_match)
@@ -297,17 +298,16 @@ class Plant(GraphNode):
 
     def send_state(self, k: int, obs, p_h: np.ndarray) -> None:
         t_ns = k * self.dt_ns
-        wall = time.monotonic()
-        self.gate.state_sent(k, wall)
-        self.pacing.state_sent(k, wall)
+        self.gate.state_sent(k, self.pacing.clock())
+        self.pacing.state_sent(k, time.monotonic())
         self.topics.send_state(t_ns, obs, p_h[0], self.with_peak)
 
     def send_late(self, k: int, obs) -> None:
         self.topics.send_late(k * self.dt_ns, obs)
 
     def commands(self, k: int, obs, p_h: np.ndarray) -> np.ndarray:
-        self.pacing.wait_for_commands(k, self.gate)
-        command, failsafe = self.gate.resolve(p_h[0], time.monotonic())
+        self.pacing.wait_for_commands(k, self.gate, lambda: self.p_h.has((k + 1) * self.dt_ns))
+        command, failsafe = self.gate.resolve(p_h[0], self.pacing.clock())
         self.failsafe_of_step[k] = failsafe
         return command[None, :]
 
@@ -332,11 +332,15 @@ class Plant(GraphNode):
                    "p_h (Pa)": self.p_h_now, "p_h missing": self.p_h.missing,
                    "fail-safe axles": int(self.gate.failsafe.sum()),
                    "foreign messages": sum(self.sources.foreign().values()),
+                   "stalls": len(self.pacing.stalls), "stalled (s)": self.pacing.stalled_s,
                    **self.realtime_figures()}
+        new = self.diagnostics.increase("stalls", len(self.pacing.stalls))
         return [*axle_statuses(self.diagnostics, self.gate, self.phase is not None),
                 plant_status(self.diagnostics, phase=self.phase or self.discovery.phase.value,
                              step=self.step, dt=self.scenario.run["dt"], mode=self.pacing.name,
-                             executor=self.executor_kind, wall_s=wall, figures=figures)]
+                             executor=self.executor_kind, wall_s=wall, figures=figures,
+                             warning=f"the plant stalled {new:g} time(s) since last report"
+                             if new else "")]
 
     # --- the end ----------------------------------------------------------------------------
     def _timing(self, steps: int) -> dict:

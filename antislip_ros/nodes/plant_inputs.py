@@ -11,15 +11,18 @@ from . import cdr
 
 
 class DistributorPressures:
-    """p_h by stamp, as the distributor sends it; :meth:`take` gives p_h(t_k)."""
+    """p_h by stamp, as the distributor sends it; :meth:`take` gives p_h(t_k). ``deadline``
+    says by when a step needs its p_h (``within 1 s``, ``by its tick``)."""
 
-    def __init__(self, p_max: float, dt_ns: int, log):
+    def __init__(self, p_max: float, dt_ns: int, log, deadline: str):
         self.p_max = p_max
         self.dt_ns = dt_ns
         self.log = log
+        self.deadline = deadline
         self.by_ns: dict[int, float] = {}
         self.missing = 0
         """Steps that had no p_h stamped for them and held an earlier value."""
+        self.first_missing_ns: int | None = None
 
     def receive(self, data: bytes) -> None:
         try:
@@ -42,9 +45,12 @@ class DistributorPressures:
         value = self.by_ns.get(t_ns)
         if value is None:
             self.missing += 1
+            if self.first_missing_ns is None:
+                self.first_missing_ns = t_ns
             value = self.by_ns[max(earlier)] if earlier else held
-            self.log.warning(f"no distributor pressure for t = {t_ns * 1e-9:.3f} s; "
-                             f"holding {value:.0f} Pa", throttle_duration_sec=1.0)
+            self.log.warning(f"no distributor pressure for t = {t_ns * 1e-9:.3f} s "
+                             f"{self.deadline}; holding {value:.0f} Pa ({self.missing} step(s) "
+                             "so far)", throttle_duration_sec=1.0)
         for t in earlier:
             del self.by_ns[t]
         return value

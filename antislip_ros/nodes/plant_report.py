@@ -7,17 +7,23 @@ import math
 import numpy as np
 
 
-def end_report(reason: str, steps: int, t_s: float, kpi: dict | None, gate, p_h_missing: int,
-               timing: dict, published: dict, received: dict, *, run_id: str = "",
+def end_report(reason: str, steps: int, t_s: float, kpi: dict | None, gate, p_h, timing: dict,
+               stalls: dict, published: dict, received: dict, *, run_id: str = "",
                foreign: dict | None = None, conflict: str | None = None,
                realtime: dict | None = None, recorder_match: dict | None = None) -> dict:
-    """Why and when the run ended, its KPIs, what the command gate saw, timing and counts
-    (``received``: of the bound publishers; ``foreign``: of any other, per topic), the conflict
-    that kept an aborted run from starting, the plant's real-time scheduling and the command
-    topics whose recording rests on the recorder's side of the match (``recorder_match``)."""
+    """Why and when the run ended, its KPIs, what the command gate saw, the steps without
+    their p_h (``p_h``: :class:`.plant_inputs.DistributorPressures`), timing, the plant's own
+    stalls (:meth:`.pacing.Lockstep.stall_report`) and counts (``received``: of the bound
+    publishers; ``foreign``: of any other, per topic), the conflict that kept an aborted run from
+    starting, the plant's real-time scheduling and the command topics whose recording rests on
+    the recorder's side of the match (``recorder_match``)."""
+    first = p_h.first_missing_ns
     return {"run_id": run_id, "reason": reason, "steps": steps, "t_s": t_s, "kpi": kpi,
             "rejected": gate.rejected, "failsafe_events": gate.events,
-            "distributor_pressure_missing": p_h_missing, "timing": timing,
+            "distributor_pressure_missing": p_h.missing,
+            "distributor_pressure_first_missing_t_s": None if first is None else first * 1e-9,
+            "distributor_pressure_deadline": p_h.deadline, "plant_stalls": stalls,
+            "timing": timing,
             "published": published, "received": received, "foreign": foreign or {},
             "conflict": conflict, "realtime": realtime or {},
             "recorder_match": recorder_match or {}}
