@@ -531,11 +531,16 @@ CONFIRM_TIMEOUT_S = 0.5
 matched every subscription the graph shows on the topic (:data:`HANDSHAKE`, item 1): below the
 plant's default command_timeout, so that a subscription that never matches costs no fail-safe."""
 
+PLANT_STALL_S = 0.25
+"""A gap in the plant's progress beyond its waits longer than this [s] is a stall of its process
+(stopped, starved of CPU): 2.5 times its longest single wait (``nodes.sources.WAIT_S``)."""
+
 HANDSHAKE = (
     "Before step 0 the plant waits until every expected participant is matched (the controllers' "
     "command publishers, the subscribers of its state and demand topics, each of its step "
     "publishers and command subscriptions matched with every peer it has discovered) and it "
-    "holds the tribology grid, the patches and p_h(t_0). When it expects a recorder, it also "
+    "holds the tribology grid, the patches and p_h(t_0) (the distributor sends it once it can "
+    "answer step 0). When it expects a recorder, it also "
     "waits for /recorder/ready and for the recorder's subscription on each of its step topics. "
     "Every publishing node confirms the recorder's match on its own writer before a message the "
     "recorder could miss: the plant before step 0 (each step publisher matched with every "
@@ -548,7 +553,9 @@ HANDSHAKE = (
     "match publishers of either durability. An endpoint that meets an incompatible QoS logs it "
     "in one line (topic, policy, what to set); a controller whose command publisher cannot match "
     "the plant's counts as not found, and its axle starts fail-safe naming that cause.",
-    "Step k, lock-step: the plant, once it holds p_h(t_k), publishes /axleN/cylinder_pressure, "
+    "Step k, lock-step: the plant, once it holds p_h(t_k) (it waits for it as for the commands; "
+    "after the wall-time timeout it holds the latest p_h, and the run is degraded: p_h missing), "
+    "publishes /axleN/cylinder_pressure, "
     "/wheelsets/adhesion_peak, /wheelsets/joint_states and /wheelsets/slip (both with p_h(t_k) "
     "as effort) stamped t_k, then /brake_demand stamped t_k (a topic only the recorder reads "
     "after the outputs of step k-1).",
@@ -564,13 +571,18 @@ HANDSHAKE = (
     "/plant/diagnostics stamped t_k follow while it waits for the "
     "commands of step k+1 (at the end, before /run/end). An axle whose command has not come "
     "within the wall-time timeout brakes at p_h (fail-safe) until a valid command from its "
-    "controller arrives again.",
+    "controller arrives again. The timeout counts from when the state went out, and leaves out "
+    f"the plant's own stalls (a gap of more than {PLANT_STALL_S:g} s in its progress beyond its "
+    "waits: its process did not run), which the report names.",
     "The distributor valve, on /brake_demand stamped t_k, publishes p_h(t_{k+1}) stamped t_{k+1} "
     "(while the controllers answer and the plant advances).",
-    "Real-time: the plant steps on a wall-clock timer at the control period, takes the latest "
-    "p_h it holds, publishes the state and /brake_demand as in lock-step, applies the latest "
-    "valid command of each axle (zero-order hold) and measures each command's age; an axle "
-    "silent for longer than the timeout goes fail-safe the same way.",
+    "Real-time: the plant steps on a wall-clock timer at the control period, which starts at a "
+    "barrier (step 0 waits, within the timeout, for p_h(t_1) and the commands of step 0; tick 1 "
+    "is when they are in) and pauses for the plant's own stalls; it takes the latest p_h it "
+    "holds, publishes the state and /brake_demand as in lock-step, applies the latest valid "
+    "command of each axle (zero-order hold) and measures each command's age; an axle silent "
+    "for longer than the timeout (since the first state it has not answered went out) goes "
+    "fail-safe the same way.",
     "At standstill or max time the plant publishes /run/end with the run id and exits; "
     "the other nodes of the run exit on it.",
     "Run identity and source binding: every node gets the run id (parameter run_id). The plant "

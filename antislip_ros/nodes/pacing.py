@@ -21,7 +21,7 @@ from msg_defs import contract
 
 from .sources import WAIT_S
 
-STALL_S = 0.25
+STALL_S = contract.PLANT_STALL_S
 """A gap in the plant's progress beyond its wait longer than this [s] is a stall of its process:
 2.5 times its longest single wait (:data:`.sources.WAIT_S`)."""
 STALLS_KEPT = 20
@@ -150,6 +150,7 @@ class Realtime(Lockstep):
 
     def sleep_until_tick(self, k: int) -> float:
         """Spin until tick ``k``; its wall time."""
+        self._progress()  # a stall since the last point moves the tick first
         while (rest := self.tick0 + k * self.dt - time.monotonic()) > 0:
             self.spin(rest)
         return self.tick0 + k * self.dt
