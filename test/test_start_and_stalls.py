@@ -19,8 +19,8 @@ import timeouts
 from antislip_ros import graph
 from antislip_ros.core.scenario import load_scenario
 from antislip_ros.core.simulate import simulate
+from graph_helpers import short_scenario, wait_graph_within
 from msg_defs import contract, convert
-from test_graph_helpers import short_scenario, wait_graph_within
 
 COMPARED = ("x", "v", "omega", "creepage", "ang_acc", "p_cyl", "locked", "p_cmd", "p_h")
 FIRST_ANSWER_S = 0.5

@@ -149,8 +149,10 @@ class Realtime(Lockstep):
         self.tick0 += seconds
 
     def sleep_until_tick(self, k: int) -> float:
-        """Spin until tick ``k``; its wall time."""
+        """Spin until tick ``k`` (once at least: a late plant still takes what has come); its
+        wall time."""
         self._progress()  # a stall since the last point moves the tick first
+        self.spin(max(0.0, self.tick0 + k * self.dt - time.monotonic()))
         while (rest := self.tick0 + k * self.dt - time.monotonic()) > 0:
             self.spin(rest)
         return self.tick0 + k * self.dt
