@@ -28,7 +28,8 @@ setup(
     license="Apache-2.0",
     python_requires=">=3.10",
     packages=find_packages(include=[PACKAGE, f"{PACKAGE}.*", "msg_defs", "msg_defs.*"]),
-    package_data={"msg_defs": ["*.yaml"], PACKAGE: ["scenarios/*.yaml", "can/*.dbc"]},
+    package_data={"msg_defs": ["*.yaml"],
+                  PACKAGE: ["scenarios/*.yaml", "campaign/*.yaml", "can/*.dbc"]},
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),
@@ -42,8 +43,9 @@ setup(
         # can_bridge only: the bus (python-can) and the DBC's frames (cantools)
         "can": ["python-can>=4.0", "cantools>=39.0"],
         # antislip campaign and optimise: Dask cluster, Parquet dataset, progress, CMA-ES,
-        # the statistics of the paired comparisons
-        "campaign": ["dask[distributed]", "pyarrow", "pandas", "polars", "tqdm", "cma", "scipy"],
+        # the statistics of the paired comparisons, the global sensitivity (SALib)
+        "campaign": ["dask[distributed]", "pyarrow", "pandas", "polars", "tqdm", "cma", "scipy",
+                     "SALib"],
         # make docs: the Sphinx manual in doc/ (MyST Markdown, the argparse reference, the theme)
         "docs": ["sphinx>=7", "myst-parser>=2", "sphinx-argparse>=0.4", "furo"],
     },

@@ -6,6 +6,7 @@
     antislip replay   BAG [--rate R] [--topics ...]
     antislip recover  BAG
     antislip campaign [SCENARIO ...] [--strategies ...] [--seeds N] [--scheduler ADDRESS]
+    antislip sensitivity SCENARIO [--strategy S] [--reference R] [--method morris|sobol]
 """
 from __future__ import annotations
 
@@ -33,6 +34,9 @@ COMMANDS = {
                  "every strategy over many seeds on Dask: Parquet dataset, summary, plots"),
     "optimise": ("antislip_ros.campaign.optimise", "add_optimise_arguments", "run_optimise",
                  "CMA-ES over a strategy's q on Dask: best q as a scenario file, held-out check"),
+    "sensitivity": ("antislip_ros.campaign.sensitivity", "add_sensitivity_arguments",
+                    "run_sensitivity", "global sensitivity (SALib Morris or Sobol) of the stop "
+                    "to the uncertain inputs on Dask"),
     "thresholds": ("antislip_ros.analysis.thresholds", "add_thresholds_arguments",
                    "run_thresholds", "print the creep-curve derivation of the default thresholds"),
     "recover": ("antislip_ros.recording.recover", "add_recover_arguments", "run_recover",
