@@ -54,11 +54,15 @@ def one_run(env: dict, report: Path, mode: str, busy: int, priority: int) -> dic
     if not report.is_file():
         return {**row, "error": done.stderr.strip().splitlines()[-1:]}
     r = json.loads(report.read_text())
+    t = r["timing"]
     return {**row, "degraded": [x for x in done.stderr.splitlines() if "degraded" in x][-1:],
             "p_h_missing": r["distributor_pressure_missing"],
             "stalls": r["plant_stalls"]["count"], "stalled_s": r["plant_stalls"]["total_s"],
             "failsafe_events": sum(e["event"] == "failsafe" for e in r["failsafe_events"]),
-            "start_barrier_s": r["timing"].get("start_barrier_s"),
+            "start_barrier_s": t.get("start_barrier_s"),
+            "tick_lateness_p99_ms": t.get("tick_lateness_p99_ms"),
+            "missed_deadlines": sum(t.get("missed_deadlines", {}).values()),
+            "ms_per_step": t["ms_per_step"],
             "stopping_distance_m": (r["kpi"] or {}).get("stopping_distance_m"),
             "scheduling": r["realtime"].get("policy")}
 
