@@ -169,9 +169,9 @@ class PlantPhases:
         self.rclpy.shutdown()
 
 
-def test_lockstep_waits_for_a_late_distributor_and_equals_the_core(ros_env, tmp_path):
-    """The distributor stops while the plant settles before step 0, until 2 s after step 0
-    has started: step 1 waits for its p_h."""
+def _late_distributor(tmp_path, command_timeout: float):
+    """A run whose distributor stops while the plant settles before step 0, until 2 s after
+    step 0 has started: (scenario, report, trace)."""
     scenario = load_scenario(short_scenario(tmp_path))
     phases = PlantPhases()
     stopped = []
@@ -191,14 +191,30 @@ def test_lockstep_waits_for_a_late_distributor_and_equals_the_core(ros_env, tmp_
 
     try:
         report, trace, _ = _run(tmp_path, scenario, stop_distributor,
-                                command_timeout=timeouts.SILENCE)
+                                command_timeout=command_timeout)
     finally:
         phases.close()
     assert len(stopped) == 2, "the distributor was not stopped across step 0"
-    assert report["distributor_pressure_missing"] == 0
     assert report["timing"]["wall_s"] > STOP_S  # step 1 waited
+    return scenario, report, trace
+
+
+def test_lockstep_waits_for_a_late_distributor_and_equals_the_core(ros_env, tmp_path):
+    scenario, report, trace = _late_distributor(tmp_path, timeouts.SILENCE)
+    assert report["distributor_pressure_missing"] == 0
     assert graph.degraded_reasons(report) == []
     _assert_equals_core(scenario, report, trace)
+
+
+def test_a_distributor_silent_beyond_the_timeout_is_named(ros_env, tmp_path):
+    """Silent for 2 s against a timeout of 1 s: step 1 holds p_h(t_0), and the run says so."""
+    _, report, _ = _late_distributor(tmp_path, 1.0)
+    assert report["distributor_pressure_missing"] >= 1
+    assert report["distributor_pressure_first_missing_t_s"] == pytest.approx(0.01)
+    assert report["failsafe_events"] == []
+    reasons = graph.degraded_reasons(report)
+    assert reasons == [f"p_h missing in {report['distributor_pressure_missing']} step(s): no p_h "
+                       "from the distributor within 1 s, first at t = 0.010 s"], reasons
 
 
 @pytest.mark.parametrize("mode", contract.TIMING_MODES)
