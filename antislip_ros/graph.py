@@ -9,9 +9,11 @@ Each run has a random id (parameter ``run_id`` of every node, :func:`new_run_id`
 only on its own messages and /run/end. Before anything starts, ``antislip run`` refuses (exit
 code 2) to join a domain and namespace that already hold another graph's topics
 (:func:`graph_conflicts`); the plant checks again at the end of its discovery. A run that
-completes degraded (fail-safe events, rejected or foreign commands, missing p_h) exits with code
-3 and one line naming why (:func:`degraded_reasons`); an essential node that ends before the
-plant, with any exit code or signal, fails the run (1), except the track tribology after step 0.
+completes degraded (fail-safe events, rejected or foreign commands, missing p_h, a foreign
+publisher on any node's input, which each node but the plant writes into a file of the run's
+directory) exits with code 3 and one line naming why (:func:`degraded_reasons`); an essential
+node that ends before the plant, with any exit code or signal, fails the run (1), except the
+track tribology after step 0.
 In real-time mode the plant, the controllers and the distributor run under SCHED_FIFO
 (``--rt-priority``, :mod:`.nodes.realtime`).
 Each child runs in its own process group and is told to exit when this process dies; Ctrl-C or
@@ -342,6 +344,8 @@ def start_graph(scenario: Scenario, workdir: Path, *, mode: str = contract.TIMIN
     for node in nodes:
         if node.name == contract.PLANT:
             node.parameters["started_file"] = str(workdir / STARTED_FILE)
+        else:
+            node.parameters["foreign_file"] = str(workdir / FOREIGN_FILE.format(node.name))
     run = GraphRun(workdir=workdir, run_id=run_id)
     stdout = output if output is not None else sys.stderr
     env = child_env(log_dir=workdir / "ros_log")
@@ -365,7 +369,8 @@ def wait_graph(run: GraphRun, stop_requested=lambda: False, poll_s: float = 0.1)
 
     Returns the plant's report, or None if the run was interrupted or failed before its end
     (``run.failure`` says why): an essential node ended before the plant (the track tribology
-    may end after step 0), the plant ended without a report, or the recorder failed.
+    may end after step 0), the plant ended without a report, or the recorder failed. The report's
+    ``foreign`` holds the foreign publishers every node rejected (their foreign files).
     """
     plant = next(c for c in run.children if c.name == contract.PLANT)
     started, report_file = run.workdir / STARTED_FILE, run.workdir / "report.json"
@@ -389,6 +394,8 @@ def wait_graph(run: GraphRun, stop_requested=lambda: False, poll_s: float = 0.1)
     finally:
         run.stop([c.name for c in run.children if c.name != contract.RECORDER])
         run.stop([contract.RECORDER])
+    if report is not None:
+        _add_foreign(report, run.workdir)
     recorder = next((c for c in run.children if c.name == contract.RECORDER), None)
     if report is not None and recorder is not None and recorder.proc.returncode != 0:
         run.failure = (f"{contract.RECORDER} {recorder.ended()}: the recording is incomplete "
@@ -459,10 +466,46 @@ def stall_text(report: dict) -> str | None:
             "own process did not run; a wait or a controller's silence leaves it out)")
 
 
+FOREIGN_FILE = "{}.foreign.json"
+"""The file (in the run's directory) each node but the plant writes its foreign publishers into
+(parameter ``foreign_file``); the plant's are in its report."""
+
+
+def foreign_reasons(foreign: dict) -> list[str]:
+    """One text per foreign publisher in a report's ``foreign`` (receiving node -> topic -> GID
+    -> the publisher's node and messages): who published on which topic, who rejected how many."""
+    receivers: dict[tuple[str, str], dict[str, int]] = {}
+    names: dict[str, str] = {}
+    for receiver, topics in sorted(foreign.items()):
+        for topic, publishers in topics.items():
+            for gid, entry in publishers.items():
+                if entry.get("node"):
+                    names[gid] = entry["node"]
+                receivers.setdefault((topic, gid), {})[receiver] = entry["messages"]
+    out = []
+    for (topic, gid), by in sorted(receivers.items()):
+        who = (f"{names[gid]} (GID {gid})" if gid in names
+               else f"GID {gid} (its node not known, or gone)")
+        out.append(f"foreign publisher {who} on {topic}: "
+                   + ", ".join(f"{n} message(s) rejected by {r}" for r, n in by.items()))
+    return out
+
+
+def _add_foreign(report: dict, workdir: Path) -> None:
+    """Add to ``report["foreign"]`` what the other nodes wrote into their foreign files."""
+    foreign = report.setdefault("foreign", {})
+    for path in sorted(workdir.glob(FOREIGN_FILE.format("*"))):
+        try:
+            written = json.loads(path.read_text())
+            foreign[written["node"]] = written["topics"]
+        except (OSError, ValueError, KeyError, TypeError) as exc:
+            foreign[path.name] = {f"unreadable ({exc})": {}}
+
+
 def degraded_reasons(report: dict) -> list[str]:
     """Why a completed run is not a clean one: fail-safe events, rejected (or foreign)
-    commands, missing p_h, in real time a stall of the plant (its ticks paused); one text
-    each."""
+    commands, missing p_h, in real time a stall of the plant (its ticks paused), foreign
+    publishers of any node's inputs; one text each."""
     out = []
     stall = stall_text(report)
     if stall and report["timing"]["mode"] == "realtime":
@@ -479,7 +522,7 @@ def degraded_reasons(report: dict) -> list[str]:
         out.append(f"p_h missing in {report['distributor_pressure_missing']} step(s): no p_h "
                    f"from the distributor {report.get('distributor_pressure_deadline', '')}, "
                    f"first at t = {report['distributor_pressure_first_missing_t_s']:.3f} s")
-    return out
+    return out + foreign_reasons(report.get("foreign", {}))
 
 
 def check_params_file(path: str, strategy: str) -> None:
@@ -674,8 +717,7 @@ def graph_summary(report: dict) -> str:
                          + ", ".join(f"{reason} {n}" for reason, n in sorted(counts.items())))
     for e in report["failsafe_events"]:
         lines.append(f"axle{e['axle']} {e['event']} at {e['t_s']:.3f} s: {e['reason']}")
-    for topic, n in report.get("foreign", {}).items():
-        lines.append(f"{topic}: {n} message(s) of a foreign publisher ignored")
+    lines += foreign_reasons(report.get("foreign", {}))
     stall = stall_text(report)
     if stall:
         lines.append(stall + ("" if t["mode"] == "realtime" else

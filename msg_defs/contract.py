@@ -171,6 +171,10 @@ STATE_READER_QOS = QoS("reliable", "transient_local", "keep_last", 1)
 """What a controller requests for its state: the latest state, also when it matches late (the
 state of step 0 sent just before). Transient_local because the state's publisher is always the
 graph's plant, which offers it so."""
+BOUND_READER_QOS = QoS("reliable", "transient_local", "keep_last", 10)
+"""What the graph's controllers request for their state inputs: as STATE_READER_QOS, and deeper,
+so that a foreign publisher's message arriving with the plant's cannot push the plant's out of
+the history before it is read (the controller rejects the foreign one by its publisher)."""
 CYLINDER_READER_QOS = QoS("reliable", "transient_local", "keep_last", 10)
 """What a controller requests for its cylinder pressure (publisher: always the plant): deeper
 than the state's reader, so that a message of an outside publisher arriving with the plant's
@@ -487,14 +491,16 @@ END_OF_RUN = Topic(
     ("data = JSON object: run_id, reason (" + ", ".join(END_REASONS) + "), steps, t_s, kpi, "
      "rejected (per axle and reason), failsafe_events, timing, published and received "
      "(messages per full topic name, in the plant's namespace; received: from the bound "
-     "publishers only), foreign (messages of other publishers per topic), conflict (why an "
+     "publishers only), foreign (the plant's foreign publishers: node -> topic -> GID -> node "
+     "and messages; antislip run's report adds the other nodes'), conflict (why an "
      "aborted run did not start), realtime (scheduling of the plant), recorder_match (per "
      "command topic whose publisher cannot confirm its match with the recorder: why the "
      "recording of it rests on the recorder's side of the match)",),
     LATCHED_QOS, PLANT, (DISTRIBUTOR, _ALL_CONTROLLERS, TRACK, RECORDER),
     "unstamped; once, at the end",
     "The run is over (standstill or max time); every node of the run exits on it. A node with a "
-    "run id ignores (and counts) a /run/end of another run_id: only its own plant ends it.")
+    "run id ignores (and counts) a /run/end of another run_id, and rejects one of its run from "
+    "another publisher (foreign): only its own plant ends it.")
 
 RECORDER_READY = Topic(
     "/recorder/ready", "std_msgs/msg/String",
@@ -564,8 +570,9 @@ HANDSHAKE = (
     "/axleN/cylinder_pressure; /wheelsets/adhesion_peak for the adaptive_oracle strategy), "
     "publishes its command stamped t_k on "
     "/axleN/cylinder_pressure_command (reliable, of either durability). It subscribes to its "
-    "inputs transient_local with depth 1, so that it gets the current state even when it "
-    "matches the plant after it was sent.",
+    "inputs transient_local, so that it gets the current state even when it matches the plant "
+    "after it was sent, with depth 10, so that a foreign message cannot push the plant's out of "
+    "its history before it is read.",
     "The plant, once it holds a valid command stamped t_k from every axle not in fail-safe, "
     "advances to t_{k+1}; /clock and "
     "/plant/diagnostics stamped t_k follow while it waits for the "
@@ -590,9 +597,15 @@ HANDSHAKE = (
     "the distributor follows, only messages of its run. At the end of discovery the plant "
     "refuses to start (reason aborted, with the conflict) when another publisher shares one of "
     "its own topics, or a command topic or /distributor/pressure has more than one publisher. "
-    "It binds each command topic and /distributor/pressure to the publisher it matched (its "
-    "GID): a message of any other publisher is rejected (foreign) and counted; a second "
-    "publisher on a command topic puts that axle in fail-safe until it is gone, and a rejoining "
+    "Every input is bound to one publisher, by the GID each message carries (MessageInfo): the "
+    "plant binds each command topic and /distributor/pressure at step 0 to the one publisher it "
+    "matched; every other node binds each input the plant publishes (the state topics, "
+    "/brake_demand, /run/end; the recorder /run/end and /run/scenario) to the publisher whose "
+    "first message it gets from the plant's node (node name in its own namespace, from the "
+    "graph). A message of any other publisher is rejected (foreign), counted and named (node and "
+    "GID) and makes the run degraded; a /run/end of this run from another publisher ends "
+    "nothing, one of another run is ignored. A second publisher on a command topic puts that "
+    "axle in fail-safe, with an event naming it, until it has left the graph; a rejoining "
     "controller is bound once the old publisher has left.",
 )
 

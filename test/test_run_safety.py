@@ -148,15 +148,95 @@ def test_a_rogue_command_publisher_is_rejected_and_its_axle_fails_safe(ros_env, 
     report = json.loads(report_file.read_text())
     events = [e for e in report["failsafe_events"] if e["event"] == "failsafe"]
     assert events and {e["axle"] for e in events} == {1}, events
-    assert re.search("second publisher on its command topic: (/rogue|a node not yet discovered)",
-                     events[0]["reason"]), events[0]["reason"]
+    assert re.fullmatch(r"second publisher on its command topic: /rogue \(GID [0-9a-f]{32}\)",
+                        events[0]["reason"]), events[0]["reason"]
+    # the rogue's publisher lives to the end: the axle stays fail-safe
+    assert [e["event"] for e in report["failsafe_events"] if e["axle"] == 1] == ["failsafe"], \
+        report["failsafe_events"]
     assert report["rejected"]["axle1"].get("foreign", 0) > 0
     assert all(not report["rejected"][a] for a in ("axle2", "axle3", "axle4"))
     (line,) = [x for x in err.splitlines() if x.startswith("antislip run: the run completed "
                                                             "degraded")]
-    assert "fail-safe" in line and "foreign" in line
+    assert "fail-safe" in line and "foreign publisher /rogue (GID " in line
+    assert f"on {contract.COMMAND.for_axle(1)}: " in line
     kpi = json.loads(out.strip().splitlines()[-1])
     assert kpi["degraded"] is True and kpi["degraded_reasons"]
+
+
+FORGED = {  # the input, and the nodes whose subscriptions it reaches besides the forger's own
+    "slip": (contract.SLIP, 4), "brake_demand": (contract.BRAKE_DEMAND, 1),
+    "p_h": (contract.DISTRIBUTOR_PRESSURE, 1), "run_end": (contract.END_OF_RUN, 6)}
+RECEIVERS = {"slip": {f"/{contract.CONTROLLER.format(axle=a)}" for a in contract.AXLES},
+             "brake_demand": {f"/{contract.DISTRIBUTOR}"},
+             "p_h": {f"/{contract.PLANT}"},
+             "run_end": {f"/{n}" for n in (contract.DISTRIBUTOR, contract.TRACK)}
+             | {f"/{contract.CONTROLLER.format(axle=a)}" for a in contract.AXLES}}
+
+
+def _forger(node, forged: str, dt_ns: int, run_id: list):
+    """A second publisher of the input ``forged`` that copies each of the graph's messages as
+    a forgery for the next step (before the graph sends it), with the run id: creepage -0.5,
+    a brake demand of 0 Pa, p_h of 0 Pa; or one /run/end of this run. Its publisher."""
+    from sensor_msgs.msg import FluidPressure, JointState
+    from std_msgs.msg import String
+
+    topic, readers = FORGED[forged]
+    kind = {"slip": JointState, "run_end": String}.get(forged, FluidPressure)
+    pub = node.create_publisher(kind, topic.name, topic.qos.profile())
+    assert _wait_for(lambda: pub.get_subscription_count() >= readers, timeouts.MATCH)
+    if forged == "run_end":
+        pub.publish(String(data=json.dumps({"run_id": run_id[0], "reason": "standstill"})))
+        return pub
+
+    def forge(msg):
+        if (list(msg.position) == [-0.5] * 4 if forged == "slip" else msg.variance == 1.0):
+            return  # a forgery of this node's
+        convert.set_stamp(msg.header.stamp, convert.stamp_to_ns(msg.header.stamp) + dt_ns)
+        if forged == "slip":
+            msg.position = [-0.5] * 4
+        else:
+            msg.fluid_pressure, msg.variance = 0.0, 1.0
+        pub.publish(msg)
+
+    # volatile: the graph's messages from now on (a burst of the latched history, forged at
+    # once, would push the graph's state out of a controller's history: a flood, not a forgery)
+    live = contract.QoS("reliable", "volatile", "keep_last", 100).profile()
+    node.create_subscription(kind, topic.name, forge, live)
+    return pub
+
+
+@pytest.mark.parametrize("forged", sorted(FORGED))
+def test_a_forged_input_is_rejected_and_named_and_the_stop_stays_the_cores(ros_env, tmp_path,
+                                                                           forged):
+    from sensor_msgs.msg import JointState
+
+    path = short_scenario(tmp_path, v0=12.0)  # about 16 s: time to match a new publisher
+    scenario = load_scenario(path)
+    report_file = tmp_path / "report.json"
+    run = _start(path, "--no-record", "--json", "--report", report_file, *RUN_OPTIONS,
+                 env=ros_env, tmp_path=tmp_path, name="run")
+    with _test_node("forger") as node:
+        run_id = [None]  # a stranger reads it off the state
+        node.create_subscription(JointState, contract.SLIP.name,
+                                 lambda m: run_id.__setitem__(0, m.header.frame_id),
+                                 contract.SLIP.qos.profile())
+        latest = _latest_stamp(node)
+        assert _wait_for(lambda: latest[0] >= 0.5e9, timeouts.RUN), "the run never reached 0.5 s"
+        _forger(node, forged, convert.dt_to_ns(scenario.run["dt"]), run_id)
+        assert run.poll() is None, "the run ended before the forgery"
+        code, out, err = _finish(run, tmp_path, "run")
+    assert code == 3, err[-3000:]
+    kpi = json.loads(out.strip().splitlines()[-1])
+    assert kpi.pop("degraded") is True
+    reasons = kpi.pop("degraded_reasons")
+    assert kpi == simulate(scenario).kpis[0]
+    topic = FORGED[forged][0].name
+    assert [r for r in reasons if r.startswith("foreign publisher /forger (GID ")
+            and f" on {topic}: " in r], reasons
+    report = json.loads(report_file.read_text())
+    receivers = {r for r, topics in report["foreign"].items() if topic in topics}
+    assert receivers <= RECEIVERS[forged] and receivers, report["foreign"]
+    assert not report["failsafe_events"] and not any(report["rejected"].values())
 
 
 def test_a_fake_run_end_changes_nothing(ros_env, tmp_path):

@@ -6,10 +6,11 @@ device estimates the reference speed from the four wheel speeds itself); its own
 /axleN/cylinder_pressure (the watchdog and the adhesion observer); and /wheelsets/adhesion_peak
 for a strategy that reads the true peak; the first of them carries p_h(t_k) (its ``effort``).
 It then steps the core's controller once and publishes the commanded cylinder pressure stamped
-t_k. A state of another run (its ``header.frame_id`` is not the node's ``run_id``; a cylinder
-pressure's is its axle), or one older than the last one answered, is ignored and counted; an input
-that cannot be read counts as an invalid measurement, on which the core's controller commands
-p_h (full pressure when p_h itself is unreadable).
+t_k. Each input is bound to the plant's publisher (:mod:`.sources`): another publisher's
+message is rejected, counted and named. A state of another run (its ``header.frame_id`` is not
+the node's ``run_id``; a cylinder pressure's is its axle), or one older than the last one
+answered, is ignored and counted; an input that cannot be read counts as an invalid measurement,
+on which the core's controller commands p_h (full pressure when p_h itself is unreadable).
 """
 from __future__ import annotations
 
@@ -68,10 +69,10 @@ class AxleControllerNode(GraphNode):
         self.out = StepOutput(self, contract.COMMAND, msg, self.axle)
         self.command = self.out.view("fluid_pressure")
         for topic in self.inputs:
-            self.subscribe(topic, lambda m, key=topic.name: self._on_input(key, m),
-                           self.axle if topic is contract.CYLINDER else None, raw=True,
-                           qos=(contract.CYLINDER_READER_QOS if topic is contract.CYLINDER
-                                else contract.STATE_READER_QOS))
+            self.subscribe_bound(topic, lambda m, key=topic.name: self._on_input(key, m),
+                                 self.axle if topic is contract.CYLINDER else None, raw=True,
+                                 qos=(contract.CYLINDER_READER_QOS if topic is contract.CYLINDER
+                                      else contract.BOUND_READER_QOS))
         self.measurement = scenario.control["measurement"]
         self.get_logger().info(
             f"axle {self.axle}: strategy {self.strategy}, inputs "

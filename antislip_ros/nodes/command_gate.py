@@ -4,10 +4,11 @@ A command passes when it is readable, for its own axle, finite, in ``0..p_max`` 
 the current step (``msg_defs.contract.STEP_RULE``); every other one is rejected, counted per axle
 and reason, and never applied. A command of a publisher other than the axle's bound one is
 rejected as ``foreign``, and a second publisher on an axle's command topic keeps the axle
-fail-safe until it is gone (:meth:`CommandGate.intrusion`). Each axle is either controlled or
-fail-safe (braking at p_h); the gate holds that state per axle and logs each change as an event.
-No ROS import: the plant feeds it decoded commands and wall times (of its clock, which leaves
-out the plant's own stalls, :meth:`.pacing.Lockstep.clock`).
+fail-safe, with an event that names it, until it has left the graph
+(:meth:`CommandGate.intrusion`). Each axle is either controlled or fail-safe (braking at p_h); the
+gate holds that state per axle and logs each change as an event. No ROS import: the plant feeds
+it decoded commands and wall times (of its clock, which leaves out the plant's own stalls,
+:meth:`.pacing.Lockstep.clock`).
 """
 from __future__ import annotations
 
@@ -36,6 +37,7 @@ class CommandGate:
         """Per axle: braking at p_h, its controller absent or silent."""
         self.intruded = np.zeros(N_AXLES, bool)
         """Per axle: a second publisher is on its command topic (the axle stays fail-safe)."""
+        self.intrusion_event: list[dict | None] = [None] * N_AXLES
         self.expect_ns = -1
         self.got = np.zeros(N_AXLES, bool)
         self.got_value = np.zeros(N_AXLES)
@@ -102,7 +104,7 @@ class CommandGate:
             elif self.hold:
                 command[i] = self._held(i, p_h, now)
             else:
-                if self.waiting[i]:
+                if self.waiting[i] and not self.failsafe[i]:  # not since the step began
                     self.mark_failsafe(
                         i + 1, f"no valid command within {self.command_timeout:g} s")
                 command[i] = p_h
@@ -116,12 +118,16 @@ class CommandGate:
 
     def intrusion(self, axle: int, others: list[str]) -> None:
         """``others`` publish on the command topic of ``axle`` besides its bound controller:
-        fail-safe until :meth:`intrusion_over`."""
+        fail-safe until :meth:`intrusion_over`; the event names the latest ``others`` (a node's
+        name comes in after its publisher's GID)."""
         i = axle - 1
+        why = "second publisher on its command topic: " + (", ".join(others) or "unknown")
         if not self.intruded[i]:
             self.intruded[i] = True
-            self.mark_failsafe(axle, "second publisher on its command topic: "
-                               + (", ".join(others) or "unknown"))
+            self.mark_failsafe(axle, why)
+            self.intrusion_event[i] = self.events[-1]
+        elif others:
+            self.intrusion_event[i]["reason"] = why
 
     def intrusion_over(self, axle: int) -> None:
         """The command topic of ``axle`` has one publisher again: a valid command restores it."""

@@ -30,6 +30,7 @@ from msg_defs.convert import message_class  # the nodes import it from here
 
 from . import cdr
 from . import realtime as realtime_module
+from .sources import ForeignLog, Source, bound, full_name, with_info
 
 RCLError = _rclpy.RCLError
 EXECUTORS = ("events", "single")
@@ -116,9 +117,11 @@ def setting_parameter(node: Node, name: str, setting: contract.Setting | None = 
 
 
 class GraphNode(Node):
-    """A node of the graph: contract endpoints, ``executor`` and ``run_id`` parameters (and
-    ``rt_priority`` for a ``realtime`` node, applied by :func:`run_node`, one lower for a node
-    ``below_plant``), and an end that comes with its run's /run/end (or with :meth:`finish`)."""
+    """A node of the graph: contract endpoints, inputs bound to their publishers
+    (:meth:`subscribe_bound`, :mod:`.sources`), ``executor``, ``run_id`` and ``foreign_file``
+    parameters (and ``rt_priority`` for a ``realtime`` node, applied by :func:`run_node`, one
+    lower for a node ``below_plant``), and an end that comes with its run's /run/end from its
+    plant (or with :meth:`finish`)."""
 
     def __init__(self, name: str, *, listen_for_end: bool = True, realtime: bool = False,
                  below_plant: bool = False, **kwargs):
@@ -136,6 +139,9 @@ class GraphNode(Node):
         self.run_id = self.declare_parameter(contract.RUN_ID_PARAMETER, "", descriptor(
             "identity of the run; the node acts only on messages of its run ('' = any)",
             kind=ParameterType.PARAMETER_STRING)).value
+        self.foreign_log = ForeignLog(self.declare_parameter("foreign_file", "", descriptor(
+            "JSON file this node writes the foreign publishers it rejected into ('' = none)",
+            kind=ParameterType.PARAMETER_STRING)).value, self.get_fully_qualified_name())
         self.rt_priority = 0
         if realtime:
             lo, hi = realtime_module.PRIORITY_RANGE
@@ -153,7 +159,9 @@ class GraphNode(Node):
         self.diagnostics = None
         """The node's /diagnostics reporter (:class:`.diagnostics.Diagnostics`), if it has one."""
         if listen_for_end:
-            self.subscribe(contract.END_OF_RUN, self._on_end)
+            self.end_source = Source(self, self.resolve_topic_name(
+                contract.END_OF_RUN.endpoint()), self.foreign_log, full_name(self, contract.PLANT))
+            self.subscribe(contract.END_OF_RUN, with_info(self._on_end))
 
     def own_run(self, frame_id: str) -> bool:
         """Whether a message with ``header.frame_id`` ``frame_id`` is of this node's run."""
@@ -223,6 +231,15 @@ class GraphNode(Node):
             action()
         timer = self.create_timer(CONFIRM_POLL_S, check)
 
+    def subscribe_bound(self, topic: contract.Topic, callback, axle: int | None = None,
+                        raw: bool = False, qos: contract.QoS | None = None) -> Source:
+        """A subscription as :meth:`subscribe` of a topic the plant publishes: ``callback``
+        gets only the messages of the plant it is bound to; its :class:`.sources.Source`."""
+        source = Source(self, self.resolve_topic_name(topic.endpoint(axle)), self.foreign_log,
+                        full_name(self, contract.PLANT))
+        self.subscribe(topic, bound(source, callback), axle, raw=raw, qos=qos)
+        return source
+
     def is_peer(self, info) -> bool:
         """Whether the endpoint ``info`` (``get_*_info_by_topic``) is of a node in this node's
         namespace: only those belong to its graph."""
@@ -232,10 +249,13 @@ class GraphNode(Node):
         """Leave the run loop with exit code ``code``, after a last /diagnostics report."""
         if self.exit_code is None:
             self.exit_code = code
+            self.foreign_log.write()
             if self.diagnostics is not None:
                 self.diagnostics.publish()
 
-    def _on_end(self, msg) -> None:
+    def _on_end(self, msg, info) -> None:
+        """/run/end: of another run (a latched one may outlive its run), ignored and counted; of
+        this run, the end when its plant sent it, else foreign."""
         try:
             end = json.loads(msg.data)
             reason, run_id = end.get("reason", "?"), end.get("run_id")
@@ -246,6 +266,8 @@ class GraphNode(Node):
             self.get_logger().warning(
                 f"{contract.END_OF_RUN.name} of another run ({str(run_id)[:40]!r}) ignored "
                 f"({self.foreign_ends} so far)", throttle_duration_sec=1.0)
+            return
+        if not self.end_source.accept(info):
             return
         self.get_logger().info(f"end of run ({reason})")
         self.finish(0)

@@ -5,9 +5,10 @@ taken one step: the first call of a compiled kernel loads it from numba's cache 
 more on a loaded machine), and p_h(t_0) tells the plant that this node can answer step 0. On
 each /brake_demand stamped t_k it advances its valve
 (``antislip_ros.core.pneumatics.DistributorValve``) by one control period and publishes
-p_h(t_{k+1}) stamped t_{k+1}. A demand stamped off the step grid, for a step already answered,
-or not finite is rejected with a warning; one of another run (its ``header.frame_id`` is not the
-node's ``run_id``) is ignored and counted.
+p_h(t_{k+1}) stamped t_{k+1}. Only the plant's demands count (a foreign publisher's are
+rejected, counted and named, :mod:`.sources`). A demand stamped off the step grid, for a step
+already answered, or not finite is rejected with a warning; one of another run (its
+``header.frame_id`` is not the node's ``run_id``) is ignored and counted.
 """
 from __future__ import annotations
 
@@ -39,7 +40,7 @@ class DistributorValve(GraphNode):
         self.out = StepOutput(self, contract.DISTRIBUTOR_PRESSURE,
                               message_class(contract.DISTRIBUTOR_PRESSURE)())
         self.p_h = self.out.view("fluid_pressure")
-        self.subscribe(contract.BRAKE_DEMAND, self._on_demand, raw=True)
+        self.subscribe_bound(contract.BRAKE_DEMAND, self._on_demand, raw=True)
         self._publish(0, self.valve.p_h)
 
     def _diagnostics(self) -> list:

@@ -14,7 +14,9 @@ is only received from a publisher already matched), it logs "matched the publish
 topics" and publishes /recorder/ready (latched, full topic name -> publishers matched); the plant,
 when it expects a recorder, starts step 0 only after it. At the end it compares what it
 recorded with the counts of the plant's /run/end report of its run (``run_id``; by full topic
-name, the plant being in the same namespace): fewer messages of a topic than the plant published,
+name, the plant being in the same namespace; that report, like /run/scenario, counts only
+from the plant's publisher, another's is recorded and named as foreign, :mod:`.sources`): fewer
+messages of a topic than the plant published,
 or received from the publishers it bound, is an error (exit code 1), never a silent loss; more
 is logged as messages of outside publishers (they are recorded too).
 It reports on /diagnostics (messages and bytes written, lag, write errors); its last report,
@@ -62,6 +64,7 @@ from antislip_ros.nodes.common import (
     qos_events,
 )
 from antislip_ros.nodes.diagnostics import ERROR, OK, WARN, Diagnostics
+from antislip_ros.nodes.sources import ForeignLog, Source, full_name, with_info
 from antislip_ros.recording import BagWriter, RecordingError, load_run_info_file
 from msg_defs import contract
 from msg_defs.convert import message_class
@@ -138,6 +141,9 @@ class McapRecorder(Node):
             "identity of the run: the /run/end report checked against is its run's "
             "('' = any)")).value
 
+        self.foreign_log = ForeignLog(p("foreign_file", "", descriptor(
+            "JSON file this node writes the foreign publishers it rejected into ('' = none)"
+        )).value, self.get_fully_qualified_name())
         self.bag_dir = Path(output_dir) / (bag_name or default_bag_name())
         run_info = load_run_info_file(run_info_file) if run_info_file else None
         self.writer = BagWriter(self.bag_dir, run_info=run_info, chunk_size=chunk_size,
@@ -148,17 +154,26 @@ class McapRecorder(Node):
         self._awaited = []
         self._end_report = None
         self._end_channel = None
+        plant = full_name(self, contract.PLANT)
+        self.sources = {self.resolve_topic_name(t.endpoint()): Source(
+            self, self.resolve_topic_name(t.endpoint()), self.foreign_log, plant)
+            for t in (contract.END_OF_RUN, contract.SCENARIO)}
+        """The topics the recorder acts on, bound to the plant: the end report it checks the
+        recording against, and the scenario (foreign messages are recorded, and named)."""
         end_topic = self.resolve_topic_name(contract.END_OF_RUN.endpoint())
         for topic in topics if topics is not None else contract_topics():
-            full_name = self.resolve_topic_name(topic.name)
-            channel = self.writer.add_topic(full_name, topic.type, [topic.qos])
-            if full_name == end_topic:
+            name = self.resolve_topic_name(topic.name)
+            channel = self.writer.add_topic(name, topic.type, [topic.qos])
+            if name == end_topic:
                 self._end_channel = channel
             qos = subscription_qos(topic.requested or topic.qos)
+            callback = functools.partial(self._on_message, channel)
+            if name in self.sources:
+                callback = with_info(functools.partial(self._on_bound, self.sources[name],
+                                                       channel))
             sub = self.create_subscription(
-                message_class(topic.type), full_name,
-                functools.partial(self._on_message, channel), qos, raw=True,
-                event_callbacks=qos_events(self, full_name, as_qos(qos), "subscription", {}))
+                message_class(topic.type), name, callback, qos, raw=True,
+                event_callbacks=qos_events(self, name, as_qos(qos), "subscription", {}))
             self._recorded.append(sub)
             if topic.expect_publisher:
                 self._awaited.append(sub)
@@ -231,11 +246,18 @@ class McapRecorder(Node):
     def _now_ns(self) -> int:
         return self.get_clock().now().nanoseconds if self._sim_time else time.time_ns()
 
+    def _on_bound(self, source: Source, channel: int, data: bytes, info) -> None:
+        """A message of a topic the recorder acts on: recorded; the end report of this run
+        taken from the plant only."""
+        if channel != self._end_channel:
+            source.accept(info)
+        elif self._own_end(data) and source.accept(info):
+            self._end_report = data
+        self._on_message(channel, data)
+
     def _on_message(self, channel: int, data: bytes) -> None:
         if self.failure is not None:
             return
-        if channel == self._end_channel and self._own_end(data):
-            self._end_report = data
         try:
             self.writer.write(channel, self._now_ns(), data)
         except RecordingError as exc:
@@ -330,6 +352,7 @@ def _record(node: McapRecorder, stop: list) -> int:
         for text in node.outside():
             node.get_logger().warning(f"messages of outside publishers recorded: {text}")
     node.final_report()
+    node.foreign_log.write()
     try:
         info = node.finish()
     except RecordingError as exc:

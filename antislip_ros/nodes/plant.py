@@ -100,7 +100,7 @@ class Plant(GraphNode):
         command_subs = {a: self._input(
             contract.COMMAND, lambda m, info, a=a: self._on_command(a, m, info), a)
             for a in contract.AXLES if expected[a - 1]}
-        self.sources = Sources(self, p_h_sub, command_subs)
+        self.sources = Sources(self, self.foreign_log, p_h_sub, command_subs)
         self.input_wait = InputWait(self.context, [p_h_sub, *command_subs.values()])
         self.command_topics = {a: self.resolve_topic_name(contract.COMMAND.endpoint(a))
                                for a in contract.AXLES}
@@ -179,10 +179,6 @@ class Plant(GraphNode):
     def _on_p_h(self, data: bytes, info) -> None:
         if self.sources.p_h.accept(info):
             self.p_h.receive(data)
-        else:
-            self.get_logger().warning(
-                f"p_h of a foreign publisher ignored ({self.sources.p_h.foreign} so far)",
-                throttle_duration_sec=1.0)
 
     def _on_command(self, axle: int, data: bytes, info) -> None:
         try:
@@ -195,7 +191,8 @@ class Plant(GraphNode):
             return
         self.gate.reject_foreign(axle, decoded)
         source.check_intruders()
-        self.gate.intrusion(axle, source.intruders)
+        self.gate.intrusion(axle, source.intruders
+                            or [source.text(info["publisher_gid"]["data"])])
 
     def received(self) -> dict[str, int]:
         """Messages of the bound publishers per full topic name (in this node's namespace)."""
@@ -276,9 +273,15 @@ class Plant(GraphNode):
     def _report(self, reason: str, steps: int, t_s: float, kpi: dict | None) -> dict:
         return end_report(reason, steps, t_s, kpi, self.gate, self.p_h, self._timing(steps),
                           self.pacing.stall_report(), self.topics.published(), self.received(),
-                          run_id=self.run_id, foreign=self.sources.foreign(),
+                          run_id=self.run_id, foreign=self._foreign(),
                           conflict="; ".join(self.conflicts) or None,
                           realtime=self.realtime.as_dict(), recorder_match=self.recorder_match)
+
+    def _foreign(self) -> dict:
+        """The foreign publishers this node rejected, under its full name (the shape of
+        ``antislip run``'s report, which adds the other nodes')."""
+        log = self.foreign_log.topics
+        return {self.get_fully_qualified_name(): log} if log else {}
 
     # --- the transport of core.lockstep ------------------------------------------------------
     def wants_peak(self, k: int) -> bool:
@@ -331,7 +334,7 @@ class Plant(GraphNode):
                    "position (m)": obs.x[0] if obs is not None else None,
                    "p_h (Pa)": self.p_h_now, "p_h missing": self.p_h.missing,
                    "fail-safe axles": int(self.gate.failsafe.sum()),
-                   "foreign messages": sum(self.sources.foreign().values()),
+                   "foreign messages": self.foreign_log.total(),
                    "stalls": len(self.pacing.stalls), "stalled (s)": self.pacing.stalled_s,
                    **self.realtime_figures()}
         new = self.diagnostics.increase("stalls", len(self.pacing.stalls))

@@ -1,15 +1,29 @@
-"""The plant's inputs bound to their publishers: each command topic to its controller, p_h to the
-distributor (``contract.HANDSHAKE``, run identity and source binding).
+"""Every node's inputs bound to their publishers (``contract.HANDSHAKE``, run identity and source
+binding), by the publisher GID that rclpy's ``MessageInfo`` carries with every message.
 
-At the end of discovery :meth:`Sources.conflicts` names what another graph or an outside process
-shares with the plant; then :meth:`Sources.bind` takes the one publisher of each input topic (its
-GID, as rclpy's ``MessageInfo`` carries it with every message). From then on a message of another
-publisher is foreign: counted, never used; a publisher that replaces a departed bound one (a
-rejoining controller) is bound in its place. ``received`` counts the bound publishers' messages
-only, so that an outside one-shot message does not count as lost in the recording.
+A :class:`Source` is one input topic of a node and the publisher it is bound to. It binds either
+at step 0 to the topic's only publisher (the plant's command topics and /distributor/pressure,
+:class:`Sources`, after :meth:`Sources.conflicts` has named what another graph or an outside
+process shares with the plant), or, with ``expected``, at the first message of the node that the
+handshake names as the topic's publisher (the plant's state, /brake_demand, /run/end and
+/run/scenario in the nodes that act on them). From then on a message of another publisher is
+foreign: never used, counted and named from the graph (node name and GID; one already gone by
+its GID) in a warning and in the node's :class:`ForeignLog`, which ``antislip run`` reads to exit
+3 with "foreign publisher <node> on <topic>". A publisher that replaces a departed bound one of a
+step-0 source (a rejoining controller) is bound in its place. ``received`` counts the bound
+publishers' messages only, so that an outside one-shot message does not count as lost in the
+recording.
+
+:func:`bound` makes a subscription callback that gets the ``MessageInfo`` on either executor:
+rclpy 9's events executor hands (message, info) to such a callback as one tuple, its
+SingleThreadedExecutor as two arguments; the events executor keeps its speed.
 """
 from __future__ import annotations
 
+import inspect
+import json
+import os
+import time
 from contextlib import ExitStack
 
 from rclpy.executors import ExternalShutdownException
@@ -19,6 +33,12 @@ from msg_defs import contract
 
 UNKNOWN_NODE = "_NODE_NAME_UNKNOWN_"
 """rmw's node name of an endpoint whose participant's node list has not come in yet."""
+GRAPH_WAIT_S = 1.0
+"""Wall time a first message waits for its publisher to appear in this node's graph (discovery
+runs in another thread) before it is judged."""
+_WITH_INFO = inspect.Signature([inspect.Parameter(n, inspect.Parameter.POSITIONAL_ONLY)
+                                for n in ("msg", "info")])
+"""What rclpy reads off a subscription callback to hand it the ``MessageInfo``."""
 
 
 def node_of(info) -> str:
@@ -28,27 +48,94 @@ def node_of(info) -> str:
     return f"{info.node_namespace.rstrip('/')}/{info.node_name}"
 
 
-def _gid(info) -> bytes:
-    """The publisher GID of a ``MessageInfo``."""
-    return bytes((info.get("publisher_gid") or {}).get("data", b""))
+def full_name(node, name: str) -> str:
+    """The full name of the node ``name`` in ``node``'s namespace."""
+    return f"{node.get_namespace().rstrip('/')}/{name}"
+
+
+def with_info(callback):
+    """``callback(msg, info)`` as a subscription callback that gets the ``MessageInfo`` from
+    either executor."""
+    def on(msg, info=None):
+        if info is None:  # the events executor: one tuple
+            msg, info = msg
+        callback(msg, info)
+    on.__signature__ = _WITH_INFO
+    return on
+
+
+def bound(source: Source, callback):
+    """A subscription callback that passes to ``callback(msg)`` the messages ``source``
+    accepts."""
+    def on(msg, info=None):
+        if info is None:  # the events executor: one tuple
+            msg, info = msg
+        if source.accept(info):
+            callback(msg)
+    on.__signature__ = _WITH_INFO
+    return on
+
+
+class ForeignLog:
+    """The foreign publishers the node ``node`` (its full name) has rejected: per topic, per GID,
+    the publisher's node (None: not known, or gone) and how many messages; written to ``path``
+    (JSON: node, topics; if given) whenever a publisher is new or named, and by :meth:`write`."""
+
+    def __init__(self, path: str = "", node: str = ""):
+        self.path = path
+        self.node = node
+        self.topics: dict[str, dict[str, dict]] = {}
+
+    def add(self, topic: str, gid: bytes, node: str | None) -> None:
+        """One message of the publisher ``gid`` (of ``node``) rejected on ``topic``."""
+        entry = self.topics.setdefault(topic, {}).setdefault(gid.hex(),
+                                                             {"node": None, "messages": 0})
+        entry["messages"] += 1
+        if entry["messages"] == 1:
+            self.write()
+        self.named(topic, gid, node)
+
+    def named(self, topic: str, gid: bytes, node: str | None) -> None:
+        """The publisher ``gid`` of ``topic`` is of ``node`` (once it is known)."""
+        entry = self.topics.get(topic, {}).get(gid.hex())
+        if entry is not None and node is not None and entry["node"] is None:
+            entry["node"] = node
+            self.write()
+
+    def total(self) -> int:
+        return sum(e["messages"] for t in self.topics.values() for e in t.values())
+
+    def write(self) -> None:
+        if self.path and self.topics:
+            tmp = f"{self.path}.tmp"
+            with open(tmp, "w", encoding="utf-8") as f:
+                json.dump({"node": self.node, "topics": self.topics}, f)
+            os.replace(tmp, self.path)
 
 
 class Source:
-    """One input topic of the plant and the publisher it is bound to."""
+    """One input topic of a node (full name ``topic``) and the publisher it is bound to; its
+    foreign messages go into ``log``. ``expected``: the full name of the node the handshake
+    names as the publisher (bound at its first message), else None (bound by :meth:`bind`)."""
 
-    def __init__(self, node, sub):
+    def __init__(self, node, topic: str, log: ForeignLog, expected: str | None = None,
+                 sub=None):
         self.node = node
+        self.topic = topic
+        self.log = log
+        self.expected = expected
         self.sub = sub
-        self.topic = sub.topic_name
         self.bound: bytes | None = None
-        self.armed = False
-        """Bound (at step 0): from now on only the bound publisher counts."""
+        self.armed = expected is not None
+        """From now on only the bound publisher counts (a step-0 source: once bound)."""
         self.seen: set[bytes] = set()
         """Publishers heard before binding."""
         self.received = 0
         self.foreign = 0
+        self.names: dict[bytes, str] = {}
+        """The node of each publisher named so far."""
         self.intruders: list[str] = []
-        """Nodes of the extra publishers while the topic has more than one."""
+        """The extra publishers while the topic has more than one."""
 
     def publishers(self) -> list:
         return self.node.get_publishers_info_by_topic(self.topic)
@@ -60,16 +147,44 @@ class Source:
         self.armed = True
 
     def accept(self, info) -> bool:
-        """Whether a message with ``info`` comes from the bound publisher (before binding:
-        any, remembered); counts it."""
-        gid = _gid(info)
+        """Whether a message with ``info`` comes from the bound publisher (before a step-0
+        binding: any, remembered); counts it."""
+        gid = info["publisher_gid"]["data"]
+        if gid == self.bound or self._admit(gid):
+            self.received += 1
+            return True
+        self.foreign += 1
+        node = self.name(gid)
+        self.log.add(self.topic, gid, node)
+        self.node.get_logger().warning(
+            f"{self.topic}: message of a foreign publisher rejected: {self.text(gid)} "
+            f"({self.foreign} so far)", throttle_duration_sec=1.0)
+        return False
+
+    def _admit(self, gid: bytes) -> bool:
+        """Whether the publisher ``gid``, not the bound one, is admitted (and maybe bound)."""
         if not self.armed:
             self.seen.add(gid)
-        elif gid != self.bound and not self._rebind(gid):
-            self.foreign += 1
+            return True
+        if self.expected is not None:
+            if self.bound is None and self._is_expected(gid):
+                self.bound = gid
+                return True
             return False
-        self.received += 1
-        return True
+        return self._rebind(gid)
+
+    def _is_expected(self, gid: bytes) -> bool:
+        """Whether ``gid`` is a publisher of the expected node: the graph names its node within
+        :data:`GRAPH_WAIT_S`, or it is the topic's only publisher, its node not known then."""
+        deadline = time.monotonic() + GRAPH_WAIT_S
+        while True:
+            infos = self.publishers()
+            mine = [e for e in infos if bytes(e.endpoint_gid) == gid]
+            if mine and mine[0].node_name != UNKNOWN_NODE:
+                return node_of(mine[0]) == self.expected
+            if time.monotonic() >= deadline:
+                return bool(mine) and len(infos) == 1
+            time.sleep(0.01)
 
     def _rebind(self, gid: bytes) -> bool:
         """Bind ``gid`` when it is the only publisher and the bound one has left."""
@@ -81,15 +196,31 @@ class Source:
                                     "has left)")
         return True
 
+    def name(self, gid: bytes) -> str | None:
+        """The full node name of the publisher ``gid`` from the graph; None while it is not
+        known (or the publisher has gone)."""
+        if gid not in self.names:
+            for e in self.publishers():
+                if bytes(e.endpoint_gid) == gid and e.node_name != UNKNOWN_NODE:
+                    self.names[gid] = node_of(e)
+                    self.log.named(self.topic, gid, self.names[gid])
+        return self.names.get(gid)
+
+    def text(self, gid: bytes) -> str:
+        """The publisher ``gid`` in words: its node and GID."""
+        return f"{self.name(gid) or 'a node not known (or gone)'} (GID {gid.hex()})"
+
     def check_intruders(self) -> bool:
-        """Whether the topic has more than one matched publisher now (``intruders`` names the
-        others)."""
-        if self.sub.get_publisher_count() <= 1:
+        """Whether the topic has a publisher besides the bound one (``intruders`` names them):
+        matched now, or still in the graph once found."""
+        if not self.intruders and self.sub.get_publisher_count() <= 1:
+            return False
+        others = [bytes(e.endpoint_gid) for e in self.publishers()
+                  if bytes(e.endpoint_gid) != self.bound]
+        if not others and self.sub.get_publisher_count() <= 1:
             self.intruders = []
             return False
-        if not self.intruders:
-            self.intruders = [node_of(e) for e in self.publishers()
-                              if bytes(e.endpoint_gid) != self.bound]
+        self.intruders = [self.text(g) for g in others] or self.intruders or ["unknown"]
         return True
 
 
@@ -149,12 +280,14 @@ class InputWait:
 
 
 class Sources:
-    """The command topic of each expected axle and /distributor/pressure, bound at step 0."""
+    """The command topic of each expected axle and /distributor/pressure of the plant, bound at
+    step 0; their foreign messages go into ``log``."""
 
-    def __init__(self, node, p_h_sub, command_subs: dict):
+    def __init__(self, node, log: ForeignLog, p_h_sub, command_subs: dict):
         self.node = node
-        self.p_h = Source(node, p_h_sub)
-        self.commands = {a: Source(node, sub) for a, sub in command_subs.items()}
+        self.p_h = Source(node, p_h_sub.topic_name, log, sub=p_h_sub)
+        self.commands = {a: Source(node, sub.topic_name, log, sub=sub)
+                         for a, sub in command_subs.items()}
 
     def all(self) -> list[Source]:
         return [self.p_h, *self.commands.values()]
@@ -170,9 +303,12 @@ class Sources:
         if len(plants) > 1:
             out.append(f"{len(plants)} nodes named {node.get_fully_qualified_name()}")
         for name in own_outputs:
-            n = node.count_publishers(name)
-            if n > 1:
-                out.append(f"{n - 1} other publisher(s) of {name}")
+            others = [e for e in node.get_publishers_info_by_topic(name)
+                      if (e.node_name, e.node_namespace) != (node.get_name(),
+                                                             node.get_namespace())]
+            if others:
+                names = ", ".join(sorted({node_of(e) for e in others}))
+                out.append(f"{len(others)} other publisher(s) of {name} ({names})")
         for source in self.all():
             infos = source.publishers()
             gids = {bytes(e.endpoint_gid) for e in infos}
@@ -180,8 +316,9 @@ class Sources:
                 names = ", ".join(sorted({node_of(e) for e in infos}))
                 out.append(f"{len(infos)} publishers of {source.topic} ({names})")
             elif source.seen - gids:
-                out.append(f"{source.topic}: messages of another publisher (now gone) before "
-                           "step 0")
+                gone = ", ".join(g.hex() for g in sorted(source.seen - gids))
+                out.append(f"{source.topic}: messages of another publisher (now gone, GID "
+                           f"{gone}) before step 0")
         return out
 
     def bind(self) -> None:
@@ -190,6 +327,3 @@ class Sources:
 
     def received(self) -> dict[str, int]:
         return {s.topic: s.received for s in self.all()}
-
-    def foreign(self) -> dict[str, int]:
-        return {s.topic: s.foreign for s in self.all() if s.foreign}
