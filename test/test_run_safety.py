@@ -1,6 +1,7 @@
-"""One run cannot corrupt another, no stranger drives a brake or ends a run, outside messages do
-not fail the recording, real-time scheduling where permitted. Real processes and DDS, each test
-in a ROS domain of its own (where two runs share one, that is what the test is about)."""
+"""One run cannot corrupt another, no stranger drives a brake, forges an input or ends a run (each
+is named, and the run exits 3), outside messages do not fail the recording, real-time scheduling
+where permitted. Real processes and DDS, each test in a ROS domain of its own (where two runs
+share one, that is what the test is about)."""
 from __future__ import annotations
 
 import contextlib
@@ -287,11 +288,15 @@ def test_an_outside_one_shot_message_does_not_fail_the_recording(ros_env, tmp_pa
             pub.publish(msg)
             node.destroy_publisher(pub)
         code, out, err = _finish(run, tmp_path, "run")
-    assert code == 0, err[-3000:]
-    assert json.loads(out.strip().splitlines()[-1]) == _core_kpi(path)
+    assert code == 3, err[-3000:]  # degraded: foreign publishers, named
+    kpi = json.loads(out.strip().splitlines()[-1])
+    reasons, _ = kpi.pop("degraded_reasons"), kpi.pop("degraded")
+    assert kpi == _core_kpi(path)
+    assert reasons and all(r.startswith("foreign publisher ") for r in reasons), reasons
     assert "recording incomplete" not in err
     report = json.loads(report_file.read_text())
-    assert report["foreign"] in ({}, {contract.DISTRIBUTOR_PRESSURE.name: 1})
+    topics = {t for node in report["foreign"].values() for t in node}
+    assert topics <= {contract.DISTRIBUTOR_PRESSURE.name, contract.CYLINDER.for_axle(1)}, topics
     assert (out_dir / "bag" / "report.json").is_file()
 
 
