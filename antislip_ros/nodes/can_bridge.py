@@ -107,8 +107,10 @@ class CanBridge(GraphNode):
         except (can.CanError, OSError, ImportError, ValueError, TypeError) as exc:
             raise ValueError(f"cannot open CAN interface {interface!r} channel {channel!r}: "
                              f"{exc}") from None
-        self.subscribe(contract.SLIP, self._on_slip, raw=True, qos=contract.STATE_READER_QOS)
-        self.subscribe(contract.JOINT_STATES, self._on_speeds, raw=True, qos=SPEED_READER_QOS)
+        self.subscribe_bound(contract.SLIP, self._on_slip, raw=True,
+                             qos=contract.STATE_READER_QOS)
+        self.subscribe_bound(contract.JOINT_STATES, self._on_speeds, raw=True,
+                             qos=SPEED_READER_QOS)
         self.receiver = threading.Thread(target=self._receive, name="can_receive", daemon=True)
         self.receiver.start()
         self.get_logger().info(

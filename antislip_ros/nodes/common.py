@@ -233,10 +233,11 @@ class GraphNode(Node):
 
     def subscribe_bound(self, topic: contract.Topic, callback, axle: int | None = None,
                         raw: bool = False, qos: contract.QoS | None = None) -> Source:
-        """A subscription as :meth:`subscribe` of a topic the plant publishes: ``callback``
-        gets only the messages of the plant it is bound to; its :class:`.sources.Source`."""
+        """A subscription as :meth:`subscribe` of a topic that a node of the graph publishes
+        (``topic.publisher``, in this node's namespace): ``callback`` gets only the messages of
+        the publisher it is bound to; its :class:`.sources.Source`."""
         source = Source(self, self.resolve_topic_name(topic.endpoint(axle)), self.foreign_log,
-                        full_name(self, contract.PLANT))
+                        full_name(self, topic.publisher))
         self.subscribe(topic, bound(source, callback), axle, raw=raw, qos=qos)
         return source
 

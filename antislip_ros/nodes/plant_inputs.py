@@ -57,7 +57,8 @@ class DistributorPressures:
 
 
 class TrackInputs:
-    """The tribology grid and the patches (latched, once per run) and /recorder/ready.
+    """The tribology grid and the patches (latched, once per run) and /recorder/ready, each bound
+    to the node that the contract names as its publisher (:mod:`.sources`).
 
     The patches are every patch of the run, the drawn ones included, in the order the core lays
     them; each must carry every parameter of the grid (checked once both are in)."""
@@ -67,10 +68,10 @@ class TrackInputs:
         self.grid = None
         self.patches = None
         self.recorder_ready = None
-        node.subscribe(contract.TRIBOLOGY, self._on_grid)
-        node.subscribe(contract.PATCHES, self._on_patches)
+        node.subscribe_bound(contract.TRIBOLOGY, self._on_grid)
+        node.subscribe_bound(contract.PATCHES, self._on_patches)
         if wait_recorder:
-            node.subscribe(contract.RECORDER_READY, self._on_recorder_ready)
+            node.subscribe_bound(contract.RECORDER_READY, self._on_recorder_ready)
 
     def _on_grid(self, msg) -> None:
         try:
