@@ -12,6 +12,7 @@ import time
 
 import rclpy
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType
+from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
 from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
 from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
@@ -33,6 +34,8 @@ from . import realtime as realtime_module
 from .sources import ForeignLog, Source, bound, full_name, with_info
 
 RCLError = _rclpy.RCLError
+BIND_POLL_S = 0.05
+"""Wall time between two looks at the graph for the publishers of a node's unbound inputs."""
 EXECUTORS = ("events", "single")
 ACK_TIMEOUT_S = 0.5
 """Wall time a finishing node waits for its subscribers to acknowledge its last messages."""
@@ -142,6 +145,8 @@ class GraphNode(Node):
         self.foreign_log = ForeignLog(self.declare_parameter("foreign_file", "", descriptor(
             "JSON file this node writes the foreign publishers it rejected into ('' = none)",
             kind=ParameterType.PARAMETER_STRING)).value, self.get_fully_qualified_name())
+        self._unbound: list[Source] = []
+        self._bind_timer = None
         self.rt_priority = 0
         if realtime:
             lo, hi = realtime_module.PRIORITY_RANGE
@@ -162,6 +167,7 @@ class GraphNode(Node):
             self.end_source = Source(self, self.resolve_topic_name(
                 contract.END_OF_RUN.endpoint()), self.foreign_log, full_name(self, contract.PLANT))
             self.subscribe(contract.END_OF_RUN, with_info(self._on_end))
+            self._bind_early(self.end_source)
 
     def own_run(self, frame_id: str) -> bool:
         """Whether a message with ``header.frame_id`` ``frame_id`` is of this node's run."""
@@ -239,7 +245,21 @@ class GraphNode(Node):
         source = Source(self, self.resolve_topic_name(topic.endpoint(axle)), self.foreign_log,
                         full_name(self, topic.publisher))
         self.subscribe(topic, bound(source, callback), axle, raw=raw, qos=qos)
+        self._bind_early(source)
         return source
+
+    def _bind_early(self, source: Source) -> None:
+        """Bind ``source`` from a wall-clock timer as soon as the graph shows its publisher."""
+        self._unbound.append(source)
+        if self._bind_timer is None:
+            self._bind_timer = self.create_timer(BIND_POLL_S, self._bind_poll,
+                                                 clock=Clock(clock_type=ClockType.STEADY_TIME))
+
+    def _bind_poll(self) -> None:
+        self._unbound = [s for s in self._unbound if not s.bind_expected()]
+        if not self._unbound:
+            self.destroy_timer(self._bind_timer)
+            self._bind_timer = None
 
     def is_peer(self, info) -> bool:
         """Whether the endpoint ``info`` (``get_*_info_by_topic``) is of a node in this node's

@@ -6,7 +6,8 @@ at step 0 to the topic's only publisher (the plant's command topics and /distrib
 :class:`Sources`, after :meth:`Sources.conflicts` has named what another graph or an outside
 process shares with the plant), or, with ``expected``, at the first message of the node that the
 handshake names as the topic's publisher (the plant's state, /brake_demand, /run/end and
-/run/scenario in the nodes that act on them). From then on a message of another publisher is
+/run/scenario in the nodes that act on them), or as soon as the graph shows that node's publisher
+(:meth:`Source.bind_expected`). From then on a message of another publisher is
 foreign: never used, counted and named from the graph (node name and GID; one already gone by
 its GID) in a warning and in the node's :class:`ForeignLog`, which ``antislip run`` reads to exit
 3 with "foreign publisher <node> on <topic>". A publisher that replaces a departed bound one of a
@@ -145,6 +146,16 @@ class Source:
         infos = self.publishers()
         self.bound = bytes(infos[0].endpoint_gid) if len(infos) == 1 else None
         self.armed = True
+
+    def bind_expected(self) -> bool:
+        """Bind the topic to the expected node's publisher once the graph shows exactly one
+        (before its first message: :meth:`accept` then takes its fast path); whether bound."""
+        if self.bound is None:
+            mine = [e for e in self.publishers()
+                    if e.node_name != UNKNOWN_NODE and node_of(e) == self.expected]
+            if len(mine) == 1:
+                self.bound = bytes(mine[0].endpoint_gid)
+        return self.bound is not None
 
     def accept(self, info) -> bool:
         """Whether a message with ``info`` comes from the bound publisher (before a step-0
