@@ -241,9 +241,9 @@ WAIT_S = 0.1
 
 class InputWait:
     """The plant's input subscriptions, read without an executor: :meth:`spin_once` waits until
-    one has data, then hands every message with its ``MessageInfo`` to its callback. rclpy's
-    events executor does not deliver ``MessageInfo``; its SingleThreadedExecutor rebuilds its
-    wait set and a task per message, which doubles the cost of a lock-step step. The wait set is
+    one has data, then hands every message with its ``MessageInfo`` to its callback: the plant
+    waits for its inputs in its own loop. rclpy's SingleThreadedExecutor would rebuild its wait
+    set and a task per message, which doubles the cost of a lock-step step. The wait set is
     built once, on the first wait, and holds the subscriptions until :meth:`close`."""
 
     def __init__(self, context, subscriptions):
