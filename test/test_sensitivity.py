@@ -183,3 +183,30 @@ def test_bad_input_is_one_line(tmp_path, args, says):
     assert len(lines) == 1 and lines[0].startswith("antislip: error: "), proc.stderr
     assert says in lines[0]
     assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.cluster
+def test_sobol_indices_are_what_salib_gives_on_the_written_sample(tmp_path):
+    from SALib.analyze import sobol
+
+    (tmp_path / "short_oil.yaml").write_text(SHORT_OIL)
+    (tmp_path / "inputs.yaml").write_text(INPUTS)
+    out = tmp_path / "out"
+    proc = antislip("sensitivity", tmp_path / "short_oil.yaml", "--method", "sobol",
+                    "--samples", 4, "--seeds", 2, "--inputs", tmp_path / "inputs.yaml",
+                    "--workers", 2, "--output", out)
+    assert proc.returncode == 0, proc.stderr
+    result = json.loads((out / "sensitivity.json").read_text())
+    assert result["settings"]["points"] == 4 * (3 + 2) and result["output"] == "stop_m"
+    assert result["ranked_by"] == "ST" and (out / "sobol.png").is_file()
+    with open(out / "samples.csv") as f:
+        y = np.array([float(r["stop_m"]) for r in csv.DictReader(f)])
+    prob = {k: v for k, v in result["settings"]["problem"].items() if k != "num_levels"}
+    res = sobol.analyze(prob, y, calc_second_order=False)
+    for j, name in enumerate(prob["names"]):
+        row = next(r for r in result["inputs"] if r["name"] == name)
+        assert row["ST"] == pytest.approx(res["ST"][j], rel=1e-9, abs=1e-12)
+        assert row["S1"] == pytest.approx(res["S1"][j], rel=1e-9, abs=1e-12)
+        assert row["mu_star"] is None and row["sigma"] is None
+    unused = next(r for r in result["inputs"] if r["name"] == "unused_length")
+    assert unused["ST"] == pytest.approx(0.0, abs=1e-12)

@@ -252,8 +252,8 @@ def point_figures(result: dict, strategy: str, reference: str | None) -> dict:
 
 
 def analyse(method: str, prob: dict, unit: np.ndarray, y: np.ndarray, seed: int) -> dict:
-    """Morris mu*, sigma (and the bootstrap confidence of mu*) or Sobol S1 and ST of the
-    output ``y`` over the sample ``unit``, per input name."""
+    """Morris mu*, sigma (and the bootstrap confidence of mu*) or Sobol S1 and ST (mu* and
+    sigma None) of the output ``y`` over the sample ``unit``, per input name."""
     if method == "morris":
         from SALib.analyze import morris
         res = morris.analyze({k: v for k, v in prob.items() if k != "num_levels"}, unit, y,
@@ -265,7 +265,8 @@ def analyse(method: str, prob: dict, unit: np.ndarray, y: np.ndarray, seed: int)
         res = sobol.analyze({k: v for k, v in prob.items() if k != "num_levels"}, y,
                             calc_second_order=False, seed=seed)
         keys = {"S1": "S1", "S1_conf": "S1_conf", "ST": "ST", "ST_conf": "ST_conf"}
-    return {name: {k: _number(res[v][j]) for k, v in keys.items()}
+    none = {} if method == "morris" else {"mu_star": None, "sigma": None, "mu_star_conf": None}
+    return {name: {**none, **{k: _number(res[v][j]) for k, v in keys.items()}}
             for j, name in enumerate(prob["names"])}
 
 
