@@ -210,3 +210,12 @@ def test_sobol_indices_are_what_salib_gives_on_the_written_sample(tmp_path):
         assert row["mu_star"] is None and row["sigma"] is None
     unused = next(r for r in result["inputs"] if r["name"] == "unused_length")
     assert unused["ST"] == pytest.approx(0.0, abs=1e-12)
+
+
+@pytest.mark.cluster
+def test_a_failing_task_names_its_point():
+    from antislip_ros.campaign.cluster import cluster
+
+    with cluster(None, 1) as client, pytest.raises(sensitivity.TaskError) as err:
+        sensitivity.evaluate(client, [{"root": "run: {v0: 1000.0}\n"}], [1])
+    assert str(err.value).startswith("sample point 0 (root): ParameterError: run.v0")

@@ -40,6 +40,10 @@ OUTPUTS = ("stop_m", "diff_m", "p_lock")
 [m], the mean paired difference strategy - reference [m], the strategy's P(lock)."""
 
 
+class TaskError(RuntimeError):
+    """A sample point's task failed on the cluster (not bad input: exit code 1)."""
+
+
 def set_key(data: dict, key: str, value: float) -> None:
     """Set ``key`` (``section.key``, ``section.sub.key``, or ``patches.*.key`` for every fixed
     patch) in the scenario dictionary ``data``."""
@@ -218,11 +222,10 @@ def evaluate(client, texts: list[dict], seeds: list[int]) -> list[dict]:
             i, s = futures[future]
             try:
                 results[i][s] = future.result()
-            except ParameterError:
-                raise
             except Exception as exc:  # noqa: BLE001 (one line: the point and the error)
                 text = " ".join(str(exc).split()) or type(exc).__name__
-                raise ParameterError(f"sample point {i} ({s}): {text[:300]}") from None
+                raise TaskError(f"sample point {i} ({s}): {type(exc).__name__}: "
+                                f"{text[:300]}") from None
             finally:
                 future.release()
             bar.update(len(seeds))
@@ -365,7 +368,7 @@ def output_dir(text: str | None) -> Path:
 
 
 def run_sensitivity(args) -> int:
-    """``antislip sensitivity``: the exit code."""
+    """``antislip sensitivity``: the exit code (0; 1 when a task failed; 2 bad input)."""
     from antislip_ros.core.scenario import load_scenario
 
     from . import sensitivity_output
@@ -396,6 +399,9 @@ def run_sensitivity(args) -> int:
     except KeyboardInterrupt:
         print("antislip: sensitivity interrupted; nothing written", file=sys.stderr)
         return 130
+    except TaskError as exc:
+        print(f"antislip: sensitivity failed: {exc}; nothing written", file=sys.stderr)
+        return 1
     wall = time.perf_counter() - start
     figs = [point_figures(r, strategy, args.reference) for r in results]
     base, figs = figs[-1], figs[:-1]
