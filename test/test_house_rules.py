@@ -68,3 +68,15 @@ def test_no_strategy_is_named_in_code_outside_its_record():
                     if isinstance(operand, ast.Constant) and operand.value in control.STRATEGIES:
                         named.append(f"{path.relative_to(ROOT)}:{node.lineno} {operand.value!r}")
     assert not named, "\n".join(named)
+
+
+def test_a_test_module_holds_tests_and_a_helper_is_not_named_test():
+    """``test/test_*.py`` are the modules pytest collects: each defines a test; the helpers
+    beside them (processes, fixtures' code) are named otherwise."""
+    empty = []
+    for path in sorted((ROOT / "test").glob("test_*.py")):
+        tree = ast.parse(path.read_text(encoding="utf-8"))
+        if not any(isinstance(n, (ast.FunctionDef, ast.AsyncFunctionDef, ast.ClassDef))
+                   and n.name.lower().startswith("test") for n in tree.body):
+            empty.append(path.name)
+    assert not empty, f"no test in {empty}: a helper module is not named test_*"
