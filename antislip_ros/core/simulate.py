@@ -17,6 +17,7 @@ from .kpi import KpiAccumulator
 from .lockstep import Trace, run_lockstep, step_count
 from .pneumatics import DistributorValve
 from .scenario import Scenario
+from .strategies import strategy
 from .tribology import realise
 from .vehicle import Coach
 
@@ -34,6 +35,13 @@ class Result:
 def make_controller(scenario: Scenario, shape) -> AxleController:
     c = scenario.control
     return AxleController(c["strategy"], c["q"], scenario.run["dt"], shape, c["safety_timer_s"])
+
+
+def estimates(scenario: Scenario) -> bool:
+    """Whether the controllers read estimated creepage: ``measurement: estimated``, unless the
+    strategy takes the true creepage whatever the measurement (``ideal``, a bound)."""
+    return (scenario.control["measurement"] == "estimated"
+            and not strategy(scenario.strategy).reads_true_creepage)
 
 
 def make_estimator(scenario: Scenario, n_runs: int) -> ReferenceSpeedEstimator:
@@ -101,8 +109,7 @@ class InProcess:
         self.steps = step_count(scenario.run)
         self.distributor = DistributorValve(scenario.distributor, (n_runs,))
         self.controller = make_controller(scenario, (n_runs, 4))
-        estimated = scenario.control["measurement"] == "estimated"
-        self.estimator = make_estimator(scenario, n_runs) if estimated else None
+        self.estimator = make_estimator(scenario, n_runs) if estimates(scenario) else None
         self.trace = Trace() if record else None
         self.progress = progress
 

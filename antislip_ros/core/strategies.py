@@ -34,6 +34,9 @@ P_FULL = 3.8 * BAR
 PEAK_INPUTS = ("nu_peak", "mu_peak")
 """The plant's true local adhesion peak, its creepage and its force-connection coefficient: no
 device can measure it (``adaptive_oracle`` reads it, as an upper bound)."""
+TRUE_INPUTS = ("true_creepage",)
+"""The plant's true creepage and angular acceleration whatever the measurement: ``ideal`` reads
+them (no wheel-speed estimate), as a bound."""
 OBSERVER_INPUTS = ("p_cyl",)
 """The measured cylinder pressure, from which the device's adhesion observer estimates the
 peak (``control.AdhesionObserver``)."""
@@ -88,6 +91,11 @@ class Strategy:
     def needs_peak(self) -> bool:
         """Whether :meth:`command` needs the local adhesion peak ``nu_peak``, ``mu_peak``."""
         return all(name in self.inputs for name in PEAK_INPUTS)
+
+    @property
+    def reads_true_creepage(self) -> bool:
+        """Whether the strategy takes the plant's true creepage whatever the measurement."""
+        return all(name in self.inputs for name in TRUE_INPUTS)
 
     @property
     def observes(self) -> bool:
@@ -594,6 +602,74 @@ def _adaptive_strategy(name, q_specs, inputs, thresholds):
                     check_q=_check_adaptive)
 
 
+# ---- the ideal: a bound no device reaches ----
+
+_IDEAL_Q = {
+    "inertia": _OBSERVER_Q["inertia"],
+    "axle_load": _OBSERVER_Q["axle_load"],
+    "brake_moment_per_pa": _OBSERVER_Q["brake_moment_per_pa"],
+    "return_pressure": _OBSERVER_Q["return_pressure"],
+    "wheel_radius": _ADAPTIVE_Q["wheel_radius"],
+    "k_target": Spec("1", NU_MARGIN, 0.5, 1.5,
+                     "the fixed strategies' margin NU_MARGIN, just beyond the peak, where the "
+                     "creep force is within a fraction of a per cent of the peak: with adhesion "
+                     "recovery the deeper creepage cleans the rail for the trailing axles, "
+                     "which the peak itself (1.0) does not: on low_adhesion_test the stop is "
+                     "about 1 m shorter than at 1.0", "target creepage as a multiple of the local peak "
+                     "creepage"),
+    "k_p": Spec("Pa", 10.0 * BAR, 0.0, 1e9,
+                "tuned on the shipped scenarios (3 seeds each): 0.1 bar per 0.01 creepage "
+                "of error", "proportional gain of the creepage feedback"),
+    "k_i": Spec("Pa/s", 30.0 * BAR, 0.0, 1e10,
+                "tuned on the shipped scenarios: the integral absorbs the wheel-load error of "
+                "the feed-forward in about a third of a second",
+                "integral gain of the creepage feedback"),
+    "c": _C,
+}
+"""The ideal tracker: the device's rigging and wheelset as configured, and its feedback gains."""
+
+
+INTEGRAL_BAND = 0.5
+"""The ideal's integral learns while the creepage error is within this share of the target: the
+load error of the feed-forward near the peak, not the dive into a patch."""
+
+
+@jit
+def _ideal_law(nu, eps, p_h, held, active, nu_peak, mu_peak, dt, params):
+    """A tracker of the local adhesion peak from the true creepage: the pressure whose disc
+    moment equals the peak creep-force moment ``R mu_peak Q`` plus the inertia term ``J |eps*|``
+    of a wheel that follows the vehicle at the target creepage (``eps* = (1 + nu*) a / R``, the
+    vehicle decelerating at ``a = -mu_peak G``), corrected by a PI feedback on the creepage error
+    ``nu - nu*`` (``nu* = k_target nu_peak``); ``held`` is the integral, which learns only near
+    the target (:data:`INTEGRAL_BAND`) and not while the command is at a bound that the error
+    would drive it beyond."""
+    inertia, load, moment_per_pa, return_p, radius, k_target, k_p, k_i, p_hmax = params
+    out = np.empty(nu.size)
+    for i in range(nu.size):
+        target = k_target * minimum(nu_peak[i], 0.0)
+        eps_target = -(1.0 + target) * mu_peak[i] * G / radius
+        moment = radius * mu_peak[i] * load - inertia * eps_target
+        feed = moment / moment_per_pa + return_p
+        error = nu[i] - target
+        command = feed + k_p * error + held[i]
+        low = maximum(p_h[i] - p_hmax, 0.0)
+        if active[i]:
+            saturated = (command >= p_h[i] and error > 0.0) or (command <= low and error < 0.0)
+            if not saturated and abs(error) <= INTEGRAL_BAND * abs(target):
+                held[i] = minimum(maximum(held[i] + k_i * error * dt, -p_hmax), p_hmax)
+        out[i] = minimum(maximum(feed + k_p * error + held[i], low), p_h[i])
+    return out
+
+
+def _ideal_params(q):
+    return (q["inertia"], q["axle_load"], q["brake_moment_per_pa"], q["return_pressure"],
+            q["wheel_radius"], q["k_target"], q["k_p"], q["k_i"], q["c"] * P_FULL)
+
+
+def _ideal_thresholds(q, nu_peak, mu_peak):
+    return {"nu_target": q["k_target"] * np.minimum(nu_peak, 0.0)}
+
+
 # ---- the registry ----
 
 REGISTRY: dict[str, Strategy] = {s.name: s for s in (
@@ -611,6 +687,9 @@ REGISTRY: dict[str, Strategy] = {s.name: s for s in (
     _tact_strategy("three_tact", _THREE_TACT_Q, raising=True),
     _adaptive_strategy("adaptive", _OBSERVER_Q, OBSERVER_INPUTS, _observer_bounds),
     _adaptive_strategy("adaptive_oracle", _ADAPTIVE_Q, PEAK_INPUTS, _oracle_thresholds),
+    Strategy("ideal", "bound (no device): local-peak tracker", _IDEAL_Q, law=_ideal_law,
+             params=_ideal_params, creepage_thresholds=_ideal_thresholds,
+             inputs=PEAK_INPUTS + TRUE_INPUTS, stateful=True),
 )}
 """Every strategy by name, in the order of the paper (``none`` first, as the reference)."""
 STRATEGIES = tuple(REGISTRY)

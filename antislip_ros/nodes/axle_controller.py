@@ -23,7 +23,7 @@ from rcl_interfaces.msg import IntegerRange, ParameterType
 from msg_defs import contract, convert
 
 from ..core import control
-from ..core.simulate import make_controller, make_estimator
+from ..core.simulate import estimates, make_controller, make_estimator
 from . import cdr
 from .common import GraphNode, StepOutput, descriptor, exit_process, message_class, run_node
 from .diagnostics import OK, WARN, Diagnostics
@@ -48,8 +48,7 @@ class AxleControllerNode(GraphNode):
         self.needs_peak = control.strategy(self.strategy).needs_peak
         self.dt_ns = convert.dt_to_ns(scenario.run["dt"])
         self.controller = make_controller(scenario, (1,))
-        self.estimator = (make_estimator(scenario, 1)
-                          if scenario.control["measurement"] == "estimated" else None)
+        self.estimator = make_estimator(scenario, 1) if estimates(scenario) else None
 
         self.inputs = [contract.SLIP if self.estimator is None else contract.JOINT_STATES]
         self.inputs.append(contract.CYLINDER)
