@@ -410,11 +410,11 @@ ADHESION_PEAK = Topic(
     "/wheelsets/adhesion_peak", "sensor_msgs/msg/JointState",
     ("name[i] = 'axle1'..'axle4'", "position[i] = creepage at the adhesion peak nu_peak [1]",
      "velocity[i] = peak adhesion mu_peak [1]", "effort = [] (unused)"),
-    STATE_QOS, PLANT, (_ALL_CONTROLLERS + " (strategy adaptive_oracle)", RECORDER),
+    STATE_QOS, PLANT, (_ALL_CONTROLLERS + " (strategies adaptive_oracle, ideal)", RECORDER),
     "t_k of the state; header.frame_id = the run id",
     "The adhesion peak of the local tribology at each wheelset, from which the adaptive_oracle "
-    "strategy takes its thresholds (paper, section 3): no device can measure it, so that "
-    "strategy is an upper bound. Sent only while it has a subscriber.")
+    "strategy takes its thresholds (paper, section 3) and the ideal strategy its target: no "
+    "device can measure it, so both are upper bounds. Sent only while it has a subscriber.")
 
 DIAGNOSTIC_SCALARS = (
     ("x", "m", "vehicle position"), ("v", "m/s", "vehicle speed"),
@@ -567,7 +567,8 @@ HANDSHAKE = (
     "after the outputs of step k-1).",
     "Each axle controller, once it holds its inputs stamped t_k (/wheelsets/slip, or "
     "/wheelsets/joint_states when it estimates the reference speed itself; its "
-    "/axleN/cylinder_pressure; /wheelsets/adhesion_peak for the adaptive_oracle strategy), "
+    "/axleN/cylinder_pressure; /wheelsets/adhesion_peak for the adaptive_oracle and ideal "
+    "strategies), "
     "publishes its command stamped t_k on "
     "/axleN/cylinder_pressure_command (reliable, of either durability). It subscribes to its "
     "inputs transient_local, so that it gets the current state even when it matches the plant "

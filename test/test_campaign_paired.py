@@ -127,6 +127,25 @@ def test_the_paired_block_is_that_of_the_parquet_rows(tmp_path, short):
     assert "--reference: 'two_tact' is not one of the campaign's strategies" in bad.stderr
 
 
+def test_every_group_shows_its_distance_to_the_ideal(tmp_path, short):
+    """With ``ideal`` in the campaign each group carries its mean paired difference to it and
+    the 95 % t interval, as the Parquet rows give them."""
+    out = tmp_path / "c"
+    proc = antislip("campaign", short, "--strategies", "none,root,ideal", "--seeds", 8,
+                    "--chunk", 8, "--workers", 1, "--output", out, "--json")
+    assert proc.returncode == 0, proc.stderr
+    df = pd.read_parquet(out / "runs")
+    ideal = df[df.strategy == "ideal"].set_index("seed").stopping_distance_m
+    for group in json.loads(proc.stdout)["groups"]:
+        mine = df[df.strategy == group["strategy"]].set_index("seed").stopping_distance_m
+        d = (mine - ideal.reindex(mine.index)).to_numpy()
+        assert group["to_ideal_m"] == pytest.approx(d.mean(), rel=1e-9, abs=1e-12)
+        if group["strategy"] != "ideal":
+            ci = scipy_stats.ttest_1samp(d, 0).confidence_interval(0.95)
+            assert group["to_ideal_ci95_m"] == pytest.approx([ci.low, ci.high], rel=1e-9)
+    assert "to ideal [m]" in (out / "summary.txt").read_text()
+
+
 def _precision(short, out, *args) -> dict:
     proc = antislip("campaign", short, "--strategies", "none,root", "--chunk", 8,
                     "--workers", 1, "--output", out, "--json", *args)

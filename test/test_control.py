@@ -13,7 +13,7 @@ from antislip_ros.core.params import ParameterError
 
 ROOT_Q = {"nu_0": -0.03, "eps_0": -8.0, "c": 0.7, "lambda_nu": 3.0e6, "lambda_eps": 1.5e5,
           "n": 3.0}
-TACT = [n for n in control.STRATEGIES if control.strategy(n).stateful]
+TACT = [n for n in control.STRATEGIES if control.strategy(n).section == "3.2"]
 
 
 def test_feedback_command_is_p_h_minus_g_floored_at_zero():
@@ -168,7 +168,7 @@ def test_non_finite_input_is_fail_safe_and_counted(strategy):
         assert cmd[6] == 3.0e5 and ctl.invalid_inputs[6] == 3
     else:
         assert cmd[6] == cmd[0] and ctl.invalid_inputs[6] == 0
-    if record.stateful:
+    if record.section == "3.2":
         assert cmd[0] == pytest.approx(3.0e5 - 3 * 6.0 * 1.25e5 * 0.01)
     elif not record.observes:  # the valid element gets the record's command as if it were alone
         x = strategies.Period(nu[:1], eps[:1], p_h[:1], np.zeros(1), 0.01,

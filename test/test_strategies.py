@@ -158,7 +158,9 @@ def test_registry_holds_the_papers_strategies_first_in_order():
     records = [control.strategy(name) for name in paper]
     assert [r.name for r in records if r.observes] == ["adaptive"]
     assert [control.strategy(n).name for n in control.STRATEGIES
-            if control.strategy(n).needs_peak] == ["adaptive_oracle"]
+            if control.strategy(n).needs_peak] == ["adaptive_oracle", "ideal"]
+    assert [n for n in control.STRATEGIES
+            if control.strategy(n).reads_true_creepage] == ["ideal"]
     assert [r.name for r in records if r.stateful] == ["two_tact", "three_tact"]
     assert [r.name for r in records if r.g] == list(PAPER_FEEDBACK)
 

@@ -62,7 +62,9 @@ def derivation(speeds=SPEEDS) -> dict:
     for name in strategies.STRATEGIES:
         record = strategies.strategy(name)
         q = strategies.default_q(name)
-        if record.needs_peak or record.observes:
+        if "k_target" in q:
+            per_strategy[name] = {"nu_target": f"{q['k_target']:g} x nu_peak"}
+        elif record.needs_peak or record.observes:
             per_strategy[name] = {"nu_0": f"{q['k_nu']:g} x nu_peak in "
                                           f"[{q['nu_0_min']:g}, {q['nu_0_max']:g}]"}
         else:

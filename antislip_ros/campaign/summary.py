@@ -93,6 +93,8 @@ def table(summary: list[dict]) -> str:
     for _, title in DISTRIBUTIONS:
         head += [f"{title} {s}" if s == "mean" else s for s in STATS]
     head += ["P(lock)", "95 % CI", "worst slid [m]", "air [l]", "P(best)"]
+    bound = any("to_ideal_m" in r for r in summary)
+    head += ["to ideal [m]", "95 % CI"] if bound else []
     lines = [head]
     for r in summary:
         cells = [r["scenario"], r["strategy"], str(r["runs"])]
@@ -102,6 +104,9 @@ def table(summary: list[dict]) -> str:
         cells += [_cell(r["p_any_lock"], "{:.3f}"), _interval(r["p_any_lock_ci95"], "{:.3f}"),
                   _cell(r["worst_slid_m"]), _cell(r["air_consumption_l_mean"], "{:.1f}"),
                   _cell(r.get("p_best"), "{:.3f}")]
+        if bound:
+            cells += [_cell(r.get("to_ideal_m"), "{:+.3f}"),
+                      _interval(r.get("to_ideal_ci95_m"), "{:+.3f}")]
         lines.append(cells)
     return _render(lines, 2)
 
@@ -170,6 +175,24 @@ def add_ranks(summary: list[dict], df) -> None:
             continue
         for r, p in zip(rows, stats.rank_probabilities(values), strict=True):
             r["p_rank"], r["p_best"] = p.tolist(), float(p[0])
+
+
+IDEAL = "ideal"
+"""The bound no device reaches (:mod:`antislip_ros.core.strategies`): the distance to it is the
+room a strategy leaves."""
+
+
+def add_to_ideal(summary: list[dict], df) -> None:
+    """Each group's ``to_ideal_m`` and ``to_ideal_ci95_m`` where its scenario ran ``ideal``:
+    the mean paired difference of its stop and ideal's on the seeds both ran, with its 95 %
+    t interval (:func:`.paired.pair`)."""
+    column = DISTRIBUTIONS[0][0]
+    bound = {r["scenario"] for r in summary if r["strategy"] == IDEAL}
+    for r in summary:
+        if r["scenario"] in bound:
+            _, v = stats.common(df, r["scenario"], [r["strategy"], IDEAL], column)
+            d = stats.pair(v[:, 0], v[:, 1], bootstrap=False)
+            r["to_ideal_m"], r["to_ideal_ci95_m"] = d["mean_diff_m"], d["ci95_m"]
 
 
 def write_plots(df, out: Path, order=None) -> list[Path]:
@@ -266,6 +289,7 @@ def write_summary(out: Path, df, manifest: dict, check: dict, extra: dict | None
     order = plan_order(manifest)
     summary = summarise(df, order)
     add_ranks(summary, df)
+    add_to_ideal(summary, df)
     settings = paired_settings(manifest, paired)
     rows = paired_block(df, manifest, settings)
     out = Path(out)

@@ -8,9 +8,11 @@ braking); the axle's command is ``max(0, p_h - g)``. The two- and three-tact str
 (section 3.2) step a held reduction once per control period. ``adaptive`` is the root feedback
 with thresholds that follow the adhesion peak (section 3, before 3.1) as the device's adhesion
 observer estimates it; ``adaptive_oracle`` reads the plant's true local peak instead, an upper
-bound that no device can reach. The default creepage thresholds are derived from the model's
-creep curves on contaminated rail (``NU_ACT``, ``antislip thresholds``). Every law works
-elementwise, so a batch of axles gives bit for bit what separate single-axle controllers give.
+bound that no device can reach. ``ideal`` is no device either: a bound that tracks the plant's
+true local adhesion peak on the true creepage (:func:`_ideal_law`). The default creepage
+thresholds are derived from the model's creep curves on contaminated rail (``NU_ACT``,
+``antislip thresholds``). Every law works elementwise, so a batch of axles gives bit for bit
+what separate single-axle controllers give.
 The laws are kernels on scalars, compiled by numba (:mod:`.kernel`), which each record steps
 over the elements of a period in one loop (:attr:`Strategy.law`); ``g_*`` and
 :func:`adaptive_thresholds` apply them to arrays of any shape. A stateless feedback strategy is
@@ -610,19 +612,18 @@ _IDEAL_Q = {
     "brake_moment_per_pa": _OBSERVER_Q["brake_moment_per_pa"],
     "return_pressure": _OBSERVER_Q["return_pressure"],
     "wheel_radius": _ADAPTIVE_Q["wheel_radius"],
-    "k_target": Spec("1", NU_MARGIN, 0.5, 1.5,
-                     "the fixed strategies' margin NU_MARGIN, just beyond the peak, where the "
-                     "creep force is within a fraction of a per cent of the peak: with adhesion "
-                     "recovery the deeper creepage cleans the rail for the trailing axles, "
-                     "which the peak itself (1.0) does not: on low_adhesion_test the stop is "
-                     "about 1 m shorter than at 1.0", "target creepage as a multiple of the local peak "
-                     "creepage"),
-    "k_p": Spec("Pa", 10.0 * BAR, 0.0, 1e9,
-                "tuned on the shipped scenarios (3 seeds each): 0.1 bar per 0.01 creepage "
+    "k_target": Spec("1", 1.2, 0.5, 1.5,
+                     "tuned on the shipped scenarios (3 seeds each): just beyond the peak the "
+                     "creep force is within a fraction of a per cent of the peak, and with "
+                     "adhesion recovery the deeper creepage cleans the rail for the trailing "
+                     "axles (low_adhesion_test: shorter than at 1.0 or 1.1)",
+                     "target creepage as a multiple of the local peak creepage"),
+    "k_p": Spec("Pa", 20.0 * BAR, 0.0, 1e9,
+                "tuned on the shipped scenarios (3 seeds each): 0.2 bar per 0.01 creepage "
                 "of error", "proportional gain of the creepage feedback"),
-    "k_i": Spec("Pa/s", 30.0 * BAR, 0.0, 1e10,
+    "k_i": Spec("Pa/s", 100.0 * BAR, 0.0, 1e10,
                 "tuned on the shipped scenarios: the integral absorbs the wheel-load error of "
-                "the feed-forward in about a third of a second",
+                "the feed-forward in about 0.2 s",
                 "integral gain of the creepage feedback"),
     "c": _C,
 }
