@@ -126,6 +126,22 @@ def test_lockstep_adaptive_on_estimated_speeds_equals_the_core(ros_env, tmp_path
                                    err_msg=field)
 
 
+def test_lockstep_ideal_equals_the_core(ros_env, tmp_path):
+    """The ideal bound: its controllers take /wheelsets/slip (the true creepage, although the
+    scenario estimates it) and /wheelsets/adhesion_peak, and the graph's stop is the core's."""
+    scenario = load_scenario(short_scenario(tmp_path)).replace(
+        control={"strategy": "ideal", "q": {}, "measurement": "estimated"})
+    report, trace, _ = _run(tmp_path, scenario)
+    core = simulate(scenario, record=True)
+    _assert_close(report["kpi"], core.kpis[0])
+    sent = report["published"]
+    assert sent[contract.ADHESION_PEAK.name] == sent[contract.SLIP.name] > 0
+    assert sent[contract.JOINT_STATES.name] == 0  # nobody estimates the speed
+    for field in COMPARED:
+        np.testing.assert_allclose(trace[field], core.trace[field], rtol=1e-9, atol=1e-12,
+                                   err_msg=field)
+
+
 def test_lockstep_on_random_contamination_equals_the_core_bit_for_bit(ros_env, tmp_path):
     """The random_contamination scenario, shortened to a stop from 6 m/s with a patch rate that
     puts drawn leaf and oil patches under it, adhesion recovery on: /track/patches carries the
