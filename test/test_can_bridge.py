@@ -278,7 +278,7 @@ def test_bad_command_frames_are_rejected_counted_and_not_forwarded(ros_env, tmp_
     channel = virtual_channel()
     bridge = InProcessBridge([2], channel, short_scenario(tmp_path))
     unit = can.Bus(interface="virtual", channel=channel)
-    peer = bridge.rclpy.create_node("fake_plant")
+    peer = bridge.rclpy.create_node(contract.PLANT)  # the bridge takes states from the plant only
     plant = FakePlant(peer)
     bridge.executor.add_node(peer)
     cmd_id = codec.frame_id(frames.COMMAND, 2)
