@@ -24,9 +24,10 @@ DT_NS = 10_000_000
 
 
 class Peer:
-    """An in-process rclpy node standing in for the rest of the graph."""
+    """An in-process rclpy node standing in for the rest of the graph: named as the plant, whose
+    publishers the nodes bind their inputs to."""
 
-    def __init__(self, name="fake_peer"):
+    def __init__(self, name=contract.PLANT):
         import rclpy
         from rclpy.node import Node
         rclpy.init()
