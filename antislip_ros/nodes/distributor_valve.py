@@ -33,7 +33,6 @@ class DistributorValve(GraphNode):
         self.dt = scenario.run["dt"]
         self.dt_ns = convert.dt_to_ns(self.dt)
         self.valve = Valve(scenario.distributor, (1,))
-        Valve(scenario.distributor, (1,)).step(np.zeros(1), self.dt)  # warm: see the module
         self.next_step = 0
         self.rejected = 0
         self.foreign = 0
@@ -41,6 +40,7 @@ class DistributorValve(GraphNode):
                               message_class(contract.DISTRIBUTOR_PRESSURE)())
         self.p_h = self.out.view("fluid_pressure")
         self.subscribe_bound(contract.BRAKE_DEMAND, self._on_demand, raw=True)
+        Valve(scenario.distributor, (1,)).step(np.zeros(1), self.dt)  # warm: see the module
         self._publish(0, self.valve.p_h)
 
     def _diagnostics(self) -> list:
