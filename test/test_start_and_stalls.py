@@ -95,7 +95,7 @@ def test_the_distributor_answers_its_first_demand_at_once(ros_env):
                                  env=ros_env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
                                  text=True)
     rclpy.init()
-    node = rclpy.create_node("first_demand")
+    node = rclpy.create_node(contract.PLANT)  # the distributor follows only its demand
     got = {}
     node.create_subscription(
         FluidPressure, contract.DISTRIBUTOR_PRESSURE.name,
