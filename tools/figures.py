@@ -37,6 +37,8 @@ from antislip_ros.core.simulate import simulate  # noqa: E402
 OUT = ROOT / "doc" / "figures"
 CAMPAIGN = ("random_contamination", "oil_spot")
 CAMPAIGN_SEEDS = 200
+BOUNDS = ("none", "ideal")
+"""Strategies that are no device: no device at all, and the bound of what one could reach."""
 MARGIN_M = 0.5
 """The equivalence margin [m] of the paired comparisons the results page quotes."""
 LONG_CAMPAIGN = ("oily_section", "uniform_oil", "--strategies", "none,root,quadratic",
@@ -293,7 +295,7 @@ def fig_campaign(campaign: Path | None = None):
         values[f"{tag}_none_slides_1m_seeds"] = int(sliding.sum())
         values[f"{tag}_root_none_when_sliding"] = _r(diff.mean(), 1)
         values[f"{tag}_root_none_when_sliding_ci"] = _ci(paired.t_interval(diff.to_numpy()), 1)
-        devices = [s for s in stop.columns if s != "none"]
+        devices = [s for s in stop.columns if s not in BOUNDS]
         _, v = paired.common(df, scenario, devices, "stopping_distance_m")
         ranks = paired.rank_probabilities(v)
         for i, s in enumerate(devices):
