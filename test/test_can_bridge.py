@@ -362,9 +362,10 @@ def _plant_params(tmp_path, **values):
 
 
 def _stop_over_can(tmp_path, path, axles, codec, command_timeout=timeouts.SILENCE,
-                   bad_steps=None):
+                   bad_steps=None, record_dir=None):
     """The graph's stop of the scenario file ``path`` with ``axles`` served by the bridge in this
-    process for emulated units on a virtual bus; (plant report, trace, bridge summary, units)."""
+    process for emulated units on a virtual bus (recorded into ``record_dir`` if given); (plant
+    report, trace, bridge summary, units)."""
     scenario = load_scenario(path)
     channel = virtual_channel()
     trace_file = tmp_path / "trace.npz"
@@ -382,7 +383,7 @@ def _stop_over_can(tmp_path, path, axles, codec, command_timeout=timeouts.SILENC
                                     params_files=[_plant_params(tmp_path,
                                                                 trace_file=str(trace_file))],
                                     command_timeout=command_timeout,
-                                    discovery_timeout=timeouts.MATCH)
+                                    discovery_timeout=timeouts.MATCH, record_dir=record_dir)
             report = wait_graph_within(run, timeouts.RUN, log_path)
         assert report is not None, log_path.read_text()[-3000:]
         assert bridge.ended(timeouts.EXIT), "the bridge did not end on /run/end"
@@ -417,10 +418,13 @@ def test_emulated_unit_over_can_gives_the_cores_stop(ros_env, tmp_path, codec):
     data["control"]["q"] = {"nu_0": -0.04}
     path.write_text(yaml.safe_dump(data))
     scenario = load_scenario(path)
-    report, trace, summary, units = _stop_over_can(tmp_path, path, SERVED, codec)
+    report, trace, summary, units = _stop_over_can(tmp_path, path, SERVED, codec,
+                                                   record_dir=str(tmp_path / "rec"))
     steps = trace["t"].size
     assert report["reason"] == "standstill"
     assert report["failsafe_events"] == [] and all(not c for c in report["rejected"].values())
+    # the bridge confirmed its publishers' match with the recorder before its first command
+    assert report["recorder_match"] == {}
     for a in SERVED:
         assert summary["axles"][f"axle{a}"] == {
             "states_sent": steps, "forwarded": steps, "unanswered": 0, "rejected": {},

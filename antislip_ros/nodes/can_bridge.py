@@ -35,7 +35,7 @@ from . import cdr
 from .common import GraphNode, StepOutput, descriptor, exit_process, message_class, run_node
 from .scenario_params import declare_scenario
 
-NAME = "can_bridge"
+NAME = contract.CAN_BRIDGE
 RECEIVE_POLL_S = 0.1
 """Wall time the receive thread waits for a frame before it looks whether it is to stop."""
 SPEED_READER_QOS = contract.QoS("reliable", "volatile", "keep_last", 200)
@@ -135,6 +135,10 @@ class CanBridge(GraphNode):
         return step
 
     def _on_slip(self, data: bytes) -> None:
+        waiting = next((o for o in self.outputs.values() if not o.confirmed()), None)
+        if waiting is not None:  # the recorder is to get the first command (HANDSHAKE)
+            self.when_confirmed(waiting, lambda: self._on_slip(data))
+            return
         msg = self._read(data, contract.SLIP.name)
         if msg is None or msg.stamp_ns <= self.last_state_ns:
             return  # unreadable, or a state already sent

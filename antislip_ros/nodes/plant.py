@@ -200,14 +200,15 @@ class Plant(GraphNode):
                 **self.sources.received()}
 
     def _unconfirmed(self) -> dict[str, str]:
-        """Per command topic whose publisher is not one of the graph's controllers (which hold
-        their first command until their publisher has matched every subscription, see
-        ``contract.HANDSHAKE``): why its recording rests on the recorder's side of the match."""
+        """Per command topic whose publisher is not one of the graph's controllers or its CAN
+        bridge (which hold their first command until their publisher has matched every
+        subscription, see ``contract.HANDSHAKE``): why its recording rests on the recorder's side
+        of the match."""
         out = {}
         for axle, source in self.sources.commands.items():
-            own = contract.CONTROLLER.format(axle=axle)
+            own = (contract.CONTROLLER.format(axle=axle), contract.CAN_BRIDGE)
             others = sorted(node_of(e) for e in source.publishers()
-                            if e.node_name != own or not self.is_peer(e))
+                            if e.node_name not in own or not self.is_peer(e))
             if others:
                 out[source.topic] = (f"{', '.join(others)}: not one of the graph's controllers, "
                                   "which confirm that their publisher has matched "
