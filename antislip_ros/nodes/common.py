@@ -314,10 +314,16 @@ class StepOutput:
     def confirmed(self) -> bool:
         """Whether the publisher has matched every subscription the graph shows on the topic that
         can match it (:func:`can_match`), and at least one (from its own side:
-        ``get_subscription_count`` counts matched readers); once true, it stays true."""
+        ``get_subscription_count`` counts matched readers), the recorder's among them when the
+        graph shows a recorder node in this namespace; once true, it stays true."""
         if not self._confirmed:
+            node = self.node
             self._confirmed = self.pub.get_subscription_count() >= max(
-                1, matchable_subscriptions(self.node, self.pub))
+                1, matchable_subscriptions(node, self.pub)) and (
+                any(e.node_name == contract.RECORDER and node.is_peer(e)
+                    for e in node.get_subscriptions_info_by_topic(self.name))
+                or (contract.RECORDER, node.get_namespace())
+                not in node.get_node_names_and_namespaces())
         return self._confirmed
 
     def confirm(self) -> None:
