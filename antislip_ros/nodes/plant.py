@@ -199,15 +199,21 @@ class Plant(GraphNode):
         return {self.sources.p_h.topic: 0, **{t: 0 for t in self.command_topics.values()},
                 **self.sources.received()}
 
-    def _unconfirmed(self) -> dict[str, str]:
+    def _unconfirmed(self, at_start: dict | None = None) -> dict[str, str]:
         """Per command topic whose publisher is not one of the graph's controllers or its CAN
         bridge (which hold their first command until their publisher has matched every
         subscription, see ``contract.HANDSHAKE``): why its recording rests on the recorder's side
-        of the match."""
+        of the match. At the end (``at_start``: the texts of step 0) the node names the graph
+        did not know at step 0 are known; a topic whose bound publisher has left keeps its text."""
         out = {}
         for axle, source in self.sources.commands.items():
             own = (contract.CONTROLLER.format(axle=axle), contract.CAN_BRIDGE)
-            others = sorted(node_of(e) for e in source.publishers()
+            infos = [e for e in source.publishers()  # the bound publisher, once bound
+                     if source.bound is None or bytes(e.endpoint_gid) == source.bound]
+            if not infos and at_start and source.topic in at_start:
+                out[source.topic] = at_start[source.topic]
+                continue
+            others = sorted(node_of(e) for e in infos
                             if e.node_name not in own or not self.is_peer(e))
             if others:
                 out[source.topic] = (f"{', '.join(others)}: not one of the graph's controllers, "
@@ -268,6 +274,8 @@ class Plant(GraphNode):
             t, fields = self.trace.arrays()
             np.savez(self.trace_file, t=t, **fields)
         kpi = kpi_rows(acc, scenario, [seed], clean)[0]
+        if self.discovery.wait_recorder:
+            self.recorder_match = self._unconfirmed(self.recorder_match)
         self._end(self._report(finish.reason, finish.steps, finish.obs.t, kpi))
         self.finish(0)
 
