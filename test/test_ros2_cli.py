@@ -62,11 +62,13 @@ def _wait_for_nodes(env, names: set[str]) -> list[str]:
 
 def _param(env, *args: str):
     """``ros2 param ARGS`` against /plant, again while it says "Node not found" (the verb's own
-    discovery missed it), up to :data:`timeouts.MATCH`."""
+    discovery missed it) or fails without output (its service call timed out on a loaded
+    machine), up to :data:`timeouts.MATCH`."""
     deadline = time.monotonic() + timeouts.MATCH
     while True:
         done = ros2("param", args[0], *DIRECT, "/plant", *args[1:], env=env)
-        if "Node not found" not in done.stderr or time.monotonic() > deadline:
+        missed = "Node not found" in done.stderr or (done.returncode and not done.stdout.strip())
+        if not missed or time.monotonic() > deadline:
             return done
 
 
@@ -88,7 +90,8 @@ def test_ros2_node_list_and_param_get_set_against_the_waiting_plant(env, tmp_pat
         # rclpy's own use_sim_time is the one writable parameter (the plant's are read-only)
         done = _param(env, "set", "use_sim_time", "true")
         assert done.stdout.strip() == "Set parameter successful", done
-        assert _param(env, "get", "use_sim_time").stdout.strip() == "Boolean value is: True"
+        got = _param(env, "get", "use_sim_time")
+        assert got.stdout.strip() == "Boolean value is: True", got
         assert plant.poll() is None, (tmp_path / "plant.log").read_text()
     finally:
         stop(plant)

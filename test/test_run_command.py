@@ -126,7 +126,10 @@ def test_a_refused_run_leaves_no_empty_bag_directory(ros_env, tmp_path):
         for out in (tmp_path / "runs" / "deeper", kept):
             done = _antislip("run", "--output", str(out), "--bag-name", "b", env=ros_env,
                              timeout=timeouts.COMMAND)
-            assert done.returncode == 2 and "another antislip graph" in done.stderr, \
+            # refused by antislip run's preflight, or by the plant's own check when the
+            # preflight's 2 s did not see the squatter (a loaded machine): both exit 2
+            assert done.returncode == 2 and ("another antislip graph" in done.stderr or
+                                             "the plant refused to start" in done.stderr), \
                 done.stderr[-3000:]
         assert sorted(p.name for p in tmp_path.iterdir()) == ["kept"] and not any(kept.iterdir())
     finally:

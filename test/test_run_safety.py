@@ -395,9 +395,12 @@ def test_sigkill_of_antislip_run_leaves_no_traceback_directory_or_segment(ros_en
             args = f.read().decode().split("\0")
         workdir = os.path.dirname(args[args.index("--params-file") + 1])
         time.sleep(3.0)  # stepping
+        segments: set[str] = set()
+        # a loaded machine may take longer before the nodes' participants map their segments
+        assert _wait_for(lambda: segments.update(
+            *(run_cleanup.mapped(p) for p in descendants(proc.pid))) or segments,
+            timeouts.MATCH), "the nodes map no shared memory"
         kids = descendants(proc.pid)
-        segments = set().union(*(run_cleanup.mapped(p) for p in kids))
-        assert segments, "the nodes map no shared memory"
         proc.send_signal(signal.SIGKILL)
         proc.wait(timeout=timeouts.EXIT)
         assert _wait_for(lambda: not any(alive(p) for p in kids), timeouts.EXIT)
