@@ -32,6 +32,7 @@ import ctypes
 import json
 import os
 import secrets
+import shutil
 import signal
 import subprocess
 import sys
@@ -577,12 +578,14 @@ def check_params_file(path: str, strategy: str) -> None:
 def run_graph(args) -> int:
     """``antislip run``: exit code 0 when the run reached its end cleanly, else one of
     :data:`EXIT_FAILED` ... (one line on stderr says why). A bag directory (and --output)
-    it created and left empty is removed."""
+    it created and left empty is removed, and so is the bag of a start the plant refused."""
     created: list[Path] = []
     try:
         return _run_graph(args, created)
     finally:
         for path in created:  # the deepest first
+            if not path.exists():
+                continue
             if not path.is_dir() or any(path.iterdir()):
                 break
             path.rmdir()
@@ -653,6 +656,8 @@ def _run_graph(args, created: list[Path]) -> int:
         print(f"antislip run: error: the plant refused to start: another graph or process "
               f"shares its topics ({'; '.join(parts[:3])}{' ...' if len(parts) > 3 else ''}); "
               "set another ROS_DOMAIN_ID or --namespace", file=sys.stderr)
+        if bag in created:  # it holds only the refused start: no run to keep
+            shutil.rmtree(bag, ignore_errors=True)
         return EXIT_REFUSED
     if report is None or report.get("kpi") is None:
         print("antislip run: the graph did not complete the run: "
