@@ -13,12 +13,12 @@ VERSION = re.search(
 
 EXECUTABLES = {
     "antislip": "antislip_ros.cli:main",
-    "plant": "antislip_ros.nodes.plant:main",
-    "track_tribology": "antislip_ros.nodes.track_tribology:main",
-    "axle_controller": "antislip_ros.nodes.axle_controller:main",
-    "distributor_valve": "antislip_ros.nodes.distributor_valve:main",
-    "mcap_recorder": "antislip_ros.nodes.mcap_recorder:main",
-    "can_bridge": "antislip_ros.nodes.can_bridge:main",
+    "plant": "antislip_ros.nodes.start:plant",
+    "track_tribology": "antislip_ros.nodes.start:track_tribology",
+    "axle_controller": "antislip_ros.nodes.start:axle_controller",
+    "distributor_valve": "antislip_ros.nodes.start:distributor_valve",
+    "mcap_recorder": "antislip_ros.nodes.start:mcap_recorder",
+    "can_bridge": "antislip_ros.nodes.start:can_bridge",
 }
 
 setup(

@@ -22,6 +22,7 @@ from antislip_ros.analysis.report import load_run
 from antislip_ros.cli import scenario_from_args
 from antislip_ros.core.scenario import load_scenario
 from antislip_ros.core.simulate import simulate
+from antislip_ros.nodes import start
 from conftest import REPO
 from msg_defs import contract
 from ros2_tools import PACKAGE, ros2, ros2_env, ros2_test, start_ros2, stop
@@ -163,7 +164,8 @@ def test_graph_executables_are_the_packages_node_executables():
                        if isinstance(node, ast.Assign)
                        and getattr(node.targets[0], "id", None) == "EXECUTABLES")
     for spec in graph.graph_nodes(record_dir="runs"):
-        assert executables[spec.executable] == f"antislip_ros.nodes.{spec.executable}:main"
+        assert executables[spec.executable] == f"antislip_ros.nodes.start:{spec.executable}"
+        assert callable(getattr(start, spec.executable))
         assert graph.NODE_MODULE.format(spec.executable) == f"antislip_ros.nodes.{spec.executable}"
 
 
