@@ -87,43 +87,56 @@ def held_sources(applied, p_h, sent: dict) -> list[int]:
 
 
 @contextlib.contextmanager
-def outside_controller(name: str, axle: int, answer):
-    """A node of this process that serves ``axle`` from outside the graph: ``answer(state, pub)``
-    gets each /wheelsets/slip with the axle's command publisher. Yields the event set once
-    /run/end has reached the node."""
+def spun_node(name: str, events: bool = False, until: threading.Event | None = None):
+    """An rclpy node of this process in a context of its own, spun in a thread (by rclpy's
+    EventsExecutor with ``events``) until the test ends or ``until`` is set."""
     import rclpy
+    from rclpy.executors import SingleThreadedExecutor
     from rclpy.experimental import EventsExecutor
-    from sensor_msgs.msg import FluidPressure, JointState
-    from std_msgs.msg import String
 
     import timeouts
-    from msg_defs import contract
 
-    rclpy.init()
-    node = rclpy.create_node(name)
-    pub = node.create_publisher(FluidPressure, contract.COMMAND.for_axle(axle),
-                                contract.COMMAND.qos.profile())
-    ended, stop = threading.Event(), threading.Event()
-    node.create_subscription(JointState, contract.SLIP.name, lambda state: answer(state, pub),
-                             contract.SLIP.qos.profile())
-    node.create_subscription(String, contract.END_OF_RUN.name, lambda _: ended.set(),
-                             contract.END_OF_RUN.qos.profile())
-    executor = EventsExecutor()
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    node = rclpy.create_node(name, context=context)
+    executor = (EventsExecutor if events else SingleThreadedExecutor)(context=context)
     executor.add_node(node)
+    stop = threading.Event()
 
     def spin():
-        while not (ended.is_set() or stop.is_set()):
+        while not (stop.is_set() or (until is not None and until.is_set())):
             executor.spin_once(timeout_sec=0.05)
 
     spinner = threading.Thread(target=spin, daemon=True)
     spinner.start()
     try:
-        yield ended
+        yield node
     finally:
         stop.set()
         spinner.join(timeouts.EXIT)
         node.destroy_node()
-        rclpy.shutdown()
+        rclpy.try_shutdown(context=context)
+
+
+@contextlib.contextmanager
+def outside_controller(name: str, axle: int, answer):
+    """A node of this process that serves ``axle`` from outside the graph: ``answer(state, pub)``
+    gets each /wheelsets/slip with the axle's command publisher. Yields the event set once
+    /run/end has reached the node."""
+    from sensor_msgs.msg import FluidPressure, JointState
+    from std_msgs.msg import String
+
+    from msg_defs import contract
+
+    ended = threading.Event()
+    with spun_node(name, events=True, until=ended) as node:
+        pub = node.create_publisher(FluidPressure, contract.COMMAND.for_axle(axle),
+                                    contract.COMMAND.qos.profile())
+        node.create_subscription(JointState, contract.SLIP.name,
+                                 lambda state: answer(state, pub), contract.SLIP.qos.profile())
+        node.create_subscription(String, contract.END_OF_RUN.name, lambda _: ended.set(),
+                                 contract.END_OF_RUN.qos.profile())
+        yield ended
 
 
 def descendants(pid: int) -> set[int]:

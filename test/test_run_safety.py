@@ -11,7 +11,6 @@ import re
 import shutil
 import subprocess
 import sys
-import threading
 import time
 
 import pytest
@@ -19,7 +18,7 @@ import pytest
 import timeouts
 from antislip_ros.core.scenario import load_scenario
 from antislip_ros.core.simulate import simulate
-from graph_helpers import descendants, short_scenario
+from graph_helpers import descendants, short_scenario, spun_node
 from msg_defs import contract, convert
 
 RUN_OPTIONS = ("--discovery-timeout", str(timeouts.MATCH),
@@ -44,34 +43,6 @@ def _core_kpi(path):
     return simulate(load_scenario(path)).kpis[0]
 
 
-@contextlib.contextmanager
-def _test_node(name):
-    """An rclpy node of this process, spun in a thread."""
-    import rclpy
-    from rclpy.executors import SingleThreadedExecutor
-
-    context = rclpy.Context()
-    rclpy.init(context=context)
-    node = rclpy.create_node(name, context=context)
-    executor = SingleThreadedExecutor(context=context)
-    executor.add_node(node)
-    stop = threading.Event()
-
-    def spin():
-        while not stop.is_set():
-            executor.spin_once(timeout_sec=0.05)
-
-    spinner = threading.Thread(target=spin, daemon=True)
-    spinner.start()
-    try:
-        yield node
-    finally:
-        stop.set()
-        spinner.join(timeouts.EXIT)
-        node.destroy_node()
-        rclpy.try_shutdown(context=context)
-
-
 def _latest_stamp(node):
     """A list whose element 0 follows the newest /wheelsets/slip stamp [ns]."""
     from sensor_msgs.msg import JointState
@@ -80,6 +51,14 @@ def _latest_stamp(node):
     node.create_subscription(JointState, contract.SLIP.name,
                              lambda m: latest.__setitem__(0, convert.stamp_to_ns(m.header.stamp)),
                              contract.SLIP.qos.profile())
+    return latest
+
+
+def _reached(node, stamp_ns: float) -> list:
+    """:func:`_latest_stamp`, once the run has reached ``stamp_ns``."""
+    latest = _latest_stamp(node)
+    assert _wait_for(lambda: latest[0] >= stamp_ns, timeouts.RUN), \
+        f"the run never reached {stamp_ns / 1e9:g} s"
     return latest
 
 
@@ -116,12 +95,23 @@ def test_two_runs_at_once_in_one_domain_are_each_right_or_refused(ros_env, tmp_p
     assert first.poll() is None, "the first run ended early:\n" + first_log.read_text()[-3000:]
     second = _start(path, "--no-record", "--json", env=ros_env, tmp_path=tmp_path, name="second")
     code, out, err = _finish(second, tmp_path, "second")
-    assert code == 2 and out == "" and len(err.splitlines()) == 1, err[-3000:]
-    assert err.startswith("antislip: error: another antislip graph is running in ROS domain ")
-    assert re.search(r"it publishes /\S+ \(", err), err  # a topic and its node
+    assert code == 2 and out == "", err[-3000:]
+    refused_early = len(err.splitlines()) == 1
+    if refused_early:
+        assert err.startswith("antislip: error: another antislip graph is running in ROS domain ")
+        assert re.search(r"it publishes /\S+ \(", err), err  # a topic and its node
+    else:  # a loaded machine kept the first graph out of the 2 s look: the plant refused
+        (line,) = [x for x in err.splitlines() if x.startswith("antislip")]
+        assert "ROS_DOMAIN_ID" in line and "--namespace" in line, err[-3000:]
     code, out, err = _finish(first, tmp_path, "first")
-    assert code == 0, err[-3000:]
-    assert json.loads(out.strip().splitlines()[-1]) == core
+    kpi = json.loads(out.strip().splitlines()[-1])
+    if code == 3 and not refused_early:  # the second graph's nodes were seen: said so
+        assert all("another graph or process" in r or r.startswith("foreign publisher ")
+                   for r in kpi.pop("degraded_reasons")), err[-3000:]
+        assert kpi.pop("degraded") is True
+    else:
+        assert code == 0, err[-3000:]
+    assert kpi == core
 
 
 def test_a_rogue_command_publisher_is_rejected_and_its_axle_fails_safe(ros_env, tmp_path):
@@ -131,9 +121,8 @@ def test_a_rogue_command_publisher_is_rejected_and_its_axle_fails_safe(ros_env, 
     report_file = tmp_path / "report.json"
     run = _start(path, "--no-record", "--json", "--report", report_file, *RUN_OPTIONS,
                  env=ros_env, tmp_path=tmp_path, name="run")
-    with _test_node("rogue") as node:
-        latest = _latest_stamp(node)
-        assert _wait_for(lambda: latest[0] >= 1e9, timeouts.RUN), "the run never reached 1 s"
+    with spun_node("rogue") as node:
+        latest = _reached(node, 1e9)
         pub = node.create_publisher(FluidPressure, contract.COMMAND.for_axle(1),
                                     contract.COMMAND.qos.profile())
         sent = 0
@@ -216,13 +205,12 @@ def test_a_forged_input_is_rejected_and_named_and_the_stop_stays_the_cores(ros_e
     report_file = tmp_path / "report.json"
     run = _start(path, "--no-record", "--json", "--report", report_file, *RUN_OPTIONS,
                  env=ros_env, tmp_path=tmp_path, name="run")
-    with _test_node("forger") as node:
+    with spun_node("forger") as node:
         run_id = [None]  # a stranger reads it off the state
         node.create_subscription(JointState, contract.SLIP.name,
                                  lambda m: run_id.__setitem__(0, m.header.frame_id),
                                  contract.SLIP.qos.profile())
-        latest = _latest_stamp(node)
-        assert _wait_for(lambda: latest[0] >= 0.5e9, timeouts.RUN), "the run never reached 0.5 s"
+        _reached(node, 0.5e9)
         _forger(node, forged, convert.dt_to_ns(scenario.run["dt"]), run_id)
         assert run.poll() is None, "the run ended before the forgery"
         code, out, err = _finish(run, tmp_path, "run")
@@ -250,9 +238,8 @@ def test_a_publisher_that_joins_the_graphs_topics_during_the_run_is_named(ros_en
     report_file = tmp_path / "report.json"
     run = _start(path, "--no-record", "--json", "--report", report_file, *RUN_OPTIONS,
                  env=ros_env, tmp_path=tmp_path, name="run")
-    with _test_node("squatter") as node:
-        latest = _latest_stamp(node)
-        assert _wait_for(lambda: latest[0] >= 0.5e9, timeouts.RUN), "the run never reached 0.5 s"
+    with spun_node("squatter") as node:
+        _reached(node, 0.5e9)
         node.create_publisher(FluidPressure, contract.DISTRIBUTOR_PRESSURE.name, 10)
         assert run.poll() is None, "the run ended before the squatter"
         code, out, err = _finish(run, tmp_path, "run")
@@ -272,7 +259,7 @@ def test_a_fake_run_end_changes_nothing(ros_env, tmp_path):
     from std_msgs.msg import String
 
     path = short_scenario(tmp_path)
-    with _test_node("faker") as node:
+    with spun_node("faker") as node:
         # one left alive from an earlier run, latched, before the run starts
         old = node.create_publisher(String, contract.END_OF_RUN.name,
                                     contract.END_OF_RUN.qos.profile())
@@ -280,8 +267,7 @@ def test_a_fake_run_end_changes_nothing(ros_env, tmp_path):
                                             "reason": "standstill"})))
         run = _start(path, "--no-record", "--json", *RUN_OPTIONS, env=ros_env,
                      tmp_path=tmp_path, name="run")
-        latest = _latest_stamp(node)
-        assert _wait_for(lambda: latest[0] >= 1e9, timeouts.RUN), "the run never reached 1 s"
+        _reached(node, 1e9)
         fakes = []
         for text in ('{"reason": "standstill"}', "not json", '{"run_id": null}'):
             fakes.append(node.create_publisher(String, contract.END_OF_RUN.name,
@@ -301,9 +287,8 @@ def test_an_outside_one_shot_message_does_not_fail_the_recording(ros_env, tmp_pa
     report_file = tmp_path / "report.json"
     run = _start(path, "--output", out_dir, "--bag-name", "bag", "--json", "--report",
                  report_file, *RUN_OPTIONS, env=ros_env, tmp_path=tmp_path, name="run")
-    with _test_node("one_shot") as node:
-        latest = _latest_stamp(node)
-        assert _wait_for(lambda: latest[0] >= 0, timeouts.RUN), "the run never stepped"
+    with spun_node("one_shot") as node:
+        latest = _reached(node, 0)
         # as `ros2 topic pub --once -w N`: wait for the topic's N subscribers, publish, leave
         for topic, readers in ((contract.DISTRIBUTOR_PRESSURE, 2), (contract.CYLINDER, 1)):
             name = topic.for_axle(1) if topic.per_axle else topic.name

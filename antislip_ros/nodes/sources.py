@@ -35,6 +35,8 @@ from msg_defs.convert import NS_PER_S
 
 UNKNOWN_NODE = "_NODE_NAME_UNKNOWN_"
 """rmw's node name of an endpoint whose participant's node list has not come in yet."""
+PARTICIPANT_BYTES = 12
+"""The leading bytes of an endpoint GID that name its DDS participant (the RTPS GUID prefix)."""
 GRAPH_WAIT_S = 1.0
 """Wall time a first message waits for its publisher to appear in this node's graph (discovery
 runs in another thread) before it is judged."""
@@ -136,6 +138,8 @@ class Source:
         self.foreign = 0
         self.names: dict[bytes, str] = {}
         """The node of each publisher named so far."""
+        self.participants: set[bytes] = set()
+        """The DDS participants of the expected node (:meth:`of_expected`)."""
         self.intruders: list[str] = []
         """The extra publishers while the topic has more than one."""
 
@@ -148,12 +152,34 @@ class Source:
         self.bound = bytes(infos[0].endpoint_gid) if len(infos) == 1 else None
         self.armed = True
 
+    def of_expected(self, info) -> bool:
+        """Whether the endpoint ``info`` is the expected node's: by its node name, or, while the
+        graph does not name its node, by its DDS participant (the GID's first
+        :data:`PARTICIPANT_BYTES` bytes), which the graph shows hosting the expected node (a
+        participant is one process)."""
+        if info.node_name != UNKNOWN_NODE:
+            return node_of(info) == self.expected
+        return bytes(info.endpoint_gid)[:PARTICIPANT_BYTES] in self._expected_participants()
+
+    def _expected_participants(self) -> set[bytes]:
+        """The participants of the expected node's named publishers (once found, kept)."""
+        if not self.participants:
+            namespace, _, name = self.expected.rpartition("/")
+            try:
+                topics = self.node.get_publisher_names_and_types_by_node(name, namespace or "/")
+            except Exception:  # noqa: BLE001 (rclpy raises NodeNameNonExistentError and others)
+                return set()
+            self.participants = {bytes(e.endpoint_gid)[:PARTICIPANT_BYTES]
+                                 for topic, _ in topics
+                                 for e in self.node.get_publishers_info_by_topic(topic)
+                                 if e.node_name != UNKNOWN_NODE and node_of(e) == self.expected}
+        return self.participants
+
     def bind_expected(self) -> bool:
         """Bind the topic to the expected node's publisher once the graph shows exactly one
         (before its first message: :meth:`accept` then takes its fast path); whether bound."""
         if self.bound is None:
-            mine = [e for e in self.publishers()
-                    if e.node_name != UNKNOWN_NODE and node_of(e) == self.expected]
+            mine = [e for e in self.publishers() if self.of_expected(e)]
             if len(mine) == 1:
                 self.bound = bytes(mine[0].endpoint_gid)
         return self.bound is not None
@@ -192,8 +218,8 @@ class Source:
         while True:
             infos = self.publishers()
             mine = [e for e in infos if bytes(e.endpoint_gid) == gid]
-            if mine and mine[0].node_name != UNKNOWN_NODE:
-                return node_of(mine[0]) == self.expected
+            if mine and (mine[0].node_name != UNKNOWN_NODE or self.of_expected(mine[0])):
+                return self.of_expected(mine[0])
             if time.monotonic() >= deadline:
                 return bool(mine) and len(infos) == 1
             time.sleep(0.01)
