@@ -4,9 +4,11 @@ processes, its temporary directory and the Fast DDS shared-memory segments of it
     python -m antislip_ros.run_cleanup WORKDIR PARENT_PID
 
 ``antislip run`` starts this watcher first. While the parent lives, it notes the process groups
-listed in ``WORKDIR/children`` and the Fast DDS segments in ``/dev/shm`` their processes map; the
-parent's death wakes it at once (``PR_SET_PDEATHSIG``), and it notes them once more while the
-nodes, sent SIGTERM by the same death, are still ending. Then: if ``WORKDIR`` is still there (the
+listed in ``WORKDIR/children``, the Fast DDS segments in ``/dev/shm`` their processes map, and
+those that appear in ``/dev/shm`` while it watches (a segment mapped between two readings of the
+maps and unmapped by a node's teardown before the last one is still noted); the parent's death
+wakes it at once (``PR_SET_PDEATHSIG``), and it notes them once more while the nodes, sent
+SIGTERM by the same death, are still ending. Then: if ``WORKDIR`` is still there (the
 parent could not clean up) it stops those groups (SIGTERM, then SIGKILL) and removes the
 directory; in any case it removes the noted segments that no living process maps any more (Fast
 DDS leaves them behind after a SIGKILL), with their lock file and port mutex, and exits.
@@ -52,6 +54,14 @@ def remove(segment: str) -> None:
             os.unlink(path)
 
 
+def present() -> set[str]:
+    """The Fast DDS segments in /dev/shm (without their lock files)."""
+    with contextlib.suppress(OSError):
+        return {SHM + f for f in os.listdir(SHM)
+                if (SHM + f).startswith(SEGMENT) and not f.endswith("_el")}
+    return set()
+
+
 def in_use() -> set[str]:
     """The Fast DDS segments that some living process maps."""
     return set().union(*(mapped(p) for p in os.listdir("/proc") if p.isdigit()))
@@ -83,9 +93,11 @@ def _groups(workdir: Path) -> set[int]:
 def watch(workdir: Path, parent: int) -> None:
     groups: set[int] = set()
     segments: set[str] = set()
+    before = present()
     sampled = 0.0
     _wake_on_parent_death()
     while os.getppid() == parent:
+        segments |= present() - before
         if time.monotonic() - sampled >= SAMPLE_S:
             groups |= _groups(workdir)  # the leaders: a node's pid is its group's id
             for pid in groups:
@@ -93,6 +105,7 @@ def watch(workdir: Path, parent: int) -> None:
             sampled = time.monotonic()
         signal.sigtimedwait({WAKE}, POLL_S)
     groups |= _groups(workdir)
+    segments |= present() - before
     for pid in groups:  # a node started since the last reading maps segments not noted yet
         segments |= mapped(pid)
     if workdir.exists():

@@ -134,13 +134,6 @@ STALE_AGE_S = 60.0
 """A segment this old that no living process maps belongs to a process that has ended."""
 
 
-def _segments() -> set[str]:
-    from antislip_ros import run_cleanup
-    shm = run_cleanup.SHM
-    return {shm + f for f in os.listdir(shm) if (shm + f).startswith(run_cleanup.SEGMENT)
-            and not f.endswith("_el")}
-
-
 def _age(path: str) -> float:
     try:
         return time.time() - os.stat(path).st_mtime
@@ -162,10 +155,10 @@ def pytest_sessionstart(session) -> None:
     if hasattr(session.config, "workerinput"):
         return
     from antislip_ros import run_cleanup
-    for path in _segments() - run_cleanup.in_use():
+    for path in run_cleanup.present() - run_cleanup.in_use():
         if _age(path) > STALE_AGE_S:
             run_cleanup.remove(path)
-    session.config.stash[_SEGMENTS_BEFORE] = _segments()
+    session.config.stash[_SEGMENTS_BEFORE] = run_cleanup.present()
 
 
 def pytest_sessionfinish(session) -> None:
@@ -173,5 +166,5 @@ def pytest_sessionfinish(session) -> None:
     if before is None:
         return
     from antislip_ros import run_cleanup
-    for path in _segments() - before - run_cleanup.in_use():
+    for path in run_cleanup.present() - before - run_cleanup.in_use():
         run_cleanup.remove(path)

@@ -77,12 +77,11 @@ def test_two_runs_at_once_in_one_domain_are_each_right_or_refused(ros_env, tmp_p
     results = [_finish(p, tmp_path, f"run{i}") for i, p in enumerate(runs)]
     for code, out, err in results:
         assert "Traceback" not in err
-        if code == 0:
-            assert json.loads(out.strip().splitlines()[-1]) == core
-        else:
-            assert code == 2, err[-3000:]
+        if code == 2:
             (line,) = [x for x in err.splitlines() if x.startswith("antislip")]
             assert "ROS_DOMAIN_ID" in line and "--namespace" in line
+        else:
+            _assert_right_or_shared(code, out, err, core)
     # a run started while another runs is refused before it starts a node; the first is right.
     # The first runs once its four controllers have logged their inputs: their command
     # publishers exist then (read from its log, not by a subscriber in this process, which
@@ -104,13 +103,20 @@ def test_two_runs_at_once_in_one_domain_are_each_right_or_refused(ros_env, tmp_p
         (line,) = [x for x in err.splitlines() if x.startswith("antislip")]
         assert "ROS_DOMAIN_ID" in line and "--namespace" in line, err[-3000:]
     code, out, err = _finish(first, tmp_path, "first")
+    if refused_early:
+        assert code == 0, err[-3000:]
+    _assert_right_or_shared(code, out, err, core)
+
+
+def _assert_right_or_shared(code, out, err, core):
+    """A run beside another graph in its domain: the core's stop, exit 0, or exit 3 that says
+    another graph shared its topics (or names the foreign publishers it rejected)."""
+    assert code in (0, 3), err[-3000:]
     kpi = json.loads(out.strip().splitlines()[-1])
-    if code == 3 and not refused_early:  # the second graph's nodes were seen: said so
+    if code == 3:
         assert all("another graph or process" in r or r.startswith("foreign publisher ")
                    for r in kpi.pop("degraded_reasons")), err[-3000:]
         assert kpi.pop("degraded") is True
-    else:
-        assert code == 0, err[-3000:]
     assert kpi == core
 
 
@@ -225,7 +231,9 @@ def test_a_forged_input_is_rejected_and_named_and_the_stop_stays_the_cores(ros_e
     report = json.loads(report_file.read_text())
     receivers = {r for r, topics in report["foreign"].items() if topic in topics}
     assert receivers <= RECEIVERS[forged] and receivers, report["foreign"]
-    assert not report["failsafe_events"] and not any(report["rejected"].values())
+    assert not report["failsafe_events"] and not any(report["rejected"].values()), (
+        report["failsafe_events"], report["rejected"],
+        [x for x in err.splitlines() if "ignored" in x or "rejected" in x][-20:])
 
 
 def test_a_publisher_that_joins_the_graphs_topics_during_the_run_is_named(ros_env, tmp_path):
