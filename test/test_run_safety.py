@@ -288,6 +288,7 @@ def test_a_fake_run_end_changes_nothing(ros_env, tmp_path):
 
 
 def test_an_outside_one_shot_message_does_not_fail_the_recording(ros_env, tmp_path):
+    from rclpy.duration import Duration
     from sensor_msgs.msg import FluidPressure
 
     path = short_scenario(tmp_path, v0=12.0)  # about 16 s: time to match a new publisher
@@ -298,6 +299,7 @@ def test_an_outside_one_shot_message_does_not_fail_the_recording(ros_env, tmp_pa
     with spun_node("one_shot") as node:
         latest = _reached(node, 0)
         # as `ros2 topic pub --once -w N`: wait for the topic's N subscribers, publish, leave
+        # once they have the message (its keep-alive; a loaded reader may take longer)
         for topic, readers in ((contract.DISTRIBUTOR_PRESSURE, 2), (contract.CYLINDER, 1)):
             name = topic.for_axle(1) if topic.per_axle else topic.name
             pub = node.create_publisher(FluidPressure, name, topic.qos.profile())
@@ -307,6 +309,7 @@ def test_an_outside_one_shot_message_does_not_fail_the_recording(ros_env, tmp_pa
             msg = FluidPressure(fluid_pressure=1.0e5)
             convert.set_stamp(msg.header.stamp, latest[0])
             pub.publish(msg)
+            assert pub.wait_for_all_acked(Duration(seconds=timeouts.MATCH))
             node.destroy_publisher(pub)
         code, out, err = _finish(run, tmp_path, "run")
     assert code == 3, err[-3000:]  # degraded: foreign publishers, named
