@@ -54,6 +54,14 @@ BAD = {
                            ["control.strategy", "..."]),
     "two documents": ("run: {}\n---\nrun: {}\n", ["another document", "line 2"]),
     "unhashable key": ("run: {[1]: 2}\n", ["unhashable key", "line 1"]),
+    "unknown fault": ("faults: [{kind: brake_fire, axle: 1}]\n",
+                      ["faults[0].kind", "brake_fire", "speed_sensor_loss"]),
+    "fault axle 5": ("faults: [{kind: stuck_valve, axle: 5}]\n",
+                     ["faults[0].axle", "[1, 4]"]),
+    "fault before t = 0": ("faults: [{kind: stuck_valve, axle: 1, t_s: -1}]\n",
+                           ["faults[0].t_s", "[0, 1200] s"]),
+    "fault at a time and a place": ("faults: [{kind: stuck_valve, axle: 1, t_s: 1, x_m: 2}]\n",
+                                    ["faults[0]", "t_s or x_m, not both"]),
 }
 
 

@@ -30,8 +30,9 @@ RUN_ROWS = ("x_body", "v_body", "a_body", "stop_time", "stop_x", "p_supply", "su
             "supply_recharge", "supply_short")
 BOGIE_ROWS = ("d_bogie", "v_bogie", "a_bogie")
 AXLE_ROWS = ("d_wheelset", "v_wheelset", "a_wheelset", "omega", "ang_acc", "f_creep",
-             "wheel_load", "p_cyl", "vented", "refill", "valve", "valve_request", "valve_since")
-"""The rows of the state blocks, (9, runs), (3, runs, 2) and (13, runs, 4), of which
+             "wheel_load", "p_cyl", "vented", "refill", "valve", "valve_request", "valve_since",
+             "stuck")
+"""The rows of the state blocks, (9, runs), (3, runs, 2) and (14, runs, 4), of which
 :func:`_state` builds the :class:`State`."""
 
 
@@ -119,6 +120,8 @@ class State(NamedTuple):
     supply_short: np.ndarray
     energy: np.ndarray
     """(runs, 5): disc, creep, resistance, damping, coupler [J]."""
+    stuck: np.ndarray
+    """1.0 where the WSP valve is stuck (:mod:`.faults`): the cylinder neither vents nor fills."""
 
 
 class Field(NamedTuple):
@@ -301,6 +304,8 @@ def substep(s, c, offset, f, cleaning, coupler, command, p_h, r, t, h, lag, w, p
     s.v_body[r], s.a_body[r] = v_body, a_body
     short = False
     for a in range(4):
+        if s.stuck[r, a] != 0.0:
+            continue
         if c.solenoid != 0.0:
             s.valve_since[r, a] += h
             if s.valve_since[r, a] >= c.switch_delay - 1e-12:
@@ -416,7 +421,7 @@ def _state(runs, bogies, axles, locked, stopped, energy):
     return State(runs[0], runs[1], runs[2], bogies[0], bogies[1], bogies[2], axles[0], axles[1],
                  axles[2], axles[3], axles[4], locked, axles[5], axles[6], stopped, runs[3],
                  runs[4], axles[7], axles[8], axles[9], axles[10], axles[11], axles[12],
-                 runs[5], runs[6], runs[7], runs[8], energy)
+                 runs[5], runs[6], runs[7], runs[8], energy, axles[13])
 
 
 @jit

@@ -3,7 +3,8 @@
 Step k of the lock-step handshake (doc/reference/contract.md, rendered from
 ``msg_defs.contract.HANDSHAKE``):
 
-1. observe the coach at ``t_k`` and take the distributor pressure ``p_h(t_k)``;
+1. observe the coach at ``t_k`` (the units read it with the scenario's faults,
+   :meth:`.faults.Faults.sense`) and take the distributor pressure ``p_h(t_k)``;
 2. send the state, then the brake demand of step k (it does not depend on the commands, so the
    distributor computes ``p_h(t_{k+1})`` while the controllers answer);
 3. while the controllers answer: account step k-1 (KPIs, outputs) and send what nobody waits for;
@@ -86,26 +87,28 @@ def run_lockstep(coach: Coach, transport: Transport, run: dict, acc: KpiAccumula
     for k in range(last + 1):
         with_peak = transport.wants_peak(k)
         obs = coach.observe(with_peak=with_peak)
+        sensed = coach.faults.sense(obs)
         p_h = transport.distributor_pressure(k)
-        transport.send_state(k, obs, p_h)
+        transport.send_state(k, sensed, p_h)
         transport.send_demand(k, brake_demand(run, k * dt))
         if pending is not None:
-            _account(transport, acc, *pending)
+            _account(transport, acc, coach, dt, *pending)
         if not with_peak:
-            coach.add_peak(obs)
-        transport.send_late(k, obs)
-        command = transport.commands(k, obs, p_h)
+            coach.add_peak(obs)  # into the arrays ``sensed`` shares with ``obs``
+        transport.send_late(k, sensed)
+        command = transport.commands(k, sensed, p_h)
         pending = (k, obs, command, p_h)
         if obs.stopped.all() or k == last:
             break
         coach.advance(command, p_h, dt)
-    _account(transport, acc, *pending)
+    _account(transport, acc, coach, dt, *pending)
     acc.end_supply(coach.supply_figures())
     return Finish(pending[0] + 1, pending[1])
 
 
-def _account(transport, acc, k, obs, command, p_h) -> None:
+def _account(transport, acc, coach, dt, k, obs, command, p_h) -> None:
     acc.update(obs, command, p_h)
+    coach.faults.account(obs.t, command, p_h, dt)
     transport.outputs(k, obs, command, p_h)
 
 

@@ -3,10 +3,11 @@
 A scenario file is YAML with the sections of :data:`SECTIONS` (among them ``contamination``, the
 process that draws contaminated patches per seed, and ``recovery``, the rail cleaning by dissipated
 energy) plus ``patches`` (fixed contaminated track patches), ``coupler`` (a force time series
-from neighbouring vehicles) and ``control`` (strategy, measurement, safety timer, ``q``,
-estimator). Every key is checked against its
-:class:`~antislip_ros.core.params.Spec`; an unknown key, a wrong type, NaN or a value out of range
-is a :class:`ParameterError` naming the key and the allowed range, raised before anything runs.
+from neighbouring vehicles), ``control`` (strategy, measurement, safety timer, ``q``,
+estimator) and ``faults`` (what the plant injects per axle, :mod:`.faults`). Every key is
+checked against its :class:`~antislip_ros.core.params.Spec`; an unknown key, a wrong type, NaN
+or a value out of range is a :class:`ParameterError` naming the key and the allowed range,
+raised before anything runs.
 The built-in default is ``antislip_ros/scenarios/oil_spot.yaml``; :func:`load_scenario` takes a
 path or the bare name of a shipped scenario (:func:`shipped_scenarios`).
 
@@ -30,7 +31,7 @@ from pathlib import Path
 
 import yaml
 
-from . import control, estimator
+from . import control, estimator, faults
 from .adhesion import CONTACT_SPECS, P_SPECS
 from .params import BAR, ParameterError, Spec, check, check_all, key_names, short
 from .pneumatics import CYLINDER_SPECS, DISTRIBUTOR_SPECS, FULL_BAR, P_FULL
@@ -145,6 +146,8 @@ _COUPLER_FORCE = Spec("N", 0.0, -1e6, 1e6, "draw and buffer gear forces stay wel
                       "coupler force on the body, positive forward (pushed by the train behind)")
 _COUPLER_TIME = Spec("s", 0.0, 0.0, 1200.0, "simulated time", "time of a coupler force sample")
 _PATCH_KEYS = set(PATCH_SPECS) | {"name"}
+LISTS = ("patches", "faults")
+"""The sections that are lists of mappings, flattened as ``name.<index>.<key>``."""
 
 
 @dataclass(frozen=True)
@@ -165,6 +168,7 @@ class Scenario:
     patches: tuple = ()
     coupler: dict = field(default_factory=lambda: {"time_s": [], "force_N": []})
     control: dict = field(default_factory=dict)
+    faults: tuple = ()
 
     @classmethod
     def from_dict(cls, data: Mapping) -> Scenario:
@@ -174,7 +178,7 @@ class Scenario:
         if not isinstance(data, Mapping):
             raise ParameterError(
                 f"scenario: expected a mapping of sections, got {type(data).__name__}")
-        allowed = set(SECTIONS) | {"patches", "coupler", "control"}
+        allowed = set(SECTIONS) | {"patches", "coupler", "control", "faults"}
         unknown = set(data) - allowed
         if unknown:
             raise ParameterError(f"scenario: unknown section(s) {key_names(unknown)}; "
@@ -188,7 +192,8 @@ class Scenario:
         patches = _patches(data.get("patches", []))
         check_consistency(sections, patches)
         return cls(**sections, patches=patches, coupler=_coupler(data.get("coupler")),
-                   control=_control(data.get("control")))
+                   control=_control(data.get("control")),
+                   faults=faults.validate(data.get("faults")))
 
     def to_dict(self) -> dict:
         """The nested mapping that :meth:`from_dict` reads back to an equal scenario."""
@@ -196,6 +201,7 @@ class Scenario:
         out["patches"] = [dict(p) for p in self.patches]
         out["coupler"] = copy.deepcopy(self.coupler)
         out["control"] = copy.deepcopy(self.control)
+        out["faults"] = [dict(f) for f in self.faults]
         return out
 
     def replace(self, **changes) -> Scenario:
@@ -520,7 +526,7 @@ def _flatten(data, prefix=""):
     items = enumerate(data) if isinstance(data, (list, tuple)) else data.items()
     for key, value in items:
         name = f"{prefix}{key}"
-        if isinstance(value, Mapping) or (isinstance(value, (list, tuple)) and name == "patches"):
+        if isinstance(value, Mapping) or (isinstance(value, (list, tuple)) and name in LISTS):
             out.update(_flatten(value, name + "."))
         else:
             out[name] = value
@@ -535,10 +541,11 @@ def _unflatten(flat):
         for part in parts[:-1]:
             node = node.setdefault(part, {})
         node[parts[-1]] = value
-    if "patches" in data:
-        patches = data["patches"]
-        try:
-            data["patches"] = [patches[k] for k in sorted(patches, key=int)]
-        except ValueError:
-            raise ParameterError("patches: flat keys must be patches.<index>.<key>") from None
+    for name in LISTS:
+        if name in data:
+            items = data[name]
+            try:
+                data[name] = [items[k] for k in sorted(items, key=int)]
+            except (ValueError, TypeError):
+                raise ParameterError(f"{name}: flat keys must be {name}.<index>.<key>") from None
     return data

@@ -32,6 +32,8 @@ class Result:
     energy: dict
     t: np.ndarray = field(default_factory=lambda: np.zeros(0))
     trace: dict = field(default_factory=dict)
+    faults: list = field(default_factory=list)
+    """Per run, its faults' onsets and reactions (:meth:`.faults.Faults.report`)."""
 
 
 def make_controller(scenario: Scenario, shape) -> AxleController:
@@ -71,7 +73,8 @@ def simulate(scenario: Scenario, seeds=None, record: bool = False, clean_rail: b
             parts = list(pool.map(_batch, [scenario] * len(chunks), chunks, [False] * len(chunks),
                                   [clean_rail] * len(chunks)))
         return Result([k for p in parts for k in p.kpis],
-                      {k: np.concatenate([p.energy[k] for p in parts]) for k in parts[0].energy})
+                      {k: np.concatenate([p.energy[k] for p in parts]) for k in parts[0].energy},
+                      faults=[f for p in parts for f in p.faults])
     return _batch(scenario, seeds, record, clean_rail, progress)
 
 
@@ -84,8 +87,8 @@ def _batch(scenario, seeds, record, clean_rail, progress=None) -> Result:
 
 def clean_rail_distance(scenario: Scenario, seeds, compiled: bool = True) -> list[float]:
     """The stopping distance [m] of the same stops without the contaminated patches, the fixed
-    and the drawn ones; ``compiled`` as for :func:`_run` (the plant takes the loop it steps, so
-    that its kernels are loaded before step 0)."""
+    and the drawn ones, and without faults; ``compiled`` as for :func:`_run` (the plant takes
+    the loop it steps, so that its kernels are loaded before step 0)."""
     return clean_rail_distances([scenario], seeds, compiled)[0]
 
 
@@ -96,7 +99,8 @@ def clean_rail_distances(scenarios: list[Scenario], seeds,
     drives it and the others' controllers answer the same observations beside it; one that
     commands differently at any step (a strategy that acts on clean rail) gets its own stop."""
     seeds = [int(s) for s in seeds]
-    clean = [s.replace(patches=[], contamination={"rate_per_km": 0.0}) for s in scenarios]
+    clean = [s.replace(patches=[], contamination={"rate_per_km": 0.0}, faults=[])
+             for s in scenarios]
     shadows = [InProcess(s, len(seeds), False) for s in clean[1:]]
     _, acc = _run(clean[0], seeds, False, None, shadows, compiled)
     first = [k["stopping_distance_m"] for k in acc.result()]
@@ -216,7 +220,8 @@ def _run(scenario: Scenario, seeds, record, progress, shadows=(), compiled=True)
     energy = {**coach.energy, "initial_kinetic": coach.initial_kinetic,
               "kinetic": coach.kinetic_energy(), "spring": coach.spring_energy(),
               "vented_free_air_l": coach.cylinders.vented_free_air_l.sum(1)}
+    faults = [coach.faults.report(r) for r in range(n)]
     if not record:
-        return Result([], energy), acc
+        return Result([], energy, faults=faults), acc
     t, trace = transport.trace.arrays()
-    return Result([], energy, t, trace), acc
+    return Result([], energy, t, trace, faults), acc

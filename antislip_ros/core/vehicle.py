@@ -26,6 +26,7 @@ import numpy as np
 from . import coach_kernel as kernel
 from . import supply, valves
 from .adhesion import PEAK_SEARCH
+from .faults import Faults
 from .kernel import contiguous
 from .params import BAR, G, Spec
 from .pneumatics import FULL_BAR, P_ATM, P_FULL, AxleCylinders
@@ -203,6 +204,8 @@ class Coach:
         self.h = scenario.run["dt"] / self.substeps
         """Integration substep [s]; :meth:`advance` sets it from its control period."""
         self._start_state(n_runs, scenario.run["v0"])
+        self.faults = Faults(scenario.faults, n_runs, self.stuck)
+        """The scenario's faults (:mod:`.faults`): what the units read, the stuck valves."""
         self.initial_kinetic = self.kinetic_energy()
         state = (self._runs, self._bogies, self._axles, self.locked, self.stopped, self._energy,
                  self._constants(), self.axle_offset)
@@ -228,7 +231,7 @@ class Coach:
         self.d_bogie, self.v_bogie, self.a_bogie = self._bogies
         (self.d_wheelset, self.v_wheelset, self.a_wheelset, self.omega, self.ang_acc,
          self.f_creep, self.wheel_load, p_cyl, vented, refill, self.valve, self.valve_request,
-         self.valve_since) = self._axles
+         self.valve_since, self.stuck) = self._axles
         self.cylinders.hold_in(p_cyl, vented, refill)
         self.v_body[:] = v0
         self.v_bogie[:] = v0

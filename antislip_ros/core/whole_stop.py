@@ -9,9 +9,9 @@ strategies' laws are integer-coded branches (:data:`LAW_CODES`).
 
 Covered (:func:`covered`): every scenario without a coupler force, every strategy but ``ideal``
 (its preview of the track ahead is Python) and ``exponential`` (:data:`LAW_CODES`), both
-measurements, both cylinder models, with or without adhesion recovery; unrecorded batches
-without shadows, compiled. The rest runs the Python loop, which stays the reference and the
-graph's.
+measurements, both cylinder models, with or without adhesion recovery, without faults
+(:mod:`.faults`); unrecorded batches without shadows, compiled. The rest runs the Python
+loop, which stays the reference and the graph's.
 """
 from __future__ import annotations
 
@@ -46,7 +46,7 @@ QUIET = np.zeros(0)
 def covered(scenario, record: bool, shadows=()) -> bool:
     """Whether :func:`run_stop` runs this batch (see the module text)."""
     return (COMPILED and not record and not shadows and scenario.strategy in LAW_CODES
-            and not np.asarray(scenario.coupler["time_s"]).size)
+            and not np.asarray(scenario.coupler["time_s"]).size and not scenario.faults)
 
 
 @jit
