@@ -785,6 +785,10 @@ def graph_summary(report: dict) -> str:
                          + ", ".join(f"{reason} {n}" for reason, n in sorted(counts.items())))
     for e in report["failsafe_events"]:
         lines.append(f"axle{e['axle']} {e['event']} at {e['t_s']:.3f} s: {e['reason']}")
+    for f in report.get("faults", []):
+        lines.append(f"fault {f['kind']} on axle{f['axle']} from {f['from']}: "
+                     + (f"acting since t = {f['onset_t_s']:.3f} s (x = {f['onset_x_m']:.2f} m)"
+                        if f["active"] else "never reached"))
     lines += foreign_reasons(report.get("foreign", {}))
     stall = stall_text(report)
     if stall:

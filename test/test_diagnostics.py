@@ -109,6 +109,23 @@ def test_plant_status_and_value_texts():
     assert len(contract.DIAGNOSTIC_LEVELS) == 4
 
 
+def test_fault_statuses_give_each_fault_its_axle_and_onset():
+    from antislip_ros.nodes import diagnostics as d
+
+    waiting, acting = d.fault_statuses(_reporter(), [
+        {"kind": "stuck_valve", "axle": 2, "from": "x = 40 m", "active": False,
+         "onset_t_s": None, "onset_x_m": None},
+        {"kind": "speed_sensor_loss", "axle": 4, "from": "t = 1 s", "active": True,
+         "onset_t_s": 1.0, "onset_x_m": 12.5, "reaction_s": 0.0}])
+    assert (waiting.name, waiting.level, waiting.hardware_id) == ("plant: fault 1", d.OK, "axle2")
+    assert waiting.message == "stuck_valve on axle2 from x = 40 m, not yet"
+    assert acting.level == d.WARN and acting.hardware_id == "axle4"
+    assert acting.message == "speed_sensor_loss on axle4 since t = 1.000 s (x = 12.50 m)"
+    assert _values(acting) == {"kind": "speed_sensor_loss", "axle": "4", "from": "t = 1 s",
+                               "active": "true", "onset (s)": "1", "onset position (m)": "12.5",
+                               "reaction (s)": "0"}
+
+
 # --- graph runs, recorded --------------------------------------------------------------------
 def _recorded_run(tmp_path, scenario, **options):
     """A recorded graph run: (the plant's report, the /diagnostics arrays of the bag)."""

@@ -196,6 +196,43 @@ def test_lockstep_on_random_contamination_equals_the_core_bit_for_bit(ros_env, t
         np.testing.assert_array_equal(trace[field], core.trace[field], err_msg=field)
 
 
+def test_lockstep_with_faults_equals_the_core_and_reports_them(ros_env, tmp_path):
+    """A stuck valve (axle 1, from t = 1 s) and a lost speed sensor (axle 4, from x = 3 m, the
+    controllers estimating their creepage from /wheelsets/joint_states): the plant injects them
+    at the core's steps, the graph's stop is the core's bit for bit, and the plant's report and
+    its /diagnostics name each fault with its axle and onset."""
+    scenario = load_scenario(short_scenario(tmp_path)).replace(
+        control={"measurement": "estimated"},
+        faults=[{"kind": "stuck_valve", "axle": 1, "t_s": 1.0},
+                {"kind": "speed_sensor_loss", "axle": 4, "x_m": 3.0}])
+    record = tmp_path / "rec"
+    report, trace, _ = _run(tmp_path, scenario, record_dir=str(record))
+    core = simulate(scenario, record=True)
+    assert report["kpi"] == core.kpis[0]
+    np.testing.assert_array_equal(trace["t"], core.t)
+    for field in COMPARED:
+        np.testing.assert_array_equal(trace[field], core.trace[field], err_msg=field)
+    assert report["faults"] == core.faults[0]
+    stuck, lost = report["faults"]
+    assert stuck["onset_t_s"] == pytest.approx(1.0) and lost["onset_x_m"] >= 3.0
+    assert lost["reaction_s"] == 0.0
+    k = int(np.searchsorted(core.t, lost["onset_t_s"] - 1e-9))
+    p_cmd, p_h, p_cyl = trace["p_cmd"][0], trace["p_h"][0], trace["p_cyl"][0]
+    assert np.all(p_cmd[k:, 3] == p_h[k:])  # no WSP on axle 4
+    assert np.all(p_cyl[100:, 0] == p_cyl[100, 0])  # held from t = 1 s
+    (bag,) = [d for d in record.iterdir() if d.is_dir()]
+    rec = bag_reader.read(bag, [contract.ROS_DIAGNOSTICS.name])
+    last = {}
+    for array in rec.topic(contract.ROS_DIAGNOSTICS.name):
+        for status in array.status:
+            last[status.name] = status
+    first, second = last["plant: fault 1"], last["plant: fault 2"]
+    assert first.hardware_id == "axle1" and second.hardware_id == "axle4"
+    assert first.message == (f"stuck_valve on axle1 since t = 1.000 s "
+                             f"(x = {stuck['onset_x_m']:.2f} m)")
+    assert second.message.startswith("speed_sensor_loss on axle4 since t = ")
+
+
 def test_killed_controller_goes_failsafe_and_the_run_completes(ros_env, tmp_path):
     import rclpy
     from rclpy.experimental import EventsExecutor

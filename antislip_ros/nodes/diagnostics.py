@@ -153,3 +153,24 @@ def plant_status(diag: Diagnostics, *, phase: str, step: int, dt: float, mode: s
               "real-time factor": sim_s / wall_s if wall_s > 0 and step >= 0 else None,
               "ms per step": 1e3 * wall_s / step if step > 0 else None, **figures}
     return diag.status("run", level, f"{phase}; {warning}" if warning else phase, values)
+
+
+def fault_statuses(diag: Diagnostics, faults: list[dict]) -> list[DiagnosticStatus]:
+    """One status per fault the plant injects (:meth:`antislip_ros.core.faults.Faults.report`):
+    WARN once it acts, with its onset (simulated time and position); OK before."""
+    out = []
+    for i, fault in enumerate(faults):
+        axle = contract.AXLE_NAMES[fault["axle"] - 1]
+        if fault["active"]:
+            level = WARN
+            message = (f"{fault['kind']} on {axle} since t = {fault['onset_t_s']:.3f} s "
+                       f"(x = {fault['onset_x_m']:.2f} m)")
+        else:
+            level, message = OK, f"{fault['kind']} on {axle} from {fault['from']}, not yet"
+        values = {"kind": fault["kind"], "axle": fault["axle"], "from": fault["from"],
+                  "active": fault["active"], "onset (s)": fault["onset_t_s"],
+                  "onset position (m)": fault["onset_x_m"]}
+        if "reaction_s" in fault:
+            values["reaction (s)"] = fault["reaction_s"]
+        out.append(diag.status(f"fault {i + 1}", level, message, values, hardware_id=axle))
+    return out

@@ -1,16 +1,16 @@
 """A scenario as ROS parameters: ``scenario_file`` plus one read-only parameter per setting.
 
-The flat names are :meth:`Scenario.flat`'s (``run.v0``, ``patches.0.start_m``, ``control.q.nu_0``
-...). Each numeric parameter is declared with the description, unit, source and range of its
-:class:`~antislip_ros.core.params.Spec`; the values of ``scenario_file`` (or the built-in default)
-are the defaults, a parameter file or ``-p`` overrides them, and the result is validated as a
-scenario file would be.
+The flat names are :meth:`Scenario.flat`'s (``run.v0``, ``patches.0.start_m``,
+``control.q.nu_0``, ``faults.0.kind`` ...). Each numeric parameter is declared with the
+description, unit, source and range of its :class:`~antislip_ros.core.params.Spec`; the values
+of ``scenario_file`` (or the built-in default) are the defaults, a parameter file or ``-p``
+overrides them, and the result is validated as a scenario file would be.
 """
 from __future__ import annotations
 
 from rcl_interfaces.msg import ParameterDescriptor, ParameterType
 
-from ..core import control, estimator
+from ..core import control, estimator, faults
 from ..core import scenario as scenario_mod
 from ..core.params import ParameterError, Spec
 from ..core.scenario import Scenario, load_scenario
@@ -24,6 +24,8 @@ def spec_of(name: str, strategy: str) -> Spec | None:
         return scenario_mod.SECTIONS[parts[0]].get(parts[1])
     if parts[0] == "patches" and len(parts) == 3:
         return scenario_mod.PATCH_SPECS.get(parts[2])
+    if parts[0] == "faults" and len(parts) == 3:
+        return faults.FAULT_SPECS.get(parts[2])
     if parts[:2] == ["control", "q"]:
         return control.q_specs(strategy).get(parts[2])
     if parts[:2] == ["control", "estimator"]:
@@ -51,6 +53,10 @@ def descriptor_for(name: str, value, strategy: str) -> ParameterDescriptor:
         d.description = ("controller inputs: 'true' creepage and angular acceleration of the "
                          "plant, or 'estimated' from the four wheel speeds")
         d.additional_constraints = "one of: " + ", ".join(scenario_mod.MEASUREMENTS)
+    elif name.startswith("faults.") and name.endswith(".kind"):
+        d.type = ParameterType.PARAMETER_STRING
+        d.description = "fault the plant injects"
+        d.additional_constraints = "one of: " + ", ".join(faults.KINDS)
     elif isinstance(value, list):
         d.type = ParameterType.PARAMETER_DOUBLE_ARRAY
         d.description = {

@@ -25,6 +25,7 @@ from rclpy.node import Node
 from msg_defs import contract, convert
 
 from ...core import control
+from ...core.faults import onset_text
 from ...core.lockstep import Trace, run_lockstep, step_count
 from ...core.simulate import clean_rail_distance, kpi_accumulator, kpi_rows
 from ...core.tribology import TribologyGrid
@@ -39,7 +40,7 @@ from ..common import (
     run_node,
     setting_parameter,
 )
-from ..diagnostics import Diagnostics, axle_statuses, plant_status
+from ..diagnostics import Diagnostics, axle_statuses, fault_statuses, plant_status
 from ..scenario_params import declare_scenario
 from ..sources import InputWait, Sources, node_of
 from .command_gate import CommandGate
@@ -314,7 +315,15 @@ class Plant(GraphNode):
                           run_id=self.run_id, foreign=self._foreign(),
                           conflict="; ".join(self.conflicts) or None,
                           realtime=self.realtime.as_dict(), recorder_match=self.recorder_match,
-                          joined=self.joined)
+                          joined=self.joined, faults=self._faults())
+
+    def _faults(self) -> list[dict]:
+        """The faults injected (:meth:`core.faults.Faults.report`); before step 0 as given."""
+        if self.coach is None:
+            return [{"kind": f["kind"], "axle": f["axle"], "from": onset_text(f),
+                     "active": False, "onset_t_s": None, "onset_x_m": None}
+                    for f in self.scenario.faults]
+        return self.coach.faults.report()
 
     def _foreign(self) -> dict:
         """The foreign publishers this node rejected, under its full name (the shape of
@@ -378,6 +387,7 @@ class Plant(GraphNode):
                    **self._supply_figures(), **self.realtime_figures()}
         new = self.diagnostics.increase("stalls", len(self.pacing.stalls))
         return [*axle_statuses(self.diagnostics, self.gate, self.phase is not None),
+                *fault_statuses(self.diagnostics, self._faults()),
                 plant_status(self.diagnostics, phase=self.phase or self.discovery.phase.value,
                              step=self.step, dt=self.scenario.run["dt"], mode=self.pacing.name,
                              executor=self.executor_kind, wall_s=wall, figures=figures,

@@ -13,14 +13,15 @@ def end_report(reason: str, steps: int, t_s: float, kpi: dict | None, gate, p_h,
                stalls: dict, published: dict, received: dict, *, run_id: str = "",
                foreign: dict | None = None, conflict: str | None = None,
                realtime: dict | None = None, recorder_match: dict | None = None,
-               joined: dict | None = None) -> dict:
+               joined: dict | None = None, faults: list | None = None) -> dict:
     """Why and when the run ended, its KPIs, what the command gate saw, the steps without
     their p_h (``p_h``: :class:`.plant_inputs.DistributorPressures`), timing, the plant's own
     stalls (:meth:`.pacing.Lockstep.stall_report`) and counts (``received``: of the bound
     publishers; ``foreign``: of any other, per topic), the conflict that kept an aborted run from
     starting, the plant's real-time scheduling and the command topics whose recording rests on
     the recorder's side of the match (``recorder_match``), and what came to share the plant's
-    topics during the run (``joined``: text -> simulated time first seen)."""
+    topics during the run (``joined``: text -> simulated time first seen), and the faults the
+    plant injected (``faults``: kind, axle, onset, :meth:`core.faults.Faults.report`)."""
     first = p_h.first_missing_ns
     return {"run_id": run_id, "reason": reason, "steps": steps, "t_s": t_s, "kpi": kpi,
             "rejected": gate.rejected, "failsafe_events": gate.events,
@@ -31,7 +32,8 @@ def end_report(reason: str, steps: int, t_s: float, kpi: dict | None, gate, p_h,
             "published": published, "received": received, "foreign": foreign or {},
             "conflict": conflict, "realtime": realtime or {},
             "recorder_match": recorder_match or {},
-            "joined": [{"t_s": t, "publishers": text} for text, t in (joined or {}).items()]}
+            "joined": [{"t_s": t, "publishers": text} for text, t in (joined or {}).items()],
+            "faults": faults or []}
 
 
 def report_json(report: dict) -> str:
