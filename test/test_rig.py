@@ -50,20 +50,30 @@ case without a fault is checked on the core, which computes the graph's lock-ste
 
 
 def test_shipped_limits_hold_for_the_reference_law():
-    """Every shipped case without a fault, stopped by the core with strategy root, comes to a
-    standstill within every limit: the limits the programme sets from root's figures. The
-    lock-step graph computes the same stop bit for bit (test_conform_resim.py), and the graph
-    test below checks that the rig measures there what the core does."""
+    """Every shipped case but the silent unit's (which only the graph has), stopped by the core
+    with strategy root, comes to a standstill within every limit: the limits the programme sets
+    from root's figures. The lock-step graph computes the same stop bit for bit
+    (test_conform_resim.py, and test_graph.py with faults), and the graph test below checks
+    that the rig measures there what the core does. Without WSP the stuck valve's case fails on
+    slide energy."""
     programme = load_programme()
     assert len(programme.cases) >= 8 and set(GRAPH_CASES) <= {c.name for c in programme.cases}
+    injected = set()
     for case in programme.cases:
-        if case.faults:
+        if case.silent_axles:
             continue
-        kpi = simulate(case.scenario.with_strategy("root")).kpis[0]
-        assert kpi["stopped"], case.name
-        measured = measure(case, kpi, {})
-        failures = [c.judge(measured[c.name]) for c in case.criteria]
-        assert failures == [None] * len(case.criteria), (case.name, failures)
+        injected |= {f["kind"] for f in case.scenario.faults}
+        for strategy in ("root", "none") if case.name == "stuck_valve" else ("root",):
+            result = simulate(case.scenario.with_strategy(strategy))
+            kpi = result.kpis[0]
+            assert kpi["stopped"], case.name
+            measured = measure(case, kpi, {"faults": result.faults[0]})
+            failures = [c.judge(measured[c.name]) for c in case.criteria]
+            if strategy == "root":
+                assert failures == [None] * len(case.criteria), (case.name, failures)
+            else:
+                assert failures[2].startswith("largest_slide_energy_kj = "), failures
+    assert injected == {"speed_sensor_loss", "stuck_valve"}
 
 
 @pytest.mark.dds
@@ -144,6 +154,16 @@ BAD = {
     "bad change": ({"cases": [_case(changes={"run": {"v0": -3}})]}, "run.v0"),
     "unknown fault": ({"cases": [_case(faults=[{"kind": "gremlin", "axle": 1}])]},
                       "unknown fault kind"),
+    "fault on axle 0": ({"cases": [_case(faults=[{"kind": "stuck_valve", "axle": 0}])]},
+                        "fault axle must be one of [1, 2, 3, 4]"),
+    "fault before the start": ({"cases": [_case(faults=[
+        {"kind": "stuck_valve", "axle": 1, "t_s": -2}])]}, "faults[0].t_s: -2 is outside"),
+    "late silent unit": ({"cases": [_case(faults=[
+        {"kind": "silent_unit", "axle": 1, "t_s": 2}])]}, "silent from the start"),
+    "reaction without its fault": ({"cases": [_case(
+        faults=[{"kind": "stuck_valve", "axle": 1}],
+        criteria={"sensor_loss_reaction_s": {"max": 0.01, "unit": "s", "source": "x"}})]},
+        "sensor_loss_reaction_s needs a fault speed_sensor_loss"),
     "no cases": ({"cases": []}, "non-empty list"),
     "twice": ({"cases": [_case(), _case()]}, "a second case of that name"),
 }
@@ -178,7 +198,7 @@ def test_shipped_limits_say_where_they_come_from():
     programme = load_programme()
     names = {c.name for c in programme.cases}
     assert {"dry", "wet", "leaves", "oil_spot", "long_oil", "random_contamination",
-            "silent_unit"} <= names
+            "silent_unit", "speed_sensor_loss", "stuck_valve"} <= names
     for case in programme.cases:
         for c in case.criteria:
             assert c.name in CRITERIA and c.source

@@ -1,4 +1,4 @@
-# The shipped WSP test programme of `antislip rig`: rail conditions, two speeds and a fault. Each
+# The shipped WSP test programme of `antislip rig`: rail conditions, two speeds and three faults. Each
 # stop brakes at full service from 50 km/h (unless said otherwise), so that the programme runs in
 # a few minutes. Every limit says where it comes from; none is taken from a standard: EN 15595
 # names these figures (locked wheelsets, slides, air consumption, stopping-distance extension),
@@ -142,3 +142,33 @@ cases:
         max: 2
         unit: "%"
         source: "not from a standard: as the oil_spot case; the three other axles keep their WSP"
+  - name: speed_sensor_loss
+    description: axle 4's wheel-speed sensor is lost 10 m into the stop, before the oil spot 30 m into it
+    scenario: oil_spot
+    changes: {run: {v0: 13.89}, patches: [{name: oil spot, start_m: 30.0, length_m: 4.7}]}
+    faults: [{kind: speed_sensor_loss, axle: 4, x_m: 10.0}]
+    criteria:
+      sensor_loss_reaction_s:
+        max: 0.01
+        unit: "s"
+        source: "not from a standard: a lost sensor is an invalid measurement, on which the unit brakes its axle at p_h without WSP from the next command on (root: 0 s)"
+      moving_locks: *no_lock
+      stopping_distance_extension_pct:
+        max: 2
+        unit: "%"
+        source: "not from a standard: as the oil_spot case; the three other axles keep their WSP (root: 0.57 %)"
+  - name: stuck_valve
+    description: axle 1's WSP valve sticks on the oil spot (30 m into the stop) while its cylinder is still filling (about 1.35 bar)
+    scenario: oil_spot
+    changes: {run: {v0: 13.89}, patches: [{name: oil spot, start_m: 30.0, length_m: 4.7}]}
+    faults: [{kind: stuck_valve, axle: 1, x_m: 21.0}]
+    criteria:
+      moving_locks: *no_lock
+      stopping_distance_extension_pct:
+        max: 25
+        unit: "%"
+        source: "not from a standard: a stuck valve costs at most its axle's braking: root's stop with axle 1 unbraked from the start, 25.4 % (root: 14.5 %)"
+      largest_slide_energy_kj:
+        max: 3
+        unit: "kJ"
+        source: "not from a standard: as the oil_spot case; the three other axles keep their WSP (root: 1.4 kJ)"

@@ -7,7 +7,7 @@ A programme file (YAML)::
       - name: oil_spot                 # letters, digits, _ and -; the case's directory
         scenario: oil_spot             # a shipped scenario's name or a file (relative to this one)
         changes: {run: {v0: 13.89}}    # optional: sections or keys of the scenario replaced
-        faults: [{kind: silent_unit, axle: 1}]       # optional (:data:`FAULTS`)
+        faults: [{kind: stuck_valve, axle: 1, t_s: 2.0}]   # optional (:data:`FAULTS`)
         criteria:                      # at least one (:data:`CRITERIA`)
           moving_locks: {max: 0, unit: "1", source: "where the limit comes from"}
 
@@ -24,6 +24,7 @@ from pathlib import Path
 
 import yaml
 
+from antislip_ros.core import faults as core_faults
 from antislip_ros.core.params import ParameterError, key_names, short
 from antislip_ros.core.scenario import Scenario, load_scenario, scenario_path, shipped_scenarios
 from msg_defs import contract
@@ -43,16 +44,25 @@ CRITERIA = {
     "largest_slide_energy_kj": ("kJ", "tread energy of the largest slide episode"),
     "slide_energy_kj": ("kJ", "tread energy of every slide episode"),
     "air_consumption_l": ("l", "free air let out through the dump valves"),
-    "failsafe_reaction_s": ("s", "simulated time from a fault to its axle's fail-safe event"),
+    "failsafe_reaction_s": ("s", "simulated time from a silent unit to its axle's fail-safe "
+                                 "event"),
+    "sensor_loss_reaction_s": ("s", "simulated time from a speed sensor's loss until the unit "
+                                    "brakes its axle at p_h, without WSP, for the rest of the "
+                                    "stop"),
 }
-"""Criterion -> (unit, what it measures); every one but ``failsafe_reaction_s`` is the KPI of
+"""Criterion -> (unit, what it measures); every one but the two ``*_reaction_s`` is the KPI of
 that name (``antislip run --json``)."""
+REACTIONS = {"failsafe_reaction_s": "silent_unit", "sensor_loss_reaction_s": "speed_sensor_loss"}
+"""The reaction criteria, by the fault kind they time."""
 
 FAULTS = {
     "silent_unit": "the axle's unit never answers: no controller is started for it, and the "
                    "plant sends the axle fail-safe (braking at p_h) before step 0",
+    **{kind: f"the plant injects it (scenario section faults): {text}"
+       for kind, text in core_faults.KINDS.items()},
 }
-"""Fault kinds a case may give, with what the rig does."""
+"""Fault kinds a case may give, with what the rig does; all but ``silent_unit`` go into the
+case's scenario (:mod:`antislip_ros.core.faults`), with their onset ``t_s`` or ``x_m``."""
 SILENT_CONTROLLER_S = 20.0
 """The plant's controller_timeout [s] in a case with a silent unit (at most): it waits this long
 for the unit's controller before it starts without it (the default 60 s is for slow machines; the
@@ -86,6 +96,8 @@ class Criterion:
 class Fault:
     kind: str
     axle: int
+    onset: tuple = ()
+    """``(("t_s", S),)`` or ``(("x_m", M),)`` of a fault the plant injects; none: from t = 0."""
 
 
 @dataclass(frozen=True)
@@ -172,13 +184,19 @@ def _case(item, i: int, base: Path) -> Case:
         if not isinstance(scenario_name, str) or not scenario_name:
             raise ParameterError("'scenario' must be a shipped scenario's name or a file")
         scenario = _scenario(scenario_name, item.get("changes") or {}, base)
-        faults = tuple(_fault(f) for f in _list(item, "faults"))
+        faults = tuple(_fault(f"faults[{i}]", f) for i, f in enumerate(_list(item, "faults")))
+        injected = [{"kind": f.kind, "axle": f.axle, **dict(f.onset)} for f in faults
+                    if f.kind in core_faults.KINDS]
+        if injected:
+            scenario = scenario.replace(faults=[*scenario.to_dict()["faults"], *injected])
         criteria = item.get("criteria")
         if not isinstance(criteria, Mapping) or not criteria:
             raise ParameterError("'criteria' must be a non-empty mapping of criterion: limit")
         crit = tuple(_criterion(k, v) for k, v in criteria.items())
-        if any(c.name == "failsafe_reaction_s" for c in crit) and not faults:
-            raise ParameterError("failsafe_reaction_s needs a fault")
+        for c in crit:
+            kind = REACTIONS.get(c.name)
+            if kind and not any(f.kind == kind for f in faults):
+                raise ParameterError(f"{c.name} needs a fault {kind}")
         return Case(name, str(item.get("description") or ""), scenario, scenario_name, faults,
                     crit)
     except ParameterError as exc:
@@ -211,16 +229,24 @@ def _scenario(name: str, changes, base: Path) -> Scenario:
         raise ParameterError(f"changes: {exc}") from None
 
 
-def _fault(item) -> Fault:
-    if not isinstance(item, Mapping) or set(item) != {"kind", "axle"}:
-        raise ParameterError(f"a fault is {{kind: KIND, axle: N}}, got {short(item)}")
+def _fault(name: str, item) -> Fault:
+    if not isinstance(item, Mapping) or not {"kind", "axle"} <= set(item) \
+            or set(item) - {"kind", "axle", "t_s", "x_m"}:
+        raise ParameterError(f"a fault is {{kind: KIND, axle: N}} with t_s or x_m for a fault "
+                             f"the plant injects, got {short(item)}")
     if item["kind"] not in FAULTS:
         raise ParameterError(f"unknown fault kind {short(item['kind'])}; allowed: "
                              f"{', '.join(FAULTS)}")
     if item["axle"] not in contract.AXLES or isinstance(item["axle"], bool):
         raise ParameterError(f"fault axle must be one of {list(contract.AXLES)}, got "
                              f"{short(item['axle'])}")
-    return Fault(item["kind"], int(item["axle"]))
+    onset = {k: item[k] for k in ("t_s", "x_m") if k in item}
+    if item["kind"] == "silent_unit":
+        if onset:
+            raise ParameterError("a silent_unit is silent from the start: no t_s or x_m")
+        return Fault("silent_unit", int(item["axle"]))
+    checked = core_faults.check_fault(name, item)
+    return Fault(item["kind"], int(item["axle"]), tuple((k, checked[k]) for k in onset))
 
 
 def _criterion(name, limit) -> Criterion:
@@ -260,7 +286,13 @@ def measure(case: Case, kpi: dict, report: dict) -> dict:
             for e in report.get("failsafe_events", []):
                 if e["event"] == "failsafe":
                     first.setdefault(e["axle"], e["t_s"])
-            out[c.name] = max(first.get(f.axle, math.inf) for f in case.faults)
+            out[c.name] = max(first.get(f.axle, math.inf) for f in case.faults
+                              if f.kind == "silent_unit")
+        elif c.name == "sensor_loss_reaction_s":
+            reactions = [f.get("reaction_s") for f in report.get("faults", [])
+                         if f["kind"] == "speed_sensor_loss"]
+            out[c.name] = max((math.inf if r is None else r for r in reactions),
+                              default=math.inf)
         else:
             out[c.name] = float(kpi[c.name])
     return out
