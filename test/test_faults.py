@@ -46,11 +46,17 @@ def test_a_stuck_valve_from_a_position_sticks_where_the_body_passes_it():
     assert np.all(p[k:] == p[k]) and p[k - 1] != p[k]
 
 
-@pytest.mark.parametrize("measurement", ["true", "estimated"])
-def test_a_lost_speed_sensor_gives_its_axle_no_wsp_command_after_the_onset(measurement):
-    """The unit reads NaN for that axle: it brakes it at p_h from the onset on, and only it."""
+@pytest.mark.parametrize(("strategy", "measurement"),
+                         [("root", "true"), ("root", "estimated"), ("ideal", "true")])
+def test_a_lost_speed_sensor_gives_its_axle_no_wsp_command_after_the_onset(strategy,
+                                                                           measurement):
+    """The unit reads NaN for that axle: it brakes it at p_h from the onset on, and only it (the
+    ideal bound's preview of the track ahead too)."""
     scenario = _scenario({"kind": "speed_sensor_loss", "axle": 4, "t_s": 1.0},
-                         control={"measurement": measurement})
+                         control={"strategy": strategy, "q": {}, "measurement": measurement})
+    if strategy == "ideal":  # it vents only at 80 km/h: the shipped stop
+        scenario = scenario.replace(run={"v0": 22.22},
+                                    patches=list(load_scenario("oil_spot").patches))
     result = simulate(scenario, record=True, clean_rail=False)
     k = _onset(result.t, 1.0)
     command, p_h = result.trace["p_cmd"][0], result.trace["p_h"][0]
@@ -84,6 +90,13 @@ def test_the_report_gives_each_fault_its_onset_and_a_lost_sensor_its_reaction():
     assert stuck["active"] and stuck["onset_x_m"] >= 15.0 and stuck["from"] == "x = 15 m"
     assert late == {"kind": "stuck_valve", "axle": 2, "from": "t = 100 s", "active": False,
                     "onset_t_s": None, "onset_x_m": None}
+
+
+def test_a_fault_without_an_onset_acts_from_the_start():
+    scenario = _scenario({"kind": "stuck_valve", "axle": 2})
+    result = simulate(scenario, record=True, clean_rail=False)
+    assert np.all(result.trace["p_cyl"][0, :, 1] == 0.0)  # never filled
+    assert result.faults[0][0]["onset_t_s"] == 0.0 and result.faults[0][0]["from"] == "t = 0 s"
 
 
 def test_faults_run_the_python_loop_and_batches_equal_single_runs():

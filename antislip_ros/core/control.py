@@ -291,11 +291,13 @@ class AxleController:
         if preview is not None and self.record.previews:
             remaining, to_core, mu_patch, v = preview
             speed = np.broadcast_to(np.asarray(v, float)[..., None], self.shape)
+            supervised = command
             command = self.record.preview(command, nu, eps, np.repeat(p_h, per_run), peak[1],
                                           self._input("remaining_m", remaining),
                                           self._input("to_core_m", to_core),
                                           self._input("mu_patch", mu_patch),
                                           np.ascontiguousarray(speed).reshape(-1), self.params)
+            command = np.where(self._work[0], command, supervised)  # invalid: fail-safe stays
         self.last_command = command.reshape(self.shape)
         return self.last_command
 

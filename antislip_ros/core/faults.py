@@ -115,7 +115,8 @@ class Faults:
             return obs
         for i, fault in enumerate(self.faults):
             on = (obs.x >= fault["x_m"] if "x_m" in fault
-                  else np.full(obs.x.shape, obs.t >= fault["t_s"] - DEMAND_TIME_TOLERANCE_S))
+                  else np.full(obs.x.shape,
+                               obs.t >= fault.get("t_s", 0.0) - DEMAND_TIME_TOLERANCE_S))
             new = on & np.isnan(self.onset_t[i])
             self.onset_t[i, new] = obs.t
             self.onset_x[i, new] = obs.x[new]
@@ -144,7 +145,8 @@ class Faults:
     def report(self, run: int = 0) -> list[dict]:
         """Each fault of run ``run``: kind, axle, its onset as given, whether it acted, the
         time and position it started at, and for a lost sensor ``reaction_s``, the time from
-        the onset until the unit braked the axle at ``p_h`` for good (None if it never did)."""
+        the onset until the unit's last command below ``p_h`` plus a period (0: none after the
+        onset)."""
         out = []
         for i, fault in enumerate(self.faults):
             t0 = self.onset_t[i, run]
