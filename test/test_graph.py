@@ -216,6 +216,9 @@ def test_lockstep_with_faults_equals_the_core_and_reports_them(ros_env, tmp_path
     stuck, lost = report["faults"]
     assert stuck["onset_t_s"] == pytest.approx(1.0) and lost["onset_x_m"] >= 3.0
     assert lost["reaction_s"] == 0.0
+    summary = graph.graph_summary(report)
+    assert "fault stuck_valve on axle1 from t = 1 s: acting since t = 1.000 s (x = " in summary
+    assert "fault speed_sensor_loss on axle4 from x = 3 m: acting since t = " in summary
     k = int(np.searchsorted(core.t, lost["onset_t_s"] - 1e-9))
     p_cmd, p_h, p_cyl = trace["p_cmd"][0], trace["p_h"][0], trace["p_cyl"][0]
     assert np.all(p_cmd[k:, 3] == p_h[k:])  # no WSP on axle 4

@@ -11,6 +11,8 @@ import html
 import os
 from pathlib import Path
 
+from antislip_ros.core import faults as core_faults
+
 from .programme import CRITERIA, number
 
 
@@ -101,7 +103,7 @@ def write_markdown(programme, results, path: Path, *, unit: str, mode: str) -> P
     for r in results:
         lines += ["", f"## {r.case.name}", "",
                   f"{_md(r.case.description)} (scenario `{r.case.scenario_name}`"
-                  + (", faults: " + ", ".join(f"{f.kind} axle {f.axle}" for f in r.case.faults)
+                  + (", faults: " + ", ".join(_fault_text(f) for f in r.case.faults)
                      if r.case.faults else "") + ")", "",
                   "| criterion | measured | limit | verdict | limit's source |",
                   "|---|---|---|---|---|"]
@@ -149,3 +151,9 @@ def write_all(programme, results, out: Path, *, unit: str, mode: str) -> list[Pa
     return [write_junit(programme, results, out / "junit.xml"),
             write_markdown(programme, results, out / "report.md", unit=unit, mode=mode),
             write_html(programme, results, out / "report.html", unit=unit, mode=mode)]
+
+
+def _fault_text(fault) -> str:
+    """``stuck_valve axle 1 from x = 21 m``: a case's fault as the report names it."""
+    onset = f" from {core_faults.onset_text(dict(fault.onset))}" if fault.onset else ""
+    return f"{fault.kind} axle {fault.axle}{onset}"

@@ -184,7 +184,7 @@ def _case(item, i: int, base: Path) -> Case:
         if not isinstance(scenario_name, str) or not scenario_name:
             raise ParameterError("'scenario' must be a shipped scenario's name or a file")
         scenario = _scenario(scenario_name, item.get("changes") or {}, base)
-        faults = tuple(_fault(f"faults[{i}]", f) for i, f in enumerate(_list(item, "faults")))
+        faults = tuple(_fault(f"faults[{j}]", f) for j, f in enumerate(_list(item, "faults")))
         injected = [{"kind": f.kind, "axle": f.axle, **dict(f.onset)} for f in faults
                     if f.kind in core_faults.KINDS]
         if injected:

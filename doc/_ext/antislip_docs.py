@@ -11,7 +11,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from antislip_ros.core import control, estimator, kpi, scenario, supply, valves
+from antislip_ros.core import control, estimator, faults, kpi, scenario, supply, valves
 from antislip_ros.core.params import Spec
 from msg_defs import contract
 
@@ -67,6 +67,12 @@ def scenario_parameters() -> str:
             spec_table({"safety_timer_s": timer}, "control."),
             "#### `control.estimator`\n",
             spec_table(estimator.ESTIMATOR_SPECS, "control.estimator.")]
+    out += ["### `faults`\n",
+            "A list of faults the plant injects (default none), each `{kind: KIND, axle: N}` "
+            "with its onset `t_s` or `x_m` (neither: from the start), acting from the first "
+            "control instant at or after it (see [the node graph](../guide/run.md#faults)):\n",
+            *[f"- `{kind}`: {text}." for kind, text in faults.KINDS.items()], "",
+            spec_table(faults.FAULT_SPECS, "faults[i].")]
     return "\n".join(out)
 
 
