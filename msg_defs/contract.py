@@ -347,7 +347,8 @@ SLIP = Topic(
     "t_k of the state; header.frame_id = the run id",
     "The state a controller acts on: true creepage and angular acceleration of each wheelset "
     "at t_k (the paper's measured signals) and the distributor pressure the plant applies in "
-    "step k. Used as a stamped named vector.")
+    "step k. Used as a stamped named vector. NaN (no valid measurement) for an axle whose speed "
+    "sensor is lost (scenario section faults).")
 
 JOINT_STATES = Topic(
     "/wheelsets/joint_states", "sensor_msgs/msg/JointState",
@@ -357,7 +358,7 @@ JOINT_STATES = Topic(
     "t_k of the state; header.frame_id = the run id",
     "Wheel speeds as a speed sensor reports them, for a controller that estimates the "
     "vehicle's reference speed from the four wheels itself. Sent only while it has a "
-    "subscriber.")
+    "subscriber. NaN for an axle whose speed sensor is lost (scenario section faults).")
 
 COMMAND = Topic(
     "/axle{axle}/cylinder_pressure_command", "sensor_msgs/msg/FluidPressure",
