@@ -9,8 +9,9 @@ instant, so the graph's plant and the in-process loop inject it at the same step
 
 - ``speed_sensor_loss``: the axle's wheel-speed sensor gives no reading. The units read NaN for
   that axle's wheel speed, creepage and angular acceleration (the contract's invalid
-  measurement; a unit's sensor supervision tells a dead sensor input, no pulses or an open
-  circuit, from a wheel at rest). The reaction expected: the unit stops controlling that axle
+  measurement: a unit's sensor supervision tells a dead sensor input, no pulses or an open
+  circuit, from a wheel at rest, so the loss reaches its law as no reading, not as a speed of
+  0). The reaction expected: the unit stops controlling that axle
   and brakes it at ``p_h``, without WSP, for the rest of the stop. The core's controller does so
   from the first sample (its fail-safe on an invalid input, counted in ``invalid_inputs``); its
   estimator leaves the wheel out of the reference speed. The coach, the KPIs and the trace keep
