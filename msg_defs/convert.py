@@ -8,6 +8,7 @@ numpy arrays. :func:`message_class` imports the ROS message packages, only when 
 from __future__ import annotations
 
 import importlib
+import json
 import math
 from collections.abc import Sequence
 
@@ -25,6 +26,24 @@ def message_class(message_type: contract.Topic | str):
         message_type = message_type.type
     package, kind, name = message_type.split("/")
     return getattr(importlib.import_module(f"{package}.{kind}"), name)
+
+
+def strict_json(value, **dumps) -> str:
+    """``value`` as strict JSON (``json.dumps`` with ``dumps``): numpy scalars as numbers,
+    non-finite floats as null (a reading that does not exist, such as a lost sensor's)."""
+    return json.dumps(_finite(value), allow_nan=False, **dumps)
+
+
+def _finite(value):
+    if isinstance(value, dict):
+        return {k: _finite(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_finite(v) for v in value]
+    if isinstance(value, (np.floating, np.integer, np.bool_)):
+        value = value.item()
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
 
 
 def dt_to_ns(dt: float) -> int:

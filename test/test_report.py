@@ -185,3 +185,17 @@ def test_a_recording_without_the_plant_is_refused(tmp_path):
         w.add_topic("/clock", "rosgraph_msgs/msg/Clock", [QOS])
     with pytest.raises((TraceError, BagError), match="run description|diagnostics"):
         report.load_run(tmp_path / "empty")
+
+
+def test_a_kpi_the_recording_cannot_give_is_null_in_strict_json(tmp_path):
+    """A lost speed sensor's axle has no recorded creepage after its onset: its slide KPIs are
+    NaN, which report.json writes as null (JSON has no NaN)."""
+    run = argparse.Namespace(kpis={"stopping_distance_m": 90.4, "tread_energy_kj": np.nan,
+                                   "locks": np.int64(0)})
+    report.write_report([run], tmp_path, plot=False)
+
+    def refuse(constant):
+        raise ValueError(f"not strict JSON: {constant}")
+
+    written = json.loads((tmp_path / "report.json").read_text(), parse_constant=refuse)
+    assert written == [{"stopping_distance_m": 90.4, "tread_energy_kj": None, "locks": 0}]

@@ -10,7 +10,6 @@ in-process simulation does. Several bags are compared side by side.
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from dataclasses import dataclass
 from pathlib import Path
@@ -21,6 +20,7 @@ from antislip_ros.campaign.summary import add_paired_arguments
 from antislip_ros.core.kpi import KpiAccumulator
 from antislip_ros.core.params import ParameterError
 from antislip_ros.core.scenario import Scenario
+from msg_defs.convert import strict_json
 
 from . import bag_reader, plots, summary
 from .bag_trace import TraceError, end_of_run, scenario_of, trace_from_recording
@@ -99,7 +99,7 @@ def _output_dir(args, runs: list[RecordedRun]) -> Path:
 def write_report(runs: list[RecordedRun], out: Path, plot: bool = True) -> list[Path]:
     """Write ``report.json`` and, if ``plot``, the PNG plots into ``out``; the PNG paths."""
     out.mkdir(parents=True, exist_ok=True)
-    (out / "report.json").write_text(json.dumps([r.kpis for r in runs], indent=1) + "\n")
+    (out / "report.json").write_text(strict_json([r.kpis for r in runs], indent=1) + "\n")
     if not plot:
         return []
     return plots.write_all([plots.Run(r.label, r.trace, r.scenario) for r in runs], out)
@@ -144,7 +144,7 @@ def run_report(args: argparse.Namespace) -> int:
     written = write_report(runs, out, plot=not args.no_plots)
     kpis = [r.kpis for r in runs]
     if args.json:
-        print(json.dumps(kpis, indent=1))
+        print(strict_json(kpis, indent=1))
     else:
         print(summary.comparison([r.bag.name for r in runs], kpis))
         print(f"\nwritten: {out / 'report.json'}" + "".join(f"\n         {p}" for p in written))

@@ -1,12 +1,7 @@
 """The plant's end-of-run report: the JSON of /run/end (contract.END_OF_RUN) and report_file."""
 from __future__ import annotations
 
-import json
-import math
-
-import numpy as np
-
-from msg_defs.convert import NS_PER_S
+from msg_defs.convert import NS_PER_S, strict_json
 
 
 def end_report(reason: str, steps: int, t_s: float, kpi: dict | None, gate, p_h, timing: dict,
@@ -37,20 +32,8 @@ def end_report(reason: str, steps: int, t_s: float, kpi: dict | None, gate, p_h,
 
 
 def report_json(report: dict) -> str:
-    """``report`` as strict JSON: numpy scalars as numbers, non-finite floats as null."""
-    return json.dumps(_finite(report), allow_nan=False)
-
-
-def _finite(value):
-    if isinstance(value, dict):
-        return {k: _finite(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_finite(v) for v in value]
-    if isinstance(value, (np.floating, np.integer, np.bool_)):
-        value = value.item()
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    return value
+    """``report`` as strict JSON (:func:`msg_defs.convert.strict_json`)."""
+    return strict_json(report)
 
 
 def summary_line(report: dict) -> str | None:
