@@ -87,6 +87,7 @@
       sigma_k_S: 0.1
       sigma_A: 0.0
       sigma_B: 0.0
+      dry_set: polach
     contamination:
       rate_per_km: 0.0
       from_m: 0.0

@@ -213,8 +213,9 @@ def test_defaults_are_valid():
     empty = Scenario.from_dict({})
     for section, specs in SECTIONS.items():
         values = dict(getattr(empty, section))
-        # cylinder.model and supply.model, not numbers
+        # cylinder.model, supply.model and track.dry_set, not numbers
         assert values.pop("model", None) in (None, "linear", "none")
+        assert values.pop("dry_set", None) in (None, "polach")
         assert values == check_all(section, {}, specs)
     assert empty.patches == () and empty.coupler == {"time_s": [], "force_N": []}
     assert empty.control["q"] == control.default_q(empty.strategy)

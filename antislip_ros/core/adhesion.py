@@ -32,6 +32,28 @@ P_SPECS = {
               "exponential friction decrease rate"),
 }
 
+_CK_FIT = ("least-squares fit of the model's peak (peak_creepage; the default coach's axle load "
+           "117.7 kN, contact stiffness 9.7e6 N) to Curtius-Kniffler, mu_max = 7.5/(v_kmh + 44) "
+           "+ 0.161, at 20 to 160 km/h every 10 km/h, with mu_0 and B free: residuals within "
+           "0.0035 (A free too runs B to its bound for a residual of 0.002)")
+_CK_KEPT = "Polach (2005) dry set, kept in the Curtius-Kniffler fit"
+
+CK_DRY_SPECS = {
+    "mu_0": Spec("1", 0.357, 0.005, 1.0, _CK_FIT, "maximum friction coefficient"),
+    "k_A": Spec("1", 1.00, 0.01, 2.0, _CK_KEPT, P_SPECS["k_A"].description),
+    "k_S": Spec("1", 0.40, 0.001, 2.0, _CK_KEPT, P_SPECS["k_S"].description),
+    "A": Spec("1", 0.40, 0.01, 1.0, _CK_KEPT, P_SPECS["A"].description),
+    "B": Spec("s/m", 2.87, 0.0, 5.0, _CK_FIT, P_SPECS["B"].description),
+}
+"""The dry-rail set whose adhesion peak follows Curtius-Kniffler (``track.dry_set:
+curtius_kniffler``): 0.27 at 30 km/h to 0.20 at 160 km/h, where :data:`P_SPECS` peaks at 0.46 to
+0.37."""
+
+DRY_SETS = {"polach": P_SPECS, "curtius_kniffler": CK_DRY_SPECS}
+"""``track.dry_set``: the Polach set of the clean rail (the track's ``base_*`` defaults).
+``polach`` (the default) Polach's dry set, about 1.7 times Curtius-Kniffler; ``curtius_kniffler``
+the set calibrated to it."""
+
 CONTACT_SPECS = {
     "contact_stiffness_N": Spec(
         "N", 9.7e6, 1e5, 1e8,

@@ -4,10 +4,11 @@ A scenario file is YAML with the sections of :data:`SECTIONS` (among them ``cont
 process that draws contaminated patches per seed, and ``recovery``, the rail cleaning by dissipated
 energy) plus ``patches`` (fixed contaminated track patches), ``coupler`` (a force time series
 from neighbouring vehicles), ``control`` (strategy, measurement, safety timer, ``q``,
-estimator) and ``faults`` (what the plant injects per axle, :mod:`.faults`). Every key is
-checked against its :class:`~antislip_ros.core.params.Spec`; an unknown key, a wrong type, NaN
-or a value out of range is a :class:`ParameterError` naming the key and the allowed range,
-raised before anything runs.
+estimator) and ``faults`` (what the plant injects per axle, :mod:`.faults`). ``track.dry_set``
+names the Polach set of the clean rail, the defaults of the track's ``base_*`` keys
+(:data:`~antislip_ros.core.adhesion.DRY_SETS`). Every key is checked against its
+:class:`~antislip_ros.core.params.Spec`; an unknown key, a wrong type, NaN or a value out of range
+is a :class:`ParameterError` naming the key and the allowed range, raised before anything runs.
 The built-in default is ``antislip_ros/scenarios/oil_spot.yaml``; :func:`load_scenario` takes a
 path or the bare name of a shipped scenario (:func:`shipped_scenarios`).
 
@@ -32,7 +33,7 @@ from pathlib import Path
 import yaml
 
 from . import control, estimator, faults
-from .adhesion import CONTACT_SPECS, P_SPECS
+from .adhesion import CONTACT_SPECS, DRY_SETS, P_SPECS
 from .params import BAR, ParameterError, Spec, check, check_all, key_names, short
 from .pneumatics import CYLINDER_SPECS, DISTRIBUTOR_SPECS, FULL_BAR, P_FULL
 from .recovery import RECOVERY_SPECS
@@ -186,9 +187,13 @@ class Scenario:
         given = {name: dict(_mapping(name, data.get(name))) for name in SECTIONS}
         models = {name: _choice(f"{name}.model", given[name].pop("model", choices[0]), choices)
                   for name, choices in (("cylinder", MODELS), ("supply", SUPPLY_MODELS))}
+        dry = _choice("track.dry_set", given["track"].pop("dry_set", "polach"),
+                      tuple(DRY_SETS))
+        given["track"] = {**_dry_base(dry), **given["track"]}
         sections = {name: check_all(name, given[name], specs) for name, specs in SECTIONS.items()}
         for name, model in models.items():
             sections[name]["model"] = model
+        sections["track"]["dry_set"] = dry
         patches = _patches(data.get("patches", []))
         check_consistency(sections, patches)
         return cls(**sections, patches=patches, coupler=_coupler(data.get("coupler")),
@@ -205,8 +210,14 @@ class Scenario:
         return out
 
     def replace(self, **changes) -> Scenario:
-        """A copy with whole sections or single keys changed, e.g. ``replace(run={'v0': 10})``."""
+        """A copy with whole sections or single keys changed, e.g. ``replace(run={'v0': 10})``.
+
+        A new ``track.dry_set`` brings its own ``base_*`` values, but those given with it."""
         data = self.to_dict()
+        track = changes.get("track")
+        if isinstance(track, Mapping) and "dry_set" in track:
+            base = _dry_base("polach")
+            data["track"] = {k: v for k, v in data["track"].items() if k not in base}
         for name, value in changes.items():
             if isinstance(value, Mapping) and isinstance(data.get(name), dict):
                 data[name].update(value)
@@ -450,6 +461,11 @@ def _mapping(name, value):
     if not isinstance(value, Mapping):
         raise ParameterError(f"{name}: expected a mapping of keys, got {type(value).__name__}")
     return value
+
+
+def _dry_base(name: str) -> dict:
+    """The ``track.base_*`` values of dry set ``name`` (:data:`adhesion.DRY_SETS`)."""
+    return {f"base_{k}": s.default for k, s in DRY_SETS[name].items()}
 
 
 def _choice(name, value, allowed):

@@ -12,6 +12,7 @@ from rcl_interfaces.msg import ParameterDescriptor, ParameterType
 
 from ..core import control, estimator, faults
 from ..core import scenario as scenario_mod
+from ..core.adhesion import DRY_SETS
 from ..core.params import ParameterError, Spec
 from ..core.scenario import Scenario, load_scenario
 from .common import descriptor
@@ -57,6 +58,11 @@ def descriptor_for(name: str, value, strategy: str) -> ParameterDescriptor:
         d.type = ParameterType.PARAMETER_STRING
         d.description = "fault the plant injects"
         d.additional_constraints = "one of: " + ", ".join(faults.KINDS)
+    elif name == "track.dry_set":
+        d.type = ParameterType.PARAMETER_STRING
+        d.description = ("Polach set of the clean rail, the defaults of track.base_*: "
+                         "Polach's dry set or the set calibrated to Curtius-Kniffler")
+        d.additional_constraints = "one of: " + ", ".join(DRY_SETS)
     elif isinstance(value, list):
         d.type = ParameterType.PARAMETER_DOUBLE_ARRAY
         d.description = {
@@ -97,16 +103,22 @@ def declare_scenario(node, prefixes: tuple[str, ...] | None = None) -> Scenario:
     strategy = node.declare_parameter(
         "control.strategy", base.strategy, descriptor_for("control.strategy", None, "")).value
     base = base.with_strategy(strategy)
+    if prefixes is None or "track.dry_set".startswith(prefixes):
+        # declared first, as the strategy: a new dry set brings its own track.base_* defaults
+        dry = node.declare_parameter("track.dry_set", base.track["dry_set"],
+                                     descriptor_for("track.dry_set", None, "")).value
+        base = base.replace(track={"dry_set": dry}) if dry != base.track["dry_set"] else base
     # rclpy keeps the overrides of parameter files and -p in _parameter_overrides (no public
     # accessor); a key the node never declares would otherwise be dropped without a word
     check_q_names(node._parameter_overrides, strategy)
     flat = base.flat()
-    names = [k for k in flat if k != "control.strategy"
+    names = [k for k in flat if k not in ("control.strategy", "track.dry_set")
              and (prefixes is None or k.startswith(prefixes))]
     node.declare_parameters(
         "", [(k, flat[k], descriptor_for(k, flat[k], strategy)) for k in names])
     values = {k: _plain(node.get_parameter(k).value) for k in names}
-    return Scenario.from_flat({**flat, **values, "control.strategy": strategy})
+    return Scenario.from_flat({**flat, **values, "control.strategy": strategy,
+                               "track.dry_set": base.track["dry_set"]})
 
 
 def parameter_tree(scenario: Scenario) -> dict:

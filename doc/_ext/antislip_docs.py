@@ -11,7 +11,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from antislip_ros.core import control, estimator, faults, kpi, scenario, supply, valves
+from antislip_ros.core import adhesion, control, estimator, faults, kpi, scenario, supply, valves
 from antislip_ros.core.params import Spec
 from msg_defs import contract
 
@@ -46,6 +46,11 @@ def scenario_parameters() -> str:
                     "(default `none`): the cylinders fill from an unlimited source at `p_h`, or "
                     "from the vehicle's auxiliary reservoir, recharged from the brake pipe "
                     "(the other keys of this section).\n"]
+        if name == "track":
+            out += [f"- `track.dry_set`: {' or '.join(f'`{m}`' for m in adhesion.DRY_SETS)} "
+                    "(default `polach`): the Polach set of the clean rail, the defaults of the "
+                    "`base_*` keys below (a key given wins): Polach's dry set, or the set whose "
+                    "peak follows Curtius-Kniffler:\n", spec_table(adhesion.CK_DRY_SPECS, "")]
         out += [spec_table(specs, f"{name}.")]
     out += ["### `patches`\n",
             "A list of fixed contaminated patches; each item takes these keys (and an optional "
