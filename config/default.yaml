@@ -4,7 +4,8 @@
 # antislip_ros/core. Only the scenario is here, under /**: node settings (timing_mode, axle,
 # use_sim_time, ...) have their defaults in code and are given with -p NAME:=VALUE, which a
 # node's own section in a parameter file would beat. control.q is left out: each strategy's
-# defaults apply, so -p control.strategy:=NAME gets NAME's own q. Written by
+# defaults apply, so -p control.strategy:=NAME gets NAME's own q; track.base_* likewise, so
+# -p track.dry_set:=NAME gets the dry set's own values. Written by
 # `python -m antislip_ros.nodes.scenario_params` from the built-in scenario (test/test_nodes.py
 # checks that the two agree).
 /**:
@@ -77,11 +78,6 @@
       end_m: 800.0
       grid_step_m: 0.5
       correlation_length_m: 10.0
-      base_mu_0: 0.55
-      base_k_A: 1.0
-      base_k_S: 0.4
-      base_A: 0.4
-      base_B: 0.6
       sigma_mu_0: 0.08
       sigma_k_A: 0.1
       sigma_k_S: 0.1

@@ -150,6 +150,16 @@ def test_another_strategy_over_the_installed_file_gets_its_own_q(ros_env):
         "control"]
 
 
+def test_another_dry_set_over_the_installed_file_gets_its_own_base(ros_env):
+    from antislip_ros.core.params import ParameterError
+    scenario = _scenario_of(["--ros-args", "--params-file", str(DEFAULT_YAML),
+                             "-p", "track.dry_set:=curtius_kniffler", "-p", "track.base_A:=0.5"])
+    ck = load_scenario(None).replace(track={"dry_set": "curtius_kniffler", "base_A": 0.5})
+    assert scenario.track == ck.track and scenario.track["base_mu_0"] == 0.357
+    with pytest.raises(ParameterError, match=r"^track.dry_set: 'dry' is not one of polach, "):
+        _scenario_of(["--ros-args", "-p", "track.dry_set:=dry"])
+
+
 def test_another_strategys_q_is_an_error_that_names_the_foreign_keys(ros_env, tmp_path):
     from antislip_ros.core.params import ParameterError
     from antislip_ros.nodes.scenario_params import parameter_tree

@@ -143,7 +143,8 @@ _HEADER = """\
 # antislip_ros/core. Only the scenario is here, under /**: node settings (timing_mode, axle,
 # use_sim_time, ...) have their defaults in code and are given with -p NAME:=VALUE, which a
 # node's own section in a parameter file would beat. control.q is left out: each strategy's
-# defaults apply, so -p control.strategy:=NAME gets NAME's own q. Written by
+# defaults apply, so -p control.strategy:=NAME gets NAME's own q; track.base_* likewise, so
+# -p track.dry_set:=NAME gets the dry set's own values. Written by
 # `python -m antislip_ros.nodes.scenario_params` from the built-in scenario (test/test_nodes.py
 # checks that the two agree).
 """
@@ -155,6 +156,8 @@ def default_parameter_file() -> str:
 
     scenario = {"scenario_file": "", **parameter_tree(load_scenario(None))}
     del scenario["control"]["q"]
+    for key in DRY_SETS["polach"]:
+        del scenario["track"][f"base_{key}"]
     return _HEADER + yaml.safe_dump({"/**": {"ros__parameters": scenario}}, sort_keys=False)
 
 
