@@ -46,12 +46,12 @@ CK_DRY_SPECS = {
     "B": Spec("s/m", 2.87, 0.0, 5.0, _CK_FIT, P_SPECS["B"].description),
 }
 """The dry-rail set whose adhesion peak follows Curtius-Kniffler (``track.dry_set:
-curtius_kniffler``): 0.27 at 30 km/h to 0.20 at 160 km/h, where :data:`P_SPECS` peaks at 0.46 to
-0.37."""
+curtius_kniffler``): on the default coach 0.26 at 30 km/h to 0.19 at 160 km/h, where
+:data:`P_SPECS` peaks at 0.46 to 0.37."""
 
 DRY_SETS = {"polach": P_SPECS, "curtius_kniffler": CK_DRY_SPECS}
 """``track.dry_set``: the Polach set of the clean rail (the track's ``base_*`` defaults).
-``polach`` (the default) Polach's dry set, about 1.7 times Curtius-Kniffler; ``curtius_kniffler``
+``polach`` (the default) Polach's dry set, 1.7 to 1.9 times Curtius-Kniffler; ``curtius_kniffler``
 the set calibrated to it."""
 
 CONTACT_SPECS = {
