@@ -65,11 +65,11 @@ def test_compiled_and_uncompiled_adhesion_peak_agree():
     v = rng.uniform(0.0, 45.0, 50)
     load = rng.uniform(80e3, 140e3, 50)
     p = np.where(rng.random((50, 1)) < 0.5, DRY, OIL) * rng.uniform(0.8, 1.2, (50, 5))
-    args = (v, load, p, C, 0.1, adhesion.PEAK_CREEPAGES, np.log(adhesion.PEAK_CREEPAGES),
-            adhesion._LOG_STEP)
-    compiled = adhesion._adhesion_peak_flat(*args)
-    plain = _python(adhesion._adhesion_peak_flat)(*args)
-    np.testing.assert_allclose(compiled, plain, rtol=1e-12, atol=0.0)
+    for grid in (False, True):
+        args = (v, load, p, C, 0.1, *adhesion.PEAK_SEARCH, grid)
+        compiled = adhesion._adhesion_peak_flat(*args)
+        plain = _python(adhesion._adhesion_peak_flat)(*args)
+        np.testing.assert_allclose(compiled, plain, rtol=1e-12, atol=0.0)
     mu_peak, nu_peak = adhesion_peak(v.reshape(10, 5), load.reshape(10, 5), p.reshape(10, 5, 5),
                                      C, 0.1)
     np.testing.assert_array_equal(mu_peak.ravel(), compiled[0])

@@ -136,22 +136,15 @@ _LOG_STEP = float(np.log(PEAK_CREEPAGES[1] / PEAK_CREEPAGES[0]))
 _LOG_PEAK_CREEPAGES = np.log(PEAK_CREEPAGES)
 PEAK_SEARCH = (PEAK_CREEPAGES, _LOG_PEAK_CREEPAGES, _LOG_STEP)
 """The creepages of the peak search, their logarithms and the log step (:func:`peak_at`)."""
+BOUND_MARGIN = 1e-9
+"""Relative margin of :func:`_mu_bound` over its own rounding and that of the creep force."""
 
 
 @jit
-def peak_at(v, wheel_load, p, contact_stiffness, v_min, creepages, log_creepages, h, mu):
-    """The peak search of :func:`adhesion_peak` at one wheelset (the kernel); ``p`` (5,),
-    ``mu`` scratch shaped like ``creepages``. Returns ``(mu_peak, nu_peak)``."""
-    m = creepages.size
-    v_ref = max(v, v_min)
-    best = 0
-    for j in range(m):
-        force, _ = polach(creepages[j] * v_ref, v_ref, wheel_load, p[0], p[1], p[2], p[3], p[4],
-                          contact_stiffness)
-        mu[j] = force / wheel_load
-        if mu[j] > mu[best]:
-            best = j
-    i = min(max(best, 1), m - 2)
+def _refined(mu, best, log_creepages, h):
+    """``(mu_peak, nu_peak)``: the parabola in log creepage through the best grid value
+    ``mu[best]`` and its neighbours (the ends' neighbours at the grid's ends)."""
+    i = min(max(best, 1), mu.size - 2)
     y0, y1, y2 = mu[i - 1], mu[i], mu[i + 1]
     curvature = y0 - 2.0 * y1 + y2
     shift = 0.0
@@ -161,28 +154,157 @@ def peak_at(v, wheel_load, p, contact_stiffness, v_min, creepages, log_creepages
 
 
 @jit
+def _mu_at(creepage, v_ref, wheel_load, p, contact_stiffness):
+    """The force-connection coefficient at ``creepage`` of the search (:func:`polach`)."""
+    force, _ = polach(creepage * v_ref, v_ref, wheel_load, p[0], p[1], p[2], p[3], p[4],
+                      contact_stiffness)
+    return force / wheel_load
+
+
+@jit
+def grid_peak_at(v, wheel_load, p, contact_stiffness, v_min, creepages, log_creepages, h, mu):
+    """The reference of :func:`peak_at`: the creep force at every one of ``creepages`` (the
+    first largest refined); ``mu`` scratch shaped like ``creepages``."""
+    v_ref = max(v, v_min)
+    best = 0
+    for j in range(creepages.size):
+        mu[j] = _mu_at(creepages[j], v_ref, wheel_load, p, contact_stiffness)
+        if mu[j] > mu[best]:
+            best = j
+    return _refined(mu, best, log_creepages, h)
+
+
+@jit
+def _mu_bound(slip, stiffness, mu_0, k_a, k_s, inverse_k_s, a_ratio, b):
+    """An upper bound of :func:`polach`'s force over the wheel load at ``slip`` > 0 [m/s],
+    ``stiffness`` = C / (v_ref * Q), ``inverse_k_s`` = 1 / k_S, without exp or arctan and with one
+    division; and the number it divides by (rounding holds the bound where it is normal).
+
+    At a given slip the force grows with the friction coefficient mu_f (both terms of
+    ``mu_f * shape(eps)``, ``eps ~ 1/mu_f``, do), so mu_f at ``1/(1 + B*w) >= exp(-B*w)`` bounds
+    it from above (for 0 <= A <= 1, B >= 0), and ``arctan(y) <= y`` (y < 1),
+    ``<= pi/2 - 1/y + 1/(3 y^3)`` (y >= 1)."""
+    t = 1.0 + b * slip
+    d = mu_0 * ((1.0 - a_ratio) + a_ratio * t)  # the friction bound times t
+    n = stiffness * slip * t  # eps = n / d
+    ka_n = k_a * n
+    e = d * d + ka_n * ka_n
+    scale = n * d * t * e
+    r = 1.0 / scale
+    eps = n * n * t * e * r
+    inverse = d * d * t * e * r * inverse_k_s  # 1 / (k_S * eps)
+    y = k_s * eps
+    arctan = y if y < 1.0 else 0.5 * np.pi - inverse + inverse * inverse * inverse / 3.0
+    shape = ka_n * d * n * d * t * r + arctan  # k_A*eps / (1 + (k_A*eps)^2) + arctan
+    return (2.0 / np.pi) * (1.0 + BOUND_MARGIN) * n * d * d * e * r * shape, scale
+
+
+@jit
+def peak_at(v, wheel_load, p, contact_stiffness, v_min, creepages, log_creepages, h, scratch):
+    """The peak search of :func:`adhesion_peak` at one wheelset (the kernel); ``p`` (5,),
+    ``scratch`` (2, creepages.size). Returns ``(mu_peak, nu_peak)``, equal bit for bit to
+    :func:`grid_peak_at`'s.
+
+    The force is evaluated only where its bound (:func:`_mu_bound`) is not below the best value
+    evaluated: first at the creepage of the largest bound and its neighbours, then at any
+    creepage whose bound still reaches the best (usually none: 3 of the 13 evaluations), and at
+    the best's neighbours for the parabola. Outside the bound's domain, the grid."""
+    m = creepages.size
+    mu, bound = scratch[0], scratch[1]
+    mu_0, k_a, k_s, a_ratio, b = p[0], p[1], p[2], p[3], p[4]
+    if not (mu_0 > 0.0 and k_a >= 0.0 and k_s > 0.0 and 0.0 <= a_ratio <= 1.0 and b >= 0.0
+            and wheel_load > 0.0 and contact_stiffness > 0.0 and abs(v) < np.inf):
+        return grid_peak_at(v, wheel_load, p, contact_stiffness, v_min, creepages,
+                            log_creepages, h, mu)
+    v_ref = max(v, v_min)
+    stiffness = contact_stiffness / (v_ref * 0.5 * wheel_load)
+    inverse_k_s = 1.0 / k_s
+    # the divisor of the bound grows with the creepage: normal at both ends, normal throughout
+    low = _mu_bound(creepages[0] * v_ref, stiffness, mu_0, k_a, k_s, inverse_k_s, a_ratio,
+                    b)[1]
+    high = _mu_bound(creepages[m - 1] * v_ref, stiffness, mu_0, k_a, k_s, inverse_k_s, a_ratio,
+                     b)[1]
+    if not (low > 1e-280 and high < 1e280):
+        return grid_peak_at(v, wheel_load, p, contact_stiffness, v_min, creepages,
+                            log_creepages, h, mu)
+    for j in range(m):
+        bound[j] = _mu_bound(creepages[j] * v_ref, stiffness, mu_0, k_a, k_s, inverse_k_s,
+                             a_ratio, b)[0]
+    top = 0
+    for j in range(m):
+        if bound[j] > bound[top]:
+            top = j
+    i = min(max(top, 1), m - 2)
+    mu[:] = -np.inf
+    mu[i - 1] = _mu_at(creepages[i - 1], v_ref, wheel_load, p, contact_stiffness)
+    mu[i] = _mu_at(creepages[i], v_ref, wheel_load, p, contact_stiffness)
+    mu[i + 1] = _mu_at(creepages[i + 1], v_ref, wheel_load, p, contact_stiffness)
+    best = i - 1
+    if mu[i] > mu[best]:
+        best = i
+    if mu[i + 1] > mu[best]:
+        best = i + 1
+    while True:
+        if not np.isfinite(mu[best]):
+            return grid_peak_at(v, wheel_load, p, contact_stiffness, v_min, creepages,
+                                log_creepages, h, mu)
+        candidate = -1
+        for j in range(m):
+            if mu[j] == -np.inf and not bound[j] < mu[best] and (
+                    candidate < 0 or bound[j] > bound[candidate]):
+                candidate = j
+        if candidate < 0:
+            break
+        best = _evaluate_around(candidate, v_ref, wheel_load, p, contact_stiffness, creepages,
+                                mu)
+    _evaluate_around(best, v_ref, wheel_load, p, contact_stiffness, creepages, mu)
+    return _refined(mu, best, log_creepages, h)
+
+
+@jit
+def _evaluate_around(j, v_ref, wheel_load, p, contact_stiffness, creepages, mu):
+    """The force at the three creepages of the parabola through ``j`` (:func:`_refined`) into
+    ``mu`` where not yet there (``-inf``); returns the index of the first largest of ``mu``."""
+    middle = min(max(j, 1), creepages.size - 2)
+    for i in range(middle - 1, middle + 2):
+        if mu[i] == -np.inf:
+            mu[i] = _mu_at(creepages[i], v_ref, wheel_load, p, contact_stiffness)
+    best = 0
+    for i in range(creepages.size):
+        if mu[i] > mu[best]:
+            best = i
+    return best
+
+
+@jit
 def _adhesion_peak_flat(v, wheel_load, p, contact_stiffness, v_min, creepages, log_creepages,
-                        h):
-    """:func:`peak_at` over flat arrays; ``p`` (n, 5)."""
+                        h, grid):
+    """:func:`peak_at` (or, ``grid``, :func:`grid_peak_at`) over flat arrays; ``p`` (n, 5)."""
     mu_peak = np.empty(v.size)
     nu_peak = np.empty(v.size)
-    mu = np.empty(creepages.size)
+    scratch = np.empty((2, creepages.size))
     for k in range(v.size):
-        mu_peak[k], nu_peak[k] = peak_at(v[k], wheel_load[k], p[k], contact_stiffness, v_min,
-                                         creepages, log_creepages, h, mu)
+        if grid:
+            mu_peak[k], nu_peak[k] = grid_peak_at(v[k], wheel_load[k], p[k], contact_stiffness,
+                                                  v_min, creepages, log_creepages, h,
+                                                  scratch[0])
+        else:
+            mu_peak[k], nu_peak[k] = peak_at(v[k], wheel_load[k], p[k], contact_stiffness,
+                                             v_min, creepages, log_creepages, h, scratch)
     return mu_peak, nu_peak
 
 
-def adhesion_peak(v, wheel_load, p, contact_stiffness, v_min):
+def adhesion_peak(v, wheel_load, p, contact_stiffness, v_min, grid: bool = False):
     """Peak force-connection coefficient and the (negative) creepage where it occurs.
 
     ``v`` (...), ``wheel_load`` (...), ``p`` (..., 5). Returns ``(mu_peak, nu_peak)`` shaped (...).
-    The peak is searched on :data:`PEAK_CREEPAGES` and refined by the parabola through the best
-    three points in log creepage.
+    The peak is the largest force on :data:`PEAK_CREEPAGES`, refined by the parabola through it
+    and its neighbours in log creepage; ``grid`` evaluates the force at every creepage (the
+    reference), else only where a bound allows the peak (:func:`peak_at`), with the same result.
     """
     shape, flat, p_flat = _flat(p, v, wheel_load)
     mu_peak, nu_peak = _adhesion_peak_flat(*flat, p_flat, float(contact_stiffness),
-                                           float(v_min), *PEAK_SEARCH)
+                                           float(v_min), *PEAK_SEARCH, bool(grid))
     return mu_peak.reshape(shape), nu_peak.reshape(shape)
 
 

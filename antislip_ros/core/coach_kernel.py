@@ -509,10 +509,10 @@ def observe_peaks(runs, bogies, axles, locked, stopped, energy, constants, offse
 def _peaks(s, c, f, cleaning, creepages, log_creepages, log_step, axle_x, mu_peak, nu_peak):
     """The local adhesion peak of every wheelset at its position ``axle_x``."""
     p = np.empty(5)
-    mu = np.empty(creepages.size)
+    scratch = np.empty((2, creepages.size))
     for r in range(s.x_body.size):
         for a in range(4):
             tribology_at(f, cleaning, r, a, axle_x[r, a], p)
             mu_peak[r, a], nu_peak[r, a] = peak_at(s.v_wheelset[r, a], s.wheel_load[r, a], p,
                                                    c.contact_stiffness, c.v_min, creepages,
-                                                   log_creepages, log_step, mu)
+                                                   log_creepages, log_step, scratch)
