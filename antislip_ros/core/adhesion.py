@@ -207,8 +207,9 @@ def peak_at(v, wheel_load, p, contact_stiffness, v_min, creepages, log_creepages
 
     The force is evaluated only where its bound (:func:`_mu_bound`) is not below the best value
     evaluated: first at the creepage of the largest bound and its neighbours, then at any
-    creepage whose bound still reaches the best (usually none: 3 of the 13 evaluations), and at
-    the best's neighbours for the parabola. Outside the bound's domain, the grid."""
+    creepage whose bound still reaches the best (seldom: 3.3 of 13 evaluations on the default
+    stop), and at the best's neighbours for the parabola. Outside the bound's domain, the
+    grid."""
     m = creepages.size
     mu, bound = scratch[0], scratch[1]
     mu_0, k_a, k_s, a_ratio, b = p[0], p[1], p[2], p[3], p[4]
