@@ -59,7 +59,7 @@ def fastest(step, repeat: int, *args) -> float:
 
 
 def estimate(scenario, n, obs) -> int:
-    est = make_estimator(scenario, n)
+    est = make_estimator(scenario, range(n))
     for o in obs:
         est.step(o.omega)
     return len(obs)

@@ -142,6 +142,7 @@
       estimator:
         wheel_radius: 0.46
         speed_resolution: 0.01
+        speed_noise: 0.0
         max_ref_decel: 1.8
         min_ref_decel: 0.3
         decel_margin: 0.02

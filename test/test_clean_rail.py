@@ -12,7 +12,7 @@ def _shadows(scenarios):
     """Whether each of the later scenarios' controllers answered the clean-rail stop of the
     first as it did."""
     clean = [s.replace(patches=[], contamination={"rate_per_km": 0.0}) for s in scenarios]
-    shadows = [sim.InProcess(s, len(SEEDS), False) for s in clean[1:]]
+    shadows = [sim.InProcess(s, SEEDS, False) for s in clean[1:]]
     sim._run(clean[0], SEEDS, False, None, shadows)
     return [s.same for s in shadows]
 

@@ -113,6 +113,42 @@ def test_speeds_are_quantised_to_the_sensor_resolution():
     np.testing.assert_allclose(coarse, 15.0123, rtol=1e-15)
 
 
+def test_sensor_noise_scatters_the_read_speeds_by_its_standard_deviation():
+    """On wheels rolling at one steady speed, white read noise of sd ``s`` (no quantisation)
+    gives two axles' creepages a difference of sd ``sqrt(2) s / v`` and the unfiltered angular
+    acceleration an sd of ``sqrt(2) s / (R dt)``, successive values correlated by -1/2 (a
+    difference of independent reads), the axles uncorrelated."""
+    s, v, n = 0.02, 20.0, 4000
+    est = estimator(speed_resolution=0.0, speed_noise=s, acc_filter_time=0.0)
+    out = [est.step(np.full(4, v / R))[:2] for _ in range(n)]
+    creepage = np.array([c for c, _ in out])
+    acc = np.array([a for _, a in out])[1:]
+    spread = np.diff(creepage, axis=1)[:, [0, 2]]  # axle 2 - 1 and 4 - 3, independent pairs
+    assert spread.std() == pytest.approx(np.sqrt(2.0) * s / v, rel=0.05)
+    assert acc.std() == pytest.approx(np.sqrt(2.0) * s / (R * DT), rel=0.05)
+    lag = np.mean([np.corrcoef(acc[1:, a], acc[:-1, a])[0, 1] for a in range(4)])
+    assert lag == pytest.approx(-0.5, abs=0.05)
+    assert np.abs(np.corrcoef(acc.T)[np.triu_indices(4, 1)]).max() < 0.05
+
+
+def test_the_noise_is_fixed_by_the_run_seed_and_off_at_zero():
+    omega = np.full(4, 15.0 / R)
+    noisy = {"speed_noise": 0.05, "speed_resolution": 0.0, "acc_filter_time": 0.0}
+
+    def reads(shape=(4,), steps=20, **kw):
+        est = estimator(shape, **kw)
+        return np.array([est.step(np.broadcast_to(omega, shape))[1] for _ in range(steps)])
+
+    batch = reads((2, 4), seeds=[7, 8], **noisy)
+    np.testing.assert_array_equal(batch[:, 0], reads(seeds=[7], **noisy))
+    np.testing.assert_array_equal(batch[:, 1], reads(seeds=[8], **noisy))
+    assert not np.array_equal(batch[:, 0], batch[:, 1])
+    assert np.abs(batch[1:]).min() > 0.0  # every period and axle draws its own noise
+    np.testing.assert_array_equal(reads(seeds=[7], speed_noise=0.0), 0.0)
+    with pytest.raises(ValueError, match="2 seeds for 1 runs"):
+        estimator(seeds=[1, 2])
+
+
 def test_first_sample_initialises_without_false_alarm():
     est = estimator()
     omega = np.array([20.0, 20.0, 18.0, 20.0]) / R
@@ -193,6 +229,8 @@ def test_the_compiled_estimate_is_its_python_bit_for_bit():
     ("max_ref_decel", float("nan"), r"estimator\.max_ref_decel: nan is not finite"),
     ("min_speed", "fast", r"estimator\.min_speed: expected a number"),
     ("decel_margin", -1.0, r"estimator\.decel_margin: -1 is outside the allowed range"),
+    ("speed_noise", 0.6,
+     r"estimator\.speed_noise: 0.6 is outside the allowed range \[0, 0.5\] m/s"),
 ])
 def test_bad_parameters_name_the_key_and_range(key, value, text):
     with pytest.raises(ParameterError, match=text):

@@ -132,7 +132,8 @@ def test_conclusions_are_the_sample_extremes(analysed):
 @pytest.mark.parametrize("scenario", sorted(p.stem for p in SHIPPED.glob("*.yaml")))
 def test_shipped_inputs_fit_every_shipped_scenario(scenario):
     inputs, absent = sensitivity.load_inputs(None, load_scenario(SHIPPED / f"{scenario}.yaml"))
-    assert len(inputs) >= 15 and absent
+    assert len(inputs) >= 15 and absent == []  # sensor noise among them, nothing left out
+    assert {"sensor_noise", "speed_quantum"} <= {e["name"] for e in inputs}
     assert all(e["source"] for e in inputs)
 
 

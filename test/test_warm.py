@@ -34,7 +34,7 @@ from antislip_ros.core.simulate import make_controller, make_estimator
 for strategy in ("root", "adaptive", "adaptive_oracle"):
     scenario = load_scenario(None).with_strategy(strategy)
     make_controller(scenario, (1,)).step([0.01], [0.0], [3.0e5], [0.02], [0.1], [2.0e5])
-make_estimator(scenario, 1).step([[50.0, 50.0, 49.0, 50.0]])
+make_estimator(scenario, [1]).step([[50.0, 50.0, 49.0, 50.0]])
 """
 """A later process, in stages: the warm-up again; a whole stop (the scenario ``argv[1]``) of
 each strategy, with either measurement; a controller node's period, as the axle controller node

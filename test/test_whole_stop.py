@@ -61,6 +61,22 @@ def test_whole_stops_to_standstill(model):
     assert len(calls) > 2
 
 
+def test_sensor_noise_gives_the_loops_figures_and_is_fixed_by_the_seed():
+    """The estimator's read noise (``control.estimator.speed_noise``) is the same in the kernel
+    and the loop; it moves the stop, the same seed gives the same stop again, batched or alone."""
+    def stops(scenario, seeds):
+        return [k["stopping_distance_m"] for k in sim.simulate(scenario, seeds,
+                                                               clean_rail=False).kpis]
+
+    base = load_scenario("random_contamination").replace(control={"measurement": "estimated"})
+    noisy = base.replace(control={"estimator": {"speed_noise": 0.02}})
+    _same(noisy)
+    with_noise = stops(noisy, SEEDS)
+    assert with_noise == stops(noisy, SEEDS[::-1])[::-1]
+    assert with_noise[1] == stops(noisy, SEEDS[1:])[0]
+    assert all(a != b for a, b in zip(with_noise, stops(base, SEEDS), strict=True))
+
+
 def test_a_supply_that_runs_short_gives_the_loops_figures():
     """A small reservoir (supply.model: reservoir) that runs short on uniform oil: the kernel's
     KPIs, the supply's among them, equal the loop's."""

@@ -133,7 +133,8 @@ def reference_commands(scenario: Scenario, axle: int, inputs: list[dict]) -> np.
     of one axle (and its reference-speed estimator) stepped as the graph's controller node does."""
     i = axle - 1
     controller = make_controller(scenario, (1,))
-    estimator = make_estimator(scenario, 1) if estimates(scenario) else None
+    estimator = (make_estimator(scenario, [scenario.run["seed"]]) if estimates(scenario)
+                 else None)
     out = np.empty(len(inputs))
     for k, row in enumerate(inputs):
         row = dict(row)

@@ -3,8 +3,8 @@
 # key's Spec range; see antislip_ros/core/*.py for unit, default and source of the default), the
 # scale it is sampled on (linear, or log for ranges over a decade) and where the range comes from.
 # An input the chosen scenario does not use (drawn patches when rate_per_km is 0 and the rate is
-# not varied, recovery when recovery.enabled is 0, sensor quantisation on true creepage) has no
-# effect: its mu_star is 0.
+# not varied, recovery when recovery.enabled is 0, sensor quantisation and noise on true
+# creepage) has no effect: its mu_star is 0.
 inputs:
   - name: contamination_rate
     key: contamination.rate_per_km
@@ -109,9 +109,10 @@ inputs:
     unit: m/s
     source: "typical, not verified: no quantisation up to five times the default 0.01 m/s (a
       phonic wheel of 90 teeth); acts only with --measurement estimated"
-# Uncertain inputs the model has no key for: listed so that the ranking is not read as covering
-# them.
-not_modelled:
   - name: sensor_noise
-    reason: "the wheel-speed estimator quantises the measured speed (speed_quantum) but adds no
-      random noise; the model has no noise key"
+    key: control.estimator.speed_noise
+    range: [0.0, 0.05]
+    unit: m/s
+    source: "typical, not verified: none up to five times the 0.01 m/s of a 0.1 % tooth-pitch
+      tolerance over the teeth of one 10 ms period at 80 km/h (the Spec's source); acts only with
+      --measurement estimated"

@@ -49,8 +49,9 @@ def estimates(scenario: Scenario) -> bool:
             and not strategy(scenario.strategy).reads_true_creepage)
 
 
-def make_estimator(scenario: Scenario, n_runs: int) -> ReferenceSpeedEstimator:
-    return ReferenceSpeedEstimator(dt=scenario.run["dt"], shape=(n_runs, 4),
+def make_estimator(scenario: Scenario, seeds) -> ReferenceSpeedEstimator:
+    """The estimator of a batch of runs of ``seeds``, whose sensor noise they fix."""
+    return ReferenceSpeedEstimator(dt=scenario.run["dt"], shape=(len(seeds), 4), seeds=seeds,
                                    **scenario.control["estimator"])
 
 
@@ -101,7 +102,7 @@ def clean_rail_distances(scenarios: list[Scenario], seeds,
     seeds = [int(s) for s in seeds]
     clean = [s.replace(patches=[], contamination={"rate_per_km": 0.0}, faults=[])
              for s in scenarios]
-    shadows = [InProcess(s, len(seeds), False) for s in clean[1:]]
+    shadows = [InProcess(s, seeds, False) for s in clean[1:]]
     _, acc = _run(clean[0], seeds, False, None, shadows, compiled)
     first = [k["stopping_distance_m"] for k in acc.result()]
     return [first] + [first if shadow.same else
@@ -139,12 +140,12 @@ def kpi_accumulator(scenario: Scenario, n_runs: int) -> KpiAccumulator:
 class InProcess:
     """The transport of a batch in process: the controllers answer at once."""
 
-    def __init__(self, scenario: Scenario, n_runs: int, record: bool, progress=None):
+    def __init__(self, scenario: Scenario, seeds, record: bool, progress=None):
         self.dt = scenario.run["dt"]
         self.steps = step_count(scenario.run)
-        self.distributor = DistributorValve(scenario.distributor, (n_runs,))
-        self.controller = make_controller(scenario, (n_runs, 4))
-        self.estimator = make_estimator(scenario, n_runs) if estimates(scenario) else None
+        self.distributor = DistributorValve(scenario.distributor, (len(seeds),))
+        self.controller = make_controller(scenario, (len(seeds), 4))
+        self.estimator = make_estimator(scenario, seeds) if estimates(scenario) else None
         self.trace = Trace() if record else None
         self.progress = progress
         self.preview = None
@@ -188,8 +189,8 @@ class Shadowed(InProcess):
     """The in-process transport with ``shadows``, the transports of other controllers, asked for
     their commands on the same observations; a shadow whose command differs is dropped."""
 
-    def __init__(self, scenario: Scenario, n_runs: int, record: bool, progress, shadows):
-        super().__init__(scenario, n_runs, record, progress)
+    def __init__(self, scenario: Scenario, seeds, record: bool, progress, shadows):
+        super().__init__(scenario, seeds, record, progress)
         self.shadows = list(shadows)
 
     def commands(self, k, obs, p_h):
@@ -207,8 +208,8 @@ def _run(scenario: Scenario, seeds, record, progress, shadows=(), compiled=True)
     n = len(seeds)
     coach = Coach(scenario, realise(scenario.track, scenario.patches, seeds,
                                     scenario.contamination), seeds)
-    transport = (Shadowed(scenario, n, record, progress, shadows) if shadows else
-                 InProcess(scenario, n, record, progress))
+    transport = (Shadowed(scenario, seeds, record, progress, shadows) if shadows else
+                 InProcess(scenario, seeds, record, progress))
     for t in (transport, *shadows):
         if t.controller.record.previews:
             t.preview = Preview(coach.grid, n, coach.contact_stiffness, coach.v_min)

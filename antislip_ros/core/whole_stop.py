@@ -108,7 +108,7 @@ def stop_kernel(k_start, k_end, last, t, p_h, a, o, run, coach, control, law_par
             obs_axles[8]
         if estimated:
             nu, eps = _estimate(omega, estimator[0], estimator[1], estimator[2], estimator[3],
-                                estimator[4], estimator[5])
+                                estimator[4], estimator[5], estimator[6], estimator[7])
         else:
             nu, eps = creepage, ang_acc
         flat_p_cyl = p_cyl.reshape(-1)
@@ -166,7 +166,8 @@ def run_stop(coach, transport, run: dict, acc, progress=None) -> Finish:
     params = np.zeros(PARAMS)
     params[:len(controller.params)] = controller.params
     if estimator is None:
-        est = ((0.0,) * 10, QUIET, QUIET, QUIET, np.zeros((0, 4)), np.zeros((0, 4)))
+        est = ((0.0,) * 11, QUIET, QUIET, QUIET, np.zeros((0, 4)), np.zeros((0, 4)), QUIET,
+               QUIET)
     else:
         est = (estimator._constants, *estimator._state)
     figures = (float(acc.dt), float(acc.low_adhesion_mu), float(acc.slide_speed_difference),

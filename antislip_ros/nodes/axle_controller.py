@@ -45,12 +45,13 @@ class AxleControllerNode(GraphNode):
             raise ValueError(f"axle: {self.axle} is not one of {contract.AXLES}")
         self.index = self.axle - 1
         self.diagnostics = Diagnostics(self, self._diagnostics, contract.AXLE_NAMES[self.index])
-        scenario = declare_scenario(self, ("run.dt", "control."))
+        scenario = declare_scenario(self, ("run.dt", "run.seed", "control."))
         self.strategy = scenario.strategy
         self.needs_peak = control.strategy(self.strategy).needs_peak
         self.dt_ns = convert.dt_to_ns(scenario.run["dt"])
         self.controller = make_controller(scenario, (1,))
-        self.estimator = make_estimator(scenario, 1) if estimates(scenario) else None
+        self.estimator = (make_estimator(scenario, [scenario.run["seed"]])
+                          if estimates(scenario) else None)
         _warm(scenario, self.needs_peak)
 
         self.inputs = [contract.SLIP if self.estimator is None else contract.JOINT_STATES]
@@ -192,7 +193,7 @@ def _warm(scenario, needs_peak: bool) -> None:
     peak = {"nu_peak": one, "mu_peak": one} if needs_peak else {}
     make_controller(scenario, (1,)).step(0 * one, 0 * one, one, p_cyl=one, **peak)
     if estimates(scenario):
-        make_estimator(scenario, 1).step(np.ones((1, len(contract.AXLES))))
+        make_estimator(scenario, [scenario.run["seed"]]).step(np.ones((1, len(contract.AXLES))))
 
 
 class _Pressure(NamedTuple):
