@@ -1,8 +1,10 @@
 """The ``ideal`` strategy, a bound no device reaches: it never locks a wheel above 1 m/s, its
-creepage comes back to the local peak's, and it stops at least as short as every device
-strategy seed by seed on every shipped scenario (the core, a few seeds; on random contamination
-also the seeds where devices were shortest before ideal had its preview); its preview reads the
-stretch each axle is in and the patch ahead."""
+creepage comes back to its target, and it stops at least as short as every device strategy, on
+the true and on the estimated creepage, seed by seed on every shipped scenario (the core, a
+few seeds; on random contamination also the seeds where devices were shortest before ideal had
+its preview, on low_adhesion_test those where adaptive was before ideal aimed deeper where it
+cleans the rail); its preview reads the stretch each axle is in, the patch ahead and where the
+axle cleans the rail for the axles behind."""
 from __future__ import annotations
 
 from pathlib import Path
@@ -21,6 +23,10 @@ SEEDS = [1, 2, 3]
 HARD_SEEDS = [10, 60, 88]
 """random_contamination seeds where quadratic, piecewise_linear and three_tact were up to 4 m
 shorter than the ideal without preview."""
+CLEANING_SEEDS = [7, 23]
+"""low_adhesion_test seeds where adaptive was up to 0.46 m shorter than the ideal that aimed at
+``k_target`` times the peak creepage on every axle (``k_clean`` 1.2)."""
+EXTRA_SEEDS = {"random_contamination": HARD_SEEDS, "low_adhesion_test": CLEANING_SEEDS}
 DEVICES = [s for s in control.STRATEGIES if s not in ("none", "ideal")]
 MOVING = 1.0
 """Locks and creepage are judged above this speed [m/s]; below it creepage is referred to the
@@ -32,10 +38,11 @@ SETTLE_S = 1.0
 pressure: no bound without preview avoids that dive (the cylinder vents at a finite rate)."""
 
 
-def stops(scenario: str, strategy: str, record: bool = False, seeds=None):
+def stops(scenario: str, strategy: str, record: bool = False, seeds=None, measurement="true"):
     base = load_scenario(scenario)
-    seeds = seeds or (SEEDS + HARD_SEEDS if scenario == "random_contamination" else SEEDS)
-    return simulate(base.replace(control={"strategy": strategy, "q": {}, "measurement": "true"}),
+    seeds = seeds or SEEDS + EXTRA_SEEDS.get(scenario, [])
+    return simulate(base.replace(control={"strategy": strategy, "q": {},
+                                          "measurement": measurement}),
                     seeds, record=record, clean_rail=False)
 
 
@@ -44,9 +51,11 @@ def test_ideal_keeps_the_wheels_at_the_peak_and_never_locks_them(scenario):
     result = stops(scenario, "ideal", record=True, seeds=SEEDS)
     trace, moving = result.trace, result.trace["v"][..., None] > MOVING
     assert not (trace["locked"] & moving).any()
-    k_target = control.default_q("ideal")["k_target"]
-    beyond = moving & (np.abs(trace["creepage"]) > k_target * np.abs(trace["nu_peak"])
-                       + TOLERANCE)
+    q = control.default_q("ideal")
+    # with adhesion recovery the axles with others behind aim deeper in a patch (k_clean)
+    k = max(q["k_target"], q["k_clean"]) if load_scenario(scenario).recovery["enabled"] \
+        else q["k_target"]
+    beyond = moving & (np.abs(trace["creepage"]) > k * np.abs(trace["nu_peak"]) + TOLERANCE)
     dt = load_scenario(scenario).run["dt"]
     for run, axle in np.ndindex(beyond.shape[0], beyond.shape[2]):
         spell = longest_spell(beyond[run, :, axle]) * dt
@@ -66,8 +75,10 @@ def longest_spell(flags) -> int:
 def test_ideal_is_at_least_as_short_as_every_device(scenario):
     ideal = np.array([k["stopping_distance_m"] for k in stops(scenario, "ideal").kpis])
     for strategy in DEVICES:
-        other = np.array([k["stopping_distance_m"] for k in stops(scenario, strategy).kpis])
-        assert (ideal <= other + 1e-6).all(), (strategy, ideal, other)
+        for measurement in ("true", "estimated"):
+            other = np.array([k["stopping_distance_m"] for k in
+                              stops(scenario, strategy, measurement=measurement).kpis])
+            assert (ideal <= other + 1e-6).all(), (strategy, measurement, ideal, other)
 
 
 def test_ideal_locks_no_wheel_above_1_m_s_on_100_random_contaminations():
@@ -86,6 +97,23 @@ def test_without_its_preview_the_ideal_is_longer():
         assert seen["stopping_distance_m"] < blind["stopping_distance_m"] - 0.5
 
 
+def test_where_it_cleans_the_rail_for_the_axles_behind_the_ideal_aims_deeper():
+    """On low_adhesion_test (adhesion recovery on) the leading axles slide deeper than the last,
+    which has no axle behind; the same tracker aiming at ``k_target`` on every axle is longer."""
+    trace = stops("low_adhesion_test", "ideal", record=True, seeds=CLEANING_SEEDS[:1]).trace
+    ratio = trace["creepage"] / trace["nu_peak"]
+    fast = np.broadcast_to((trace["v"] > 5.0)[..., None], ratio.shape)
+    q = control.default_q("ideal")
+    assert np.median(ratio[..., :3][fast[..., :3]]) == pytest.approx(q["k_clean"], abs=0.05)
+    assert np.median(ratio[..., 3][fast[..., 3]]) == pytest.approx(q["k_target"], abs=0.05)
+    base = load_scenario("low_adhesion_test").with_strategy("ideal").replace(
+        control={"measurement": "true"})
+    flat = base.replace(control={"q": {"k_clean": q["k_target"]}})
+    deep, shallow = (simulate(s, CLEANING_SEEDS, clean_rail=False).kpis for s in (base, flat))
+    for a, b in zip(deep, shallow, strict=True):
+        assert a["stopping_distance_m"] < b["stopping_distance_m"] - 0.3
+
+
 def test_the_preview_gives_the_stretch_an_axle_is_in_and_the_patch_ahead():
     from antislip_ros.core.adhesion import P_NAMES
     from antislip_ros.core.preview import Preview
@@ -96,10 +124,16 @@ def test_the_preview_gives_the_stretch_an_axle_is_in_and_the_patch_ahead():
         {"start_m": 10.0, "length_m": 10.0, "edge_m": 1.0, **oil},
         {"start_m": 22.0, "length_m": 5.0, "edge_m": 1.0, **oil, "mu_0": 0.05},
         {"start_m": 50.0, "length_m": 2.0, "edge_m": 0.5, **oil}))
-    preview = Preview(grid, 1, 1e9, 0.1)
     x = np.array([[5.0, 15.0, 30.0, 60.0]])
-    remaining, to_core, mu = preview.ahead(x, np.array([20.0]), np.full((1, 4), 6e4))
+    remaining, to_core, mu, cleaning = Preview(grid, 1, 1e9, 0.1, cleans=True).ahead(
+        x, np.array([20.0]), np.full((1, 4), 6e4))
     # 15 m: in the stretch 9..28 m of the two touching patches, the lower (22 m) governs
     assert remaining.tolist() == [[0.0, 13.0, 0.0, 0.0]]
     assert to_core.tolist() == [[5.0, 7.0, 20.0, np.inf]]
     assert mu[0, 1] < mu[0, 0] < 0.08 and mu[0, 3] == 1.0
+    assert cleaning.tolist() == [[0.0, 1.0, 0.0, 0.0]]  # only the axle inside a stretch
+    inside = np.array([[15.0, 15.5, 16.0, 16.5]])
+    for cleans, flags in ((True, [1.0, 1.0, 1.0, 0.0]), (False, [0.0] * 4)):
+        got = Preview(grid, 1, 1e9, 0.1, cleans=cleans).ahead(inside, np.array([20.0]),
+                                                              np.full((1, 4), 6e4))[3]
+        assert got.tolist() == [flags]  # the last axle has none behind it

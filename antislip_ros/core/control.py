@@ -271,8 +271,9 @@ class AxleController:
         (one distributor per run). ``p_cyl`` is the measured cylinder pressure [Pa] at this
         instant. A strategy that ``needs_peak`` needs ``nu_peak`` and ``mu_peak``, one that
         ``observes`` needs ``p_cyl``; the others ignore the peak. ``preview`` ``(remaining_m,
-        to_core_m, mu_patch, v)`` (:meth:`.preview.Preview.ahead`, the coach speed per run) is
-        the track ahead for a strategy that ``previews``; without it that one does without."""
+        to_core_m, mu_patch, cleaning, v)`` (:meth:`.preview.Preview.ahead`, the coach speed
+        per run) is the track ahead for a strategy that ``previews``; without it that one does
+        without."""
         p_h, per_run = self._distributor(p_h)
         nu, eps = self._input("creepage", creepage), self._input("ang_acc", ang_acc)
         if p_cyl is None:
@@ -285,11 +286,15 @@ class AxleController:
             if nu_peak is None or mu_peak is None:
                 raise ValueError(f"the {self.strategy} strategy needs nu_peak and mu_peak")
             peak = (self._input("nu_peak", nu_peak), self._input("mu_peak", mu_peak))
+        previewed = preview is not None and self.record.previews
+        if previewed:
+            remaining, to_core, mu_patch, cleaning, v = preview
+            peak = (self.record.aim(peak[0], self._input("cleaning", cleaning), self.params),
+                    peak[1])
         observed = self.observer.state if self.observer is not None else (self._quiet,) * 3
         command = self._period(nu, eps, p_h, per_run, p_cyl, peak, self._state, self._work,
                                observed)
-        if preview is not None and self.record.previews:
-            remaining, to_core, mu_patch, v = preview
+        if previewed:
             speed = np.broadcast_to(np.asarray(v, float)[..., None], self.shape)
             supervised = command
             command = self.record.preview(command, nu, eps, np.repeat(p_h, per_run), peak[1],

@@ -5,7 +5,8 @@ the distance to its end, and the lowest adhesion peak of its patches at the axle
 load with the distance to that patch's full-weight start; outside one, the same of the next
 patch ahead. The patches are the scenario's fixed ones and the
 run's drawn ones (:class:`.tribology.TribologyGrid`), at full weight: the cleaning of the rail by
-the axles ahead is not foreseen, so the peak is the lower bound of what the axle meets.
+the axles ahead is not foreseen, so the peak is the lower bound of what the axle meets. With
+adhesion recovery on, an axle inside a stretch with axles behind it cleans the rail for them.
 """
 from __future__ import annotations
 
@@ -19,7 +20,7 @@ class Preview:
     """The patch extents and Polach parameters of every run of a batch, and :meth:`ahead`."""
 
     def __init__(self, grid: TribologyGrid, n_runs: int, contact_stiffness: float,
-                 v_min: float):
+                 v_min: float, cleans: bool):
         names = grid.names
         fixed = np.array([[p["start_m"], p["length_m"], p["edge_m"], *(p[k] for k in names)]
                           for p in grid.patches], dtype=float).reshape(-1, 3 + len(names))
@@ -30,13 +31,16 @@ class Preview:
             rows = np.vstack([fixed, drawn[real]])
             self.rows.append(rows[np.argsort(rows[:, 0] - rows[:, 2])])
         self.stiffness, self.v_min = contact_stiffness, v_min
+        self.cleans = cleans
+        """Whether the dissipated energy cleans the rail (adhesion recovery on)."""
 
-    def ahead(self, axle_x, v, wheel_load) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """``(remaining_m, to_core_m, mu_patch)`` (runs, 4) at the axles' positions ``axle_x``:
-        the distance to the end of the stretch each is in (0 outside); the distance to the
-        full-weight start of the stretch's lowest patch, or outside one of the next patch ahead
-        (inf without one); and that patch's peak at the coach speed ``v`` (runs,) and the axle
-        loads (1 without one)."""
+    def ahead(self, axle_x, v, wheel_load) -> tuple[np.ndarray, ...]:
+        """``(remaining_m, to_core_m, mu_patch, cleaning)`` (runs, 4) at the axles' positions
+        ``axle_x``: the distance to the end of the stretch each is in (0 outside); the distance
+        to the full-weight start of the stretch's lowest patch, or outside one of the next patch
+        ahead (inf without one); that patch's peak at the coach speed ``v`` (runs,) and the axle
+        loads (1 without one); and 1 where the axle's slip cleans the rail for the axles behind
+        it (inside a stretch, recovery on, not the last axle), else 0."""
         remaining = np.zeros(axle_x.shape)
         to_core = np.full(axle_x.shape, np.inf)
         params = np.zeros(axle_x.shape + (5,))
@@ -62,10 +66,13 @@ class Preview:
                     j = later[0]
                 to_core[r, a] = rows[j, 0] - x
                 params[r, a] = rows[j, 3:8]
+        cleaning = np.zeros(axle_x.shape)
+        if self.cleans:
+            cleaning[:, :-1] = remaining[:, :-1] > 0.0
         known = np.isfinite(to_core)
         mu = np.ones(axle_x.shape)
         if known.any():
             speed = np.broadcast_to(np.abs(np.asarray(v, float))[:, None], axle_x.shape)
             mu[known], _ = adhesion_peak(speed[known], np.asarray(wheel_load)[known],
                                          params[known], self.stiffness, self.v_min)
-        return remaining, to_core, mu
+        return remaining, to_core, mu, cleaning

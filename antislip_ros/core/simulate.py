@@ -212,7 +212,9 @@ def _run(scenario: Scenario, seeds, record, progress, shadows=(), compiled=True)
                  InProcess(scenario, seeds, record, progress))
     for t in (transport, *shadows):
         if t.controller.record.previews:
-            t.preview = Preview(coach.grid, n, coach.contact_stiffness, coach.v_min)
+            t.preview = Preview(coach.grid, n, coach.contact_stiffness, coach.v_min,
+                                cleans=coach.cleaning is not None
+                                and coach.cleaning.max_cleaned > 0.0)
     acc = kpi_accumulator(scenario, n)
     if compiled and whole_stop.covered(scenario, record, shadows):
         whole_stop.run_stop(coach, transport, scenario.run, acc, progress)

@@ -95,6 +95,9 @@ class Strategy:
     """``preview(command, nu, eps, p_h, mu_peak, remaining_m, to_core_m, mu_patch, v,
     params)``: the
     command after the preview of the stretch ahead (``PREVIEW_INPUTS``), flat arrays."""
+    aim: Callable | None = None
+    """``aim(nu_peak, cleaning, params)``: with the preview, the peak creepage the law aims
+    relative to, from the preview's rail-cleaning flags (flat arrays)."""
 
     @property
     def needs_peak(self) -> bool:
@@ -634,6 +637,15 @@ _IDEAL_Q = {
                      "adhesion recovery the deeper creepage cleans the rail for the trailing "
                      "axles (low_adhesion_test: shorter than at 1.0 or 1.1)",
                      "target creepage as a multiple of the local peak creepage"),
+    "k_clean": Spec("1", 1.8, 0.5, 2.0,
+                    "tuned on low_adhesion_test and random_contamination, seeds 1-50: at 1.2 "
+                    "(k_target) adaptive was up to 0.46 m shorter on low_adhesion_test in 6 "
+                    "seeds, its deeper creepage cleaning the rail for the trailing axles; at "
+                    "1.5, 1.8 and 2.0 no device is shorter, the mean stop there 1.35, 1.88 and "
+                    "1.96 m shorter than at 1.2",
+                    "target creepage as a multiple of the local peak creepage, with the "
+                    "preview, for an axle inside a contaminated stretch whose slip cleans the "
+                    "rail for the axles behind it (adhesion recovery on)"),
     "k_p": Spec("Pa", 20.0 * BAR, 0.0, 1e9,
                 "tuned on the shipped scenarios (3 seeds each): 0.2 bar per 0.01 creepage "
                 "of error", "proportional gain of the creepage feedback"),
@@ -735,10 +747,17 @@ def _ideal_preview(command, nu, eps, p_h, mu_peak, remaining, to_core, mu_patch,
     return out
 
 
+def _ideal_aim(nu_peak, cleaning, params):
+    """Where the axle cleans the rail for those behind (``cleaning``), ``k_clean / k_target``
+    times the peak creepage: its deeper slip raises their peak for a small loss of its own."""
+    k_target, k_clean = params[5], params[10]
+    return nu_peak * np.where(cleaning > 0.0, k_clean / k_target, 1.0)
+
+
 def _ideal_params(q):
     return (q["inertia"], q["axle_load"], q["brake_moment_per_pa"], q["return_pressure"],
             q["wheel_radius"], q["k_target"], q["k_p"], q["k_i"], q["c"] * P_FULL,
-            q["vent_rate"])
+            q["vent_rate"], q["k_clean"])
 
 
 def _ideal_thresholds(q, nu_peak, mu_peak):
@@ -765,7 +784,7 @@ REGISTRY: dict[str, Strategy] = {s.name: s for s in (
     Strategy("ideal", "bound (no device): local-peak tracker with preview", _IDEAL_Q,
              law=_ideal_law, params=_ideal_params, creepage_thresholds=_ideal_thresholds,
              inputs=PEAK_INPUTS + TRUE_INPUTS + PREVIEW_INPUTS, stateful=True,
-             preview=_ideal_preview),
+             preview=_ideal_preview, aim=_ideal_aim),
 )}
 """Every strategy by name, in the order of the paper (``none`` first, as the reference)."""
 STRATEGIES = tuple(REGISTRY)
