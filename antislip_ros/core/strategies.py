@@ -637,12 +637,13 @@ _IDEAL_Q = {
                      "adhesion recovery the deeper creepage cleans the rail for the trailing "
                      "axles (low_adhesion_test: shorter than at 1.0 or 1.1)",
                      "target creepage as a multiple of the local peak creepage"),
-    "k_clean": Spec("1", 1.8, 0.5, 2.0,
+    "k_clean": Spec("1", 1.5, 0.5, 2.0,
                     "tuned on low_adhesion_test and random_contamination, seeds 1-50: at 1.2 "
                     "(k_target) adaptive was up to 0.46 m shorter on low_adhesion_test in 6 "
                     "seeds, its deeper creepage cleaning the rail for the trailing axles; at "
                     "1.5, 1.8 and 2.0 no device is shorter, the mean stop there 1.35, 1.88 and "
-                    "1.96 m shorter than at 1.2",
+                    "1.96 m shorter than at 1.2; at 1.6 and 1.8 a wheel locks above 1 m/s on "
+                    "random_contamination (seeds 70 and 150), at 1.5 in none of seeds 1-200",
                     "target creepage as a multiple of the local peak creepage, with the "
                     "preview, for an axle inside a contaminated stretch whose slip cleans the "
                     "rail for the axles behind it (adhesion recovery on)"),
