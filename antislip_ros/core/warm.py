@@ -6,12 +6,14 @@ runs one short stop per strategy and measurement, recorded (the Python loop) and
 whole-stop kernel), which compiles every kernel the simulation, the nodes and the campaign workers
 call (the cache lives in ``__pycache__`` beside the modules, or under ``NUMBA_CACHE_DIR``).
 ``make`` runs it once the package is installed; with the cache warm it takes a second or two and
-compiles nothing.
+compiles nothing. It first removes the cache beside the modules once a core module is newer than
+it (:func:`clear_stale_cache`).
 """
 from __future__ import annotations
 
 import sys
 import time
+from pathlib import Path
 
 MEASUREMENTS = ("true", "estimated")
 MAX_TIME_S = 1.0
@@ -27,6 +29,20 @@ def _dispatchers() -> list:
     return [obj for name, module in list(sys.modules.items())
             if name.startswith("antislip_ros.core.") for obj in vars(module).values()
             if isinstance(obj, CPUDispatcher)]
+
+
+def clear_stale_cache(core: Path = Path(__file__).parent) -> int:
+    """Remove the numba cache files in ``core/__pycache__`` once a module of ``core`` is newer
+    than the oldest of them; the number removed. Kernels are inlined into their callers
+    (:func:`.kernel.jit`) and numba checks a cached kernel against its own file only, so a
+    changed callee in another module would leave its callers' cached machine code stale."""
+    cache = list((core / "__pycache__").glob("*.nb[ic]"))
+    if not cache or max(p.stat().st_mtime for p in core.glob("*.py")) <= min(
+            p.stat().st_mtime for p in cache):
+        return 0
+    for path in cache:
+        path.unlink(missing_ok=True)
+    return len(cache)
 
 
 def warm() -> int:
@@ -46,6 +62,8 @@ def warm() -> int:
 
 def main() -> int:
     start = time.monotonic()
+    if removed := clear_stale_cache():
+        print(f"numba cache: {removed} files older than a core module removed")
     compiled = warm()
     print(f"numba cache: {compiled} kernel signatures compiled, "
           f"{time.monotonic() - start:.1f} s")
