@@ -82,7 +82,8 @@ def test_the_report_gives_each_fault_its_onset_and_a_lost_sensor_its_reaction():
     seeds = [1]
     coach = Coach(scenario, realise(scenario.track, scenario.patches, seeds,
                                     scenario.contamination), seeds)
-    run_lockstep(coach, InProcess(scenario, 1, False), scenario.run, kpi_accumulator(scenario, 1))
+    run_lockstep(coach, InProcess(scenario, seeds, False), scenario.run,
+                 kpi_accumulator(scenario, 1))
     lost, stuck, late = coach.faults.report()
     assert lost == {"kind": "speed_sensor_loss", "axle": 4, "from": "t = 0.5 s", "active": True,
                     "onset_t_s": pytest.approx(0.5), "onset_x_m": pytest.approx(6.9, abs=0.1),

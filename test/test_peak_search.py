@@ -15,9 +15,8 @@ from antislip_ros.core.adhesion import (
     creep_force,
 )
 from antislip_ros.core.lockstep import run_lockstep
-from antislip_ros.core.preview import Preview
 from antislip_ros.core.scenario import load_scenario, shipped_scenarios
-from antislip_ros.core.simulate import InProcess, kpi_accumulator
+from antislip_ros.core.simulate import InProcess, kpi_accumulator, make_preview
 from antislip_ros.core.tribology import realise
 from antislip_ros.core.vehicle import Coach
 
@@ -65,8 +64,8 @@ class _Checked(InProcess):
     """The in-process transport that holds each observed peak to the grid search's at the same
     instant (speeds, loads and tribology of the wheelsets as observed)."""
 
-    def __init__(self, coach, scenario, n):
-        super().__init__(scenario, n, record=False)
+    def __init__(self, coach, scenario, seeds):
+        super().__init__(scenario, seeds, record=False)
         self.coach = coach
         self.periods = 0
 
@@ -95,8 +94,8 @@ def test_whole_stops_see_the_grid_searchs_peak(name, strategy):
     seeds = [1, 2]
     coach = Coach(scenario, realise(scenario.track, scenario.patches, seeds,
                                     scenario.contamination), seeds)
-    checked = _Checked(coach, scenario, len(seeds))
+    checked = _Checked(coach, scenario, seeds)
     if checked.controller.record.previews:
-        checked.preview = Preview(coach.grid, len(seeds), coach.contact_stiffness, coach.v_min)
+        checked.preview = make_preview(coach, len(seeds))
     run_lockstep(coach, checked, scenario.run, kpi_accumulator(scenario, len(seeds)))
     assert checked.periods > 100

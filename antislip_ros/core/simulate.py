@@ -86,6 +86,12 @@ def _batch(scenario, seeds, record, clean_rail, progress=None) -> Result:
     return result
 
 
+def make_preview(coach, n: int) -> Preview:
+    """The track ahead of ``n`` runs of ``coach`` for a strategy with preview (``ideal``)."""
+    return Preview(coach.grid, n, coach.contact_stiffness, coach.v_min,
+                   cleans=coach.cleaning is not None and coach.cleaning.max_cleaned > 0.0)
+
+
 def clean_rail_distance(scenario: Scenario, seeds, compiled: bool = True) -> list[float]:
     """The stopping distance [m] of the same stops without the contaminated patches, the fixed
     and the drawn ones, and without faults; ``compiled`` as for :func:`_run` (the plant takes
@@ -212,9 +218,7 @@ def _run(scenario: Scenario, seeds, record, progress, shadows=(), compiled=True)
                  InProcess(scenario, seeds, record, progress))
     for t in (transport, *shadows):
         if t.controller.record.previews:
-            t.preview = Preview(coach.grid, n, coach.contact_stiffness, coach.v_min,
-                                cleans=coach.cleaning is not None
-                                and coach.cleaning.max_cleaned > 0.0)
+            t.preview = make_preview(coach, n)
     acc = kpi_accumulator(scenario, n)
     if compiled and whole_stop.covered(scenario, record, shadows):
         whole_stop.run_stop(coach, transport, scenario.run, acc, progress)
