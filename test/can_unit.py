@@ -103,7 +103,7 @@ class QuantisedAxles(InProcess):
     decoded. What the CAN bridge adds to the in-process stop, and nothing else."""
 
     def __init__(self, scenario: Scenario, codec: frames.Codec, axles):
-        super().__init__(scenario, 1, record=True)
+        super().__init__(scenario, [scenario.run["seed"]], record=True)
         self.codec = codec
         self.laws = {a: UnitLaw(scenario, codec, a) for a in axles}
 

@@ -58,7 +58,7 @@ class Calls(InProcess):
 def _stop(peak):
     scenario = load_scenario(None).replace(run={"v0": 3.0})
     coach = Coach(scenario, realise(scenario.track, scenario.patches, [1]), [1])
-    transport = Calls(scenario, 1, record=True, peak=peak)
+    transport = Calls(scenario, [1], record=True, peak=peak)
     acc = kpi_accumulator(scenario, 1)
     return scenario, lockstep.run_lockstep(coach, transport, scenario.run, acc), transport, acc
 

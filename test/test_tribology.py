@@ -148,7 +148,7 @@ class _Seen(InProcess):
     the coach's contact sees there."""
 
     def __init__(self, coach, scenario):
-        super().__init__(scenario, 1, record=False)
+        super().__init__(scenario, [1], record=False)
         self.coach = coach
         self.x, self.mu_0, self.mu_peak, self.locked = [], [], [], []
 
