@@ -36,6 +36,20 @@ def spec_of(name: str, strategy: str) -> Spec | None:
     return None
 
 
+def _choice(name: str):
+    """(description, allowed values) of a string parameter with a fixed set of values, or None."""
+    if name.startswith("faults.") and name.endswith(".kind"):
+        return "fault the plant injects", faults.KINDS
+    return {
+        "control.strategy": ("anti-slip control strategy (paper, section 3)", control.STRATEGIES),
+        "control.measurement": ("controller inputs: 'true' creepage and angular acceleration of "
+                                "the plant, or 'estimated' from the four wheel speeds",
+                                scenario_mod.MEASUREMENTS),
+        "track.dry_set": ("Polach set of the clean rail, the defaults of track.base_*: Polach's "
+                          "dry set or the set calibrated to Curtius-Kniffler", DRY_SETS),
+    }.get(name)
+
+
 def descriptor_for(name: str, value, strategy: str) -> ParameterDescriptor:
     """A read-only descriptor with the Spec's description, unit, source and range."""
     spec = spec_of(name, strategy)
@@ -45,24 +59,11 @@ def descriptor_for(name: str, value, strategy: str) -> ParameterDescriptor:
             f"{spec.description} [{spec.unit}]; default {spec.default:g}: {spec.source}",
             kind=kind, lo=spec.lo, hi=spec.hi)
     d = ParameterDescriptor(read_only=True)
-    if name == "control.strategy":
+    choice = _choice(name)
+    if choice is not None:
         d.type = ParameterType.PARAMETER_STRING
-        d.description = "anti-slip control strategy (paper, section 3)"
-        d.additional_constraints = "one of: " + ", ".join(control.STRATEGIES)
-    elif name == "control.measurement":
-        d.type = ParameterType.PARAMETER_STRING
-        d.description = ("controller inputs: 'true' creepage and angular acceleration of the "
-                         "plant, or 'estimated' from the four wheel speeds")
-        d.additional_constraints = "one of: " + ", ".join(scenario_mod.MEASUREMENTS)
-    elif name.startswith("faults.") and name.endswith(".kind"):
-        d.type = ParameterType.PARAMETER_STRING
-        d.description = "fault the plant injects"
-        d.additional_constraints = "one of: " + ", ".join(faults.KINDS)
-    elif name == "track.dry_set":
-        d.type = ParameterType.PARAMETER_STRING
-        d.description = ("Polach set of the clean rail, the defaults of track.base_*: "
-                         "Polach's dry set or the set calibrated to Curtius-Kniffler")
-        d.additional_constraints = "one of: " + ", ".join(DRY_SETS)
+        d.description, choices = choice
+        d.additional_constraints = "one of: " + ", ".join(choices)
     elif isinstance(value, list):
         d.type = ParameterType.PARAMETER_DOUBLE_ARRAY
         d.description = {
