@@ -218,8 +218,10 @@ class Source:
         while True:
             infos = self.publishers()
             mine = [e for e in infos if bytes(e.endpoint_gid) == gid]
-            if mine and (mine[0].node_name != UNKNOWN_NODE or self.of_expected(mine[0])):
-                return self.of_expected(mine[0])
+            if mine and mine[0].node_name != UNKNOWN_NODE:
+                return node_of(mine[0]) == self.expected
+            if mine and self.of_expected(mine[0]):  # unnamed, of the expected node's process
+                return True
             if time.monotonic() >= deadline:
                 return bool(mine) and len(infos) == 1
             time.sleep(0.01)
