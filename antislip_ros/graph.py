@@ -788,7 +788,8 @@ def graph_summary(report: dict) -> str:
     for f in report.get("faults", []):
         lines.append(f"fault {f['kind']} on axle{f['axle']} from {f['from']}: "
                      + (f"acting since t = {f['onset_t_s']:.3f} s (x = {f['onset_x_m']:.2f} m)"
-                        if f["active"] else "never reached"))
+                        if f["active"] else "never reached")
+                     + (f", {f['dropped']} states dropped" if "dropped" in f else ""))
     lines += foreign_reasons(report.get("foreign", {}))
     stall = stall_text(report)
     if stall:

@@ -124,6 +124,13 @@ def test_fault_statuses_give_each_fault_its_axle_and_onset():
     assert _values(acting) == {"kind": "speed_sensor_loss", "axle": "4", "from": "t = 1 s",
                                "active": "true", "onset (s)": "1", "onset position (m)": "12.5",
                                "reaction (s)": "0"}
+    (dropped,) = d.fault_statuses(_reporter(), [
+        {"kind": "state_drop", "axle": 3, "from": "t = 2 s", "active": True, "onset_t_s": 2.0,
+         "onset_x_m": 20.0, "every": 2, "duration_s": 0.5, "dropped": 25}])
+    assert dropped.message == "state_drop on axle3 since t = 2.000 s (x = 20.00 m)"
+    assert {k: _values(dropped)[k] for k in ("dropped: every", "drop lasts (s)",
+                                              "states dropped")} == {
+        "dropped: every": "2", "drop lasts (s)": "0.5", "states dropped": "25"}
 
 
 # --- graph runs, recorded --------------------------------------------------------------------

@@ -236,6 +236,42 @@ def test_lockstep_with_faults_equals_the_core_and_reports_them(ros_env, tmp_path
     assert second.message.startswith("speed_sensor_loss on axle4 since t = ")
 
 
+def test_lockstep_with_late_and_dropped_states_equals_the_core(ros_env, tmp_path):
+    """Axle 2's state 3 periods late from t = 0.5 s, and every 3rd state of axle 4 dropped from
+    x = 3 m for 1 s (the controllers estimating their creepage, so axle 4's unit's estimator
+    skips those steps): the plant sends the late entries and withholds the dropped cylinder
+    pressures, holds axle 4's previous command without waiting for it, and the graph's stop is
+    the core's bit for bit; the report and /diagnostics give both faults."""
+    scenario = load_scenario(short_scenario(tmp_path)).replace(
+        control={"measurement": "estimated"},
+        faults=[{"kind": "state_delay", "axle": 2, "t_s": 0.5, "periods": 3},
+                {"kind": "state_drop", "axle": 4, "x_m": 3.0, "every": 3, "duration_s": 1.0}])
+    record = tmp_path / "rec"
+    report, trace, _ = _run(tmp_path, scenario, record_dir=str(record))
+    core = simulate(scenario, record=True)
+    assert report["kpi"] == core.kpis[0]
+    np.testing.assert_array_equal(trace["t"], core.t)
+    for field in COMPARED:
+        np.testing.assert_array_equal(trace[field], core.trace[field], err_msg=field)
+    assert report["faults"] == core.faults[0]
+    late, dropped = report["faults"]
+    assert late["periods"] == 3 and late["onset_t_s"] == pytest.approx(0.5)
+    assert dropped["dropped"] == 33 and not report["failsafe_events"]
+    assert ", 33 states dropped" in graph.graph_summary(report)
+    cylinder = contract.CYLINDER.for_axle(4)
+    assert report["published"][cylinder] == report["published"][contract.SLIP.name] - 33
+    (bag,) = [d for d in record.iterdir() if d.is_dir()]
+    rec = bag_reader.read(bag, [contract.ROS_DIAGNOSTICS.name])
+    last = {}
+    for array in rec.topic(contract.ROS_DIAGNOSTICS.name):
+        for status in array.status:
+            last[status.name] = status
+    first, second = last["plant: fault 1"], last["plant: fault 2"]
+    assert first.message.startswith("state_delay on axle2 since t = 0.500 s")
+    assert second.hardware_id == "axle4" and second.message.startswith("state_drop on axle4")
+    assert {v.key: v.value for v in first.values}["late by (periods)"] == "3"
+
+
 def test_killed_controller_goes_failsafe_and_the_run_completes(ros_env, tmp_path):
     import rclpy
     from rclpy.experimental import EventsExecutor

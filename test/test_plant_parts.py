@@ -146,6 +146,32 @@ def test_lockstep_gate_puts_a_silent_axle_fail_safe_and_restores_it_on_its_next_
         in log.lines
 
 
+def test_lockstep_gate_holds_a_withheld_axle_without_waiting_or_going_fail_safe():
+    """A dropped state (core.faults): the axle is not waited for and keeps its previous command
+    (p_h before its first), even if something comes stamped for that step."""
+    gate, _ = _gate()
+    gate.open(0)
+    gate.withhold(np.array([False, True, False, True]))
+    for axle in (1, 3):
+        gate.receive(axle, (0, f"axle{axle}", 1e5), now=0.0)
+    assert gate.complete
+    gate.receive(4, (0, "axle4", 0.5e5), now=0.0)
+    command, _ = gate.resolve(3e5, now=9.0)
+    np.testing.assert_array_equal(command, [1e5, 3e5, 1e5, 3e5])
+    gate.open(DT_NS)
+    for axle in (1, 2, 3, 4):
+        gate.receive(axle, (DT_NS, f"axle{axle}", 2e5), now=9.1)
+    gate.resolve(3e5, now=9.1)
+    gate.open(2 * DT_NS)
+    gate.withhold(np.array([False, True, False, False]))
+    assert gate.missing == 3
+    for axle in (1, 3, 4):
+        gate.receive(axle, (2 * DT_NS, f"axle{axle}", 1.5e5), now=9.2)
+    command, failsafe = gate.resolve(3e5, now=9.9)
+    np.testing.assert_array_equal(command, [1.5e5, 2e5, 1.5e5, 1.5e5])
+    assert not failsafe.any() and not gate.events
+
+
 def test_realtime_gate_holds_the_latest_command_until_the_axle_is_silent_too_long():
     gate, _ = _gate(hold=True)
     gate.open(0)

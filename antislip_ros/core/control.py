@@ -247,6 +247,12 @@ class AxleController:
             self.observer.reset()
 
     @property
+    def state_arrays(self) -> tuple:
+        """The flat arrays a period updates in place (the observer's with them); not
+        :attr:`last_command`, which it replaces."""
+        return self._state + (self.observer.state if self.observer is not None else ())
+
+    @property
     def unbraked_time(self) -> np.ndarray:
         """The watchdog's timer [s] per element (see the module text)."""
         return self.unbraked_steps * self.dt

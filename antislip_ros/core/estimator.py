@@ -257,6 +257,11 @@ class ReferenceSpeedEstimator:
                        self._count)
         """Flat views of the state, which :func:`_estimate` updates in place."""
 
+    @property
+    def state_arrays(self) -> tuple:
+        """The state a period updates in place, runs first (flat over ``shape[:-1]``)."""
+        return tuple(a for a in self._state if a is not self._keys)
+
     def measure(self, omega) -> np.ndarray:
         """Wheel peripheral speeds [m/s] as the speed sensors read them (quantised)."""
         omega = contiguous(omega, self.shape)

@@ -3,8 +3,8 @@
 Step k of the lock-step handshake (doc/reference/contract.md, rendered from
 ``msg_defs.contract.HANDSHAKE``):
 
-1. observe the coach at ``t_k`` (the units read it with the scenario's faults,
-   :meth:`.faults.Faults.sense`) and take the distributor pressure ``p_h(t_k)``;
+1. observe the coach at ``t_k`` and take the distributor pressure ``p_h(t_k)``; the units read
+   both with the scenario's faults (:meth:`.faults.Faults.sense`);
 2. send the state, then the brake demand of step k (it does not depend on the commands, so the
    distributor computes ``p_h(t_{k+1})`` while the controllers answer);
 3. while the controllers answer: account step k-1 (KPIs, outputs) and send what nobody waits for;
@@ -41,7 +41,9 @@ class Transport(Protocol):
         """``p_h(t_k)`` [Pa] per run, once it is there."""
 
     def send_state(self, k: int, obs: Observation, p_h: np.ndarray) -> None:
-        """The state of step k, to the controllers."""
+        """The state of step k, to the controllers, as they read it: ``p_h`` per run, or per
+        run and axle when a state is late (:mod:`.faults`); none to the units of the axles
+        ``obs.withheld`` marks."""
 
     def send_demand(self, k: int, demand: float) -> None:
         """The brake demand of step k [Pa], from which the distributor computes p_h(t_{k+1})
@@ -51,7 +53,8 @@ class Transport(Protocol):
         """What only the recorder reads (``obs`` now holds the adhesion peak)."""
 
     def commands(self, k: int, obs: Observation, p_h: np.ndarray) -> np.ndarray:
-        """The cylinder-pressure commands of step k [Pa], shaped (runs, 4)."""
+        """The cylinder-pressure commands of step k [Pa], shaped (runs, 4), to the state the
+        units read (as :meth:`send_state`'s)."""
 
     def outputs(self, k: int, obs: Observation, command: np.ndarray, p_h: np.ndarray) -> None:
         """Step k is accounted: its outputs (cylinder pressures, diagnostics, trace)."""
@@ -85,18 +88,18 @@ def run_lockstep(coach: Coach, transport: Transport, run: dict, acc: KpiAccumula
     dt, last = run["dt"], step_count(run)
     pending = None
     for k in range(last + 1):
-        with_peak = transport.wants_peak(k)
+        with_peak = transport.wants_peak(k) or coach.faults.delayed
         obs = coach.observe(with_peak=with_peak)
-        sensed = coach.faults.sense(obs)
         p_h = transport.distributor_pressure(k)
-        transport.send_state(k, sensed, p_h)
+        sensed, p_read = coach.faults.sense(obs, p_h)
+        transport.send_state(k, sensed, p_read)
         transport.send_demand(k, brake_demand(run, k * dt))
         if pending is not None:
             _account(transport, acc, coach, dt, *pending)
         if not with_peak:
             coach.add_peak(obs)  # into the arrays ``sensed`` shares with ``obs``
         transport.send_late(k, sensed)
-        command = transport.commands(k, sensed, p_h)
+        command = transport.commands(k, sensed, p_read)
         pending = (k, obs, command, p_h)
         if obs.stopped.all() or k == last:
             break

@@ -14,6 +14,7 @@ import numpy as np
 from . import whole_stop
 from .control import AxleController
 from .estimator import ReferenceSpeedEstimator
+from .faults import stepped_except
 from .kpi import KpiAccumulator
 from .lockstep import Trace, run_lockstep, step_count
 from .pneumatics import DistributorValve
@@ -152,6 +153,11 @@ class InProcess:
         self.distributor = DistributorValve(scenario.distributor, (len(seeds),))
         self.controller = make_controller(scenario, (len(seeds), 4))
         self.estimator = make_estimator(scenario, seeds) if estimates(scenario) else None
+        self.own_estimators = ({f["axle"] - 1: make_estimator(scenario, seeds)
+                                for f in scenario.faults if f["kind"] == "state_drop"}
+                               if self.estimator is not None else {})
+        """Per axle whose states may be dropped: its unit's estimator, which steps only on the
+        states it gets (the others' estimators step on every one)."""
         self.trace = Trace() if record else None
         self.progress = progress
         self.preview = None
@@ -172,14 +178,34 @@ class InProcess:
         pass
 
     def commands(self, k, obs, p_h):
-        if self.estimator is None:
-            nu, eps = obs.creepage, obs.ang_acc
-        else:
-            nu, eps, _ = self.estimator.step(obs.omega)
+        dropped = obs.withheld
+        nu, eps = self._measure(obs, dropped)
         ahead = (None if self.preview is None else
                  (*self.preview.ahead(obs.axle_x, obs.v, obs.wheel_load), obs.v))
-        return self.controller.step(nu, eps, p_h, nu_peak=obs.nu_peak, mu_peak=obs.mu_peak,
-                                    p_cyl=obs.p_cyl, preview=ahead)
+        c = self.controller
+
+        def step():
+            return c.step(nu, eps, p_h, nu_peak=obs.nu_peak, mu_peak=obs.mu_peak,
+                          p_cyl=obs.p_cyl, preview=ahead)
+        if dropped is None or not dropped.any():
+            return step()
+        # a unit without this step's state neither steps nor answers: its previous command holds
+        previous = c.last_command.copy()
+        command = stepped_except(step, c.state_arrays, dropped.reshape(-1)).copy()
+        c.last_command[dropped] = previous[dropped]
+        p_axle = np.broadcast_to(np.reshape(p_h, (len(command), -1)), command.shape)
+        return np.where(dropped, np.where(np.isfinite(previous), previous, p_axle), command)
+
+    def _measure(self, obs, dropped):
+        """The units' creepage and angular acceleration: the plant's, or each unit's estimate."""
+        if self.estimator is None:
+            return obs.creepage, obs.ang_acc
+        nu, eps, _ = self.estimator.step(obs.omega)
+        for axle, own in self.own_estimators.items():
+            mine, mine_eps, _ = stepped_except(lambda own=own: own.step(obs.omega),
+                                               own.state_arrays, dropped[:, axle])
+            nu[:, axle], eps[:, axle] = mine[:, axle], mine_eps[:, axle]
+        return nu, eps
 
     def send_demand(self, k, demand):
         self.distributor.step(demand, self.dt)

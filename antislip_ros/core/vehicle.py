@@ -151,6 +151,9 @@ class Observation:
     stopped: np.ndarray
     stop_time: np.ndarray
     stop_x: np.ndarray
+    withheld: np.ndarray | None = None
+    """As the units read it (:meth:`.faults.Faults.sense`): (runs, 4), the axles whose unit
+    does not get this state (None: every unit gets it)."""
 
 
 class Coach:

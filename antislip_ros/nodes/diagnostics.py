@@ -170,7 +170,10 @@ def fault_statuses(diag: Diagnostics, faults: list[dict]) -> list[DiagnosticStat
         values = {"kind": fault["kind"], "axle": fault["axle"], "from": fault["from"],
                   "active": fault["active"], "onset (s)": fault["onset_t_s"],
                   "onset position (m)": fault["onset_x_m"]}
-        if "reaction_s" in fault:
-            values["reaction (s)"] = fault["reaction_s"]
+        for key, label in (("reaction_s", "reaction (s)"), ("periods", "late by (periods)"),
+                           ("every", "dropped: every"), ("duration_s", "drop lasts (s)"),
+                           ("dropped", "states dropped")):
+            if key in fault:
+                values[label] = fault[key]
         out.append(diag.status(f"fault {i + 1}", level, message, values, hardware_id=axle))
     return out

@@ -74,8 +74,9 @@ def scenario_parameters() -> str:
             spec_table(estimator.ESTIMATOR_SPECS, "control.estimator.")]
     out += ["### `faults`\n",
             "A list of faults the plant injects (default none), each `{kind: KIND, axle: N}` "
-            "with its onset `t_s` or `x_m` (neither: from the start), acting from the first "
-            "control instant at or after it (see [the node graph](../guide/run.md#faults)):\n",
+            "with its onset `t_s` or `x_m` (neither: from the start) and the keys of its kind "
+            "(below), acting from the first control instant at or after it (see [the node "
+            "graph](../guide/run.md#faults)); an axle takes at most one `state_*` fault:\n",
             *[f"- `{kind}`: {text}." for kind, text in faults.KINDS.items()], "",
             spec_table(faults.FAULT_SPECS, "faults[i].")]
     return "\n".join(out)

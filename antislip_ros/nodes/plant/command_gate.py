@@ -42,6 +42,8 @@ class CommandGate:
         self.got = np.zeros(N_AXLES, bool)
         self.got_value = np.zeros(N_AXLES)
         self.waiting = np.zeros(N_AXLES, bool)
+        self.withheld = np.zeros(N_AXLES, bool)
+        """Per axle: its unit does not get this step's state (a dropped state)."""
         self.missing = 0
         self.last_ns = np.full(N_AXLES, -1, dtype=np.int64)
         self.last_value = np.zeros(N_AXLES)
@@ -61,8 +63,18 @@ class CommandGate:
         """Start the step stamped ``t_ns``."""
         self.expect_ns = t_ns
         self.got[:] = False
+        self.withheld[:] = False
         self.waiting = self.expected & ~self.failsafe
         self.missing = int(self.waiting.sum())
+
+    def withhold(self, axles: np.ndarray) -> None:
+        """This step's state goes to none of the units of ``axles`` (bool per axle): they are
+        not waited for, and in lock-step each holds its previous valid command (p_h before its
+        first, or while fail-safe; a command stamped for this step is not applied); in real
+        time the zero-order hold applies as to any axle."""
+        self.withheld[:] = axles
+        self.waiting &= ~self.withheld
+        self.missing = int((self.waiting & ~self.got).sum())
 
     def state_sent(self, k: int, wall: float) -> None:
         """The state of step ``k`` left at wall time ``wall`` (for the command latency, and an
@@ -82,6 +94,10 @@ class CommandGate:
         if fault is not None:
             self._reject(i, fault, t_ns, frame_id, value)
             return
+        if self.withheld[i] and not self.hold and t_ns == self.expect_ns:
+            self.log.warning(f"axle {i + 1}: a command for a step whose state its unit did not "
+                             "get (a dropped state): not applied", throttle_duration_sec=1.0)
+            return
         step = t_ns // self.dt_ns
         if step < self.sent_wall.size:
             self.latency[i].append(now - self.sent_wall[step])
@@ -99,7 +115,10 @@ class CommandGate:
         command = np.zeros(N_AXLES)
         failsafe = np.zeros(N_AXLES)
         for i in range(N_AXLES):
-            if self.got[i] and not self.intruded[i]:
+            if self.withheld[i] and not self.hold:  # its unit had no state to answer
+                held = self.last_ns[i] >= 0 and not self.failsafe[i]
+                command[i] = self.last_value[i] if held else p_h
+            elif self.got[i] and not self.intruded[i]:
                 command[i] = self.got_value[i]
             elif self.hold:
                 command[i] = self._held(i, p_h, now)

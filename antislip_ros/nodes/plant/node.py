@@ -25,7 +25,7 @@ from rclpy.node import Node
 from msg_defs import contract, convert
 
 from ...core import control
-from ...core.faults import onset_text
+from ...core.faults import Faults
 from ...core.lockstep import Trace, run_lockstep, step_count
 from ...core.simulate import clean_rail_distance, kpi_accumulator, kpi_rows
 from ...core.tribology import TribologyGrid
@@ -320,9 +320,7 @@ class Plant(GraphNode):
     def _faults(self) -> list[dict]:
         """The faults injected (:meth:`core.faults.Faults.report`); before step 0 as given."""
         if self.coach is None:
-            return [{"kind": f["kind"], "axle": f["axle"], "from": onset_text(f),
-                     "active": False, "onset_t_s": None, "onset_x_m": None}
-                    for f in self.scenario.faults]
+            return Faults(self.scenario.faults, 1, np.zeros((1, 4))).report()
         return self.coach.faults.report()
 
     def _foreign(self) -> dict:
@@ -349,16 +347,19 @@ class Plant(GraphNode):
 
     def send_state(self, k: int, obs, p_h: np.ndarray) -> None:
         t_ns = k * self.dt_ns
+        withheld = None if obs.withheld is None else obs.withheld[0]
+        if withheld is not None:
+            self.gate.withhold(withheld)
         self.gate.state_sent(k, self.pacing.clock())
         self.pacing.state_sent(k, time.monotonic())
-        self.topics.send_state(t_ns, obs, p_h[0], self.with_peak)
+        self.topics.send_state(t_ns, obs, p_h[0], self.with_peak, withheld)
 
     def send_late(self, k: int, obs) -> None:
         self.topics.send_late(k * self.dt_ns, obs)
 
     def commands(self, k: int, obs, p_h: np.ndarray) -> np.ndarray:
         self.pacing.wait_for_commands(k, self.gate, lambda: self.p_h.has((k + 1) * self.dt_ns))
-        command, failsafe = self.gate.resolve(p_h[0], self.pacing.clock())
+        command, failsafe = self.gate.resolve(self.p_h_now, self.pacing.clock())
         self.failsafe_of_step[k] = failsafe
         return command[None, :]
 

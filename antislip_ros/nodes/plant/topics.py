@@ -60,13 +60,16 @@ class PlantTopics:
         """Whether ``out`` has a subscriber besides the recorder (a controller may wait for it)."""
         return out.pub.get_subscription_count() > self.recorder_readers.get(out.name, 0)
 
-    def send_state(self, t_ns: int, obs, p_h: float, with_peak: bool) -> None:
-        """The cylinder pressures, the adhesion peak (``with_peak``), /wheelsets/joint_states
+    def send_state(self, t_ns: int, obs, p_h, with_peak: bool, withheld=None) -> None:
+        """The cylinder pressures (not those of the axles ``withheld`` marks: their units do not
+        answer without theirs), the adhesion peak (``with_peak``), /wheelsets/joint_states
         where a controller may wait for it, and /wheelsets/slip last: each controller's last input
         is one of the topics it shares with the others, so that none of them computes (and takes
         a core from the plant) before the plant has sent the whole state. The others go out with
-        :meth:`send_late`."""
+        :meth:`send_late`. ``p_h`` [Pa]: one, or one per axle (a late state)."""
         for i, out in enumerate(self.cylinders):
+            if withheld is not None and withheld[i]:
+                continue
             out.set_stamp(t_ns)
             out.view("fluid_pressure")[0] = obs.p_cyl[0, i]
             out.send()
