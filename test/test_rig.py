@@ -54,8 +54,8 @@ def test_shipped_limits_hold_for_the_reference_law():
     with strategy root, comes to a standstill within every limit: the limits the programme sets
     from root's figures. The lock-step graph computes the same stop bit for bit
     (test_conform_resim.py, and test_graph.py with faults), and the graph test below checks
-    that the rig measures there what the core does. Without WSP the stuck valve's case fails on
-    slide energy."""
+    that the rig measures there what the core does. Without WSP the stuck valve's and the late
+    state's cases fail on slide energy."""
     programme = load_programme()
     assert len(programme.cases) >= 8 and set(GRAPH_CASES) <= {c.name for c in programme.cases}
     injected = set()
@@ -63,7 +63,8 @@ def test_shipped_limits_hold_for_the_reference_law():
         if case.silent_axles:
             continue
         injected |= {f["kind"] for f in case.scenario.faults}
-        for strategy in ("root", "none") if case.name == "stuck_valve" else ("root",):
+        for strategy in (("root", "none") if case.name in ("stuck_valve", "state_delay")
+                         else ("root",)):
             result = simulate(case.scenario.with_strategy(strategy))
             kpi = result.kpis[0]
             assert kpi["stopped"], case.name
@@ -73,7 +74,7 @@ def test_shipped_limits_hold_for_the_reference_law():
                 assert failures == [None] * len(case.criteria), (case.name, failures)
             else:
                 assert failures[2].startswith("largest_slide_energy_kj = "), failures
-    assert injected == {"speed_sensor_loss", "stuck_valve"}
+    assert injected == {"speed_sensor_loss", "stuck_valve", "state_delay"}
 
 
 @pytest.mark.dds
@@ -158,6 +159,12 @@ BAD = {
                         "fault axle must be one of [1, 2, 3, 4]"),
     "fault before the start": ({"cases": [_case(faults=[
         {"kind": "stuck_valve", "axle": 1, "t_s": -2}])]}, "faults[0].t_s: -2 is outside"),
+    "delay beyond its range": ({"cases": [_case(faults=[
+        {"kind": "state_delay", "axle": 1, "periods": 500}])]},
+        "faults[0].periods: 500 is outside the allowed range [1, 100]"),
+    "silent unit with a setting": ({"cases": [_case(faults=[
+        {"kind": "silent_unit", "axle": 1, "every": 2}])]}, "unknown key(s) every for "
+        "silent_unit"),
     "late silent unit": ({"cases": [_case(faults=[
         {"kind": "silent_unit", "axle": 1, "t_s": 2}])]}, "silent from the start"),
     "reaction without its fault": ({"cases": [_case(
@@ -198,7 +205,7 @@ def test_shipped_limits_say_where_they_come_from():
     programme = load_programme()
     names = {c.name for c in programme.cases}
     assert {"dry", "wet", "leaves", "oil_spot", "long_oil", "random_contamination",
-            "silent_unit", "speed_sensor_loss", "stuck_valve"} <= names
+            "silent_unit", "speed_sensor_loss", "stuck_valve", "state_delay"} <= names
     for case in programme.cases:
         for c in case.criteria:
             assert c.name in CRITERIA and c.source

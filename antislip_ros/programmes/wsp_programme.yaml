@@ -1,4 +1,4 @@
-# The shipped WSP test programme of `antislip rig`: rail conditions, two speeds and three faults. Each
+# The shipped WSP test programme of `antislip rig`: rail conditions, two speeds and four faults. Each
 # stop brakes at full service from 50 km/h (unless said otherwise), so that the programme runs in
 # a few minutes. Every limit says where it comes from; none is taken from a standard: EN 15595
 # names these figures (locked wheelsets, slides, air consumption, stopping-distance extension),
@@ -172,3 +172,22 @@ cases:
         max: 3
         unit: "kJ"
         source: "not from a standard: as the oil_spot case; the three other axles keep their WSP (root: 1.4 kJ)"
+  - name: state_delay
+    description: axle 4's state reaches its unit 10 control periods (0.1 s) late from 10 m into the stop, before the oil spot 30 m into it
+    scenario: oil_spot
+    changes: {run: {v0: 13.89}, patches: [{name: oil spot, start_m: 30.0, length_m: 4.7}]}
+    faults: [{kind: state_delay, axle: 4, x_m: 10.0, periods: 10}]
+    criteria:
+      moving_locks: *no_lock
+      stopping_distance_extension_pct:
+        max: 2
+        unit: "%"
+        source: "not from a standard: as the oil_spot case; the unit acts on a state 0.1 s old (root: 0.90 %)"
+      largest_slide_energy_kj:
+        max: 3
+        unit: "kJ"
+        source: "not from a standard: as the oil_spot case (root: 1.5 kJ)"
+      air_consumption_l:
+        max: 10
+        unit: "l"
+        source: "not from a standard: about twice root's 4.6 l"

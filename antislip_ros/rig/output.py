@@ -154,6 +154,8 @@ def write_all(programme, results, out: Path, *, unit: str, mode: str) -> list[Pa
 
 
 def _fault_text(fault) -> str:
-    """``stuck_valve axle 1 from x = 21 m``: a case's fault as the report names it."""
+    """``stuck_valve axle 1 from x = 21 m``, ``state_delay axle 4 from x = 10 m (periods 5)``:
+    a case's fault as the report names it."""
     onset = f" from {core_faults.onset_text(dict(fault.onset))}" if fault.onset else ""
-    return f"{fault.kind} axle {fault.axle}{onset}"
+    settings = ", ".join(f"{k} {v:g}" for k, v in fault.settings)
+    return f"{fault.kind} axle {fault.axle}{onset}" + (f" ({settings})" if settings else "")

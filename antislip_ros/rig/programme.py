@@ -98,6 +98,8 @@ class Fault:
     axle: int
     onset: tuple = ()
     """``(("t_s", S),)`` or ``(("x_m", M),)`` of a fault the plant injects; none: from t = 0."""
+    settings: tuple = ()
+    """The keys of its kind (``(("periods", 5),)``, :data:`core.faults.KIND_KEYS`), as given."""
 
 
 @dataclass(frozen=True)
@@ -185,8 +187,8 @@ def _case(item, i: int, base: Path) -> Case:
             raise ParameterError("'scenario' must be a shipped scenario's name or a file")
         scenario = _scenario(scenario_name, item.get("changes") or {}, base)
         faults = tuple(_fault(f"faults[{j}]", f) for j, f in enumerate(_list(item, "faults")))
-        injected = [{"kind": f.kind, "axle": f.axle, **dict(f.onset)} for f in faults
-                    if f.kind in core_faults.KINDS]
+        injected = [{"kind": f.kind, "axle": f.axle, **dict(f.onset), **dict(f.settings)}
+                    for f in faults if f.kind in core_faults.KINDS]
         if injected:
             scenario = scenario.replace(faults=[*scenario.to_dict()["faults"], *injected])
         criteria = item.get("criteria")
@@ -230,8 +232,7 @@ def _scenario(name: str, changes, base: Path) -> Scenario:
 
 
 def _fault(name: str, item) -> Fault:
-    if not isinstance(item, Mapping) or not {"kind", "axle"} <= set(item) \
-            or set(item) - {"kind", "axle", "t_s", "x_m"}:
+    if not isinstance(item, Mapping) or not {"kind", "axle"} <= set(item):
         raise ParameterError(f"a fault is {{kind: KIND, axle: N}} with t_s or x_m for a fault "
                              f"the plant injects, got {short(item)}")
     if item["kind"] not in FAULTS:
@@ -244,9 +245,13 @@ def _fault(name: str, item) -> Fault:
     if item["kind"] == "silent_unit":
         if onset:
             raise ParameterError("a silent_unit is silent from the start: no t_s or x_m")
+        if set(item) - {"kind", "axle"}:
+            raise ParameterError(f"unknown key(s) {key_names(set(item) - {'kind', 'axle'})} "
+                                 "for silent_unit; allowed: kind, axle")
         return Fault("silent_unit", int(item["axle"]))
     checked = core_faults.check_fault(name, item)
-    return Fault(item["kind"], int(item["axle"]), tuple((k, checked[k]) for k in onset))
+    return Fault(item["kind"], int(item["axle"]), tuple((k, checked[k]) for k in onset),
+                 tuple((k, checked[k]) for k in item if k in core_faults.KIND_KEYS[item["kind"]]))
 
 
 def _criterion(name, limit) -> Criterion:
