@@ -11,6 +11,7 @@ from pathlib import Path
 
 import pytest
 
+from antislip_ros import cli
 from antislip_ros.core.scenario import MAX_FILE_BYTES, load_scenario
 from timeouts import COMMAND
 
@@ -82,21 +83,40 @@ def _start(command: str, path: Path) -> subprocess.Popen:
 
 def _check(proc: subprocess.Popen, path: Path, words, started: float):
     out, err = proc.communicate(timeout=COMMAND)
-    lines = err.splitlines()
     assert proc.returncode == 2, (path.name, proc.returncode, err[-2000:])
+    _check_line(err, path, words)
+    assert out == ""
+    assert time.monotonic() - started < COMMAND
+
+
+def _check_line(err: str, path: Path, words) -> None:
+    lines = err.splitlines()
     assert len(lines) == 1, (path.name, err[-2000:])
     assert lines[0].startswith(f"antislip: error: scenario file {path}: "), lines[0]
     assert len(lines[0]) < 500, lines[0]
     for word in words:
         assert word in lines[0], (word, lines[0])
-    assert out == ""
-    assert time.monotonic() - started < COMMAND
 
 
-def test_bad_scenario_files_give_one_line_and_exit_code_2(tmp_path):
+def test_bad_scenario_files_give_one_line_and_exit_code_2(tmp_path, capsys):
+    for name, (content, words) in BAD.items():
+        path = _write(tmp_path, name, content)
+        started = time.monotonic()
+        assert cli.main(["simulate", str(path)]) == 2, name
+        out, err = capsys.readouterr()
+        _check_line(err, path, words)
+        assert out == "" and time.monotonic() - started < COMMAND, name
+
+
+# the files that try the interpreter (its stack, memory, decoding) also in a process of their own
+IN_A_PROCESS = ("random bytes", "deep list", "deep mapping", "billion laughs", "over 1 MiB")
+
+
+def test_a_process_of_its_own_gives_the_same_line(tmp_path):
     started = time.monotonic()
     procs = []
-    for name, (content, words) in BAD.items():
+    for name in IN_A_PROCESS:
+        content, words = BAD[name]
         path = _write(tmp_path, name, content)
         procs.append((_start("simulate", path), path, words))
     for proc, path, words in procs:

@@ -56,9 +56,10 @@ def minimum(a, b):
 
 
 def contiguous(values, shape, dtype=float) -> np.ndarray:
-    """``values`` broadcast to ``shape`` as a C-contiguous array of ``dtype``, as the kernels
-    take their arrays (``values`` itself when it is one already)."""
+    """``values`` broadcast to ``shape`` as a writeable C-contiguous array of ``dtype``, as the
+    kernels take their arrays (``values`` itself when it is one already). A read-only array is
+    copied: numba types it apart, and its kernels are not among those cached at install."""
     x = np.asarray(values, dtype=dtype)
     if x.shape != tuple(shape) or not x.flags.c_contiguous:
         x = np.ascontiguousarray(np.broadcast_to(x, shape))
-    return x
+    return x if x.flags.writeable else x.copy()

@@ -4,7 +4,8 @@
 
 runs one short stop per strategy and measurement, recorded (the Python loop) and not (the
 whole-stop kernel), which compiles every kernel the simulation, the nodes and the campaign workers
-call (the cache lives in ``__pycache__`` beside the modules, or under ``NUMBA_CACHE_DIR``).
+call, then the kernels called on their own (:mod:`.warm_direct`). The cache lives in
+``__pycache__`` beside the modules, or under ``NUMBA_CACHE_DIR``.
 ``make`` runs it once the package is installed; with the cache warm it takes a second or two and
 compiles nothing. It first removes the cache beside the modules once a core module is newer than
 it (:func:`clear_stale_cache`).
@@ -47,9 +48,11 @@ def clear_stale_cache(core: Path = Path(__file__).parent) -> int:
 
 def warm() -> int:
     """Run the short stops; the number of kernel signatures compiled (0: the cache was warm)."""
+    from .kernel import COMPILED
     from .scenario import load_scenario
     from .simulate import simulate
     from .strategies import STRATEGIES
+    from .warm_direct import compile_direct
 
     short = load_scenario("random_contamination").replace(run={"max_time": MAX_TIME_S})
     for strategy in STRATEGIES:
@@ -57,6 +60,8 @@ def warm() -> int:
             scenario = short.with_strategy(strategy).replace(control={"measurement": measurement})
             for record in (True, False):  # the Python loop, and the whole-stop kernel
                 simulate(scenario, record=record)
+    if COMPILED:
+        compile_direct()
     return sum(sum(d.stats.cache_misses.values()) for d in _dispatchers())
 
 
