@@ -137,7 +137,7 @@ def polach_floor() -> dict:
     lanes = np.empty(len(slip))
 
     def libm():
-        return adhesion._creep_force_flat(slip, v_ref, load, p, stiffness)[0]
+        return adhesion._creep_force_flat(slip, v_ref, load, p, stiffness, 0.0)[0]
 
     def simd():
         polach_lanes.forces(slip, v_ref, load, *columns, stiffness, lanes)

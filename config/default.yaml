@@ -45,6 +45,11 @@
       return_pressure: 20000.0
       clamp_gain: 0.050278
       static_hold: 1.0
+      pad_friction_low: 0.38
+      pad_friction_high: 0.32
+      pad_speed: 55.56
+      pad_friction_static: 0.4
+      pad_model: constant
     distributor:
       p_max: 380000.0
       filling_time: 4.0
@@ -73,6 +78,8 @@
     adhesion:
       contact_stiffness_N: 9700000.0
       v_min: 0.1
+      sliding_floor: 0.08
+      sliding_model: polach
     track:
       start_m: -40.0
       end_m: 800.0

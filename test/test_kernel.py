@@ -38,13 +38,14 @@ def test_kernel_is_compiled_when_numba_is_there():
         assert kernel.COMPILED and hasattr(polach, "py_func")
 
 
+@pytest.mark.parametrize("floor", [0.0, 0.08])
 @pytest.mark.parametrize("p", [DRY, OIL])
-def test_compiled_and_uncompiled_creep_force_agree(p):
+def test_compiled_and_uncompiled_creep_force_agree(p, floor):
     slips = np.concatenate([-np.geomspace(1e-6, 20.0, 40), [0.0], np.geomspace(1e-6, 20.0, 40)])
     for v_ref in (0.1, 3.0, 40.0):
         for slip in slips:
-            compiled = polach(slip, v_ref, 117e3, *p, C)
-            plain = _python(polach)(slip, v_ref, 117e3, *p, C)
+            compiled = polach(slip, v_ref, 117e3, *p, C, floor)
+            plain = _python(polach)(slip, v_ref, 117e3, *p, C, floor)
             np.testing.assert_allclose(compiled, plain, rtol=1e-12, atol=0.0)
 
 
@@ -66,12 +67,13 @@ def test_compiled_and_uncompiled_adhesion_peak_agree():
     load = rng.uniform(80e3, 140e3, 50)
     p = np.where(rng.random((50, 1)) < 0.5, DRY, OIL) * rng.uniform(0.8, 1.2, (50, 5))
     for grid in (False, True):
-        args = (v, load, p, C, 0.1, *adhesion.PEAK_SEARCH, grid)
-        compiled = adhesion._adhesion_peak_flat(*args)
-        plain = _python(adhesion._adhesion_peak_flat)(*args)
-        np.testing.assert_allclose(compiled, plain, rtol=1e-12, atol=0.0)
+        for floor in (0.0, 0.08):
+            args = (v, load, p, C, 0.1, *adhesion.PEAK_SEARCH, grid, floor)
+            compiled = adhesion._adhesion_peak_flat(*args)
+            plain = _python(adhesion._adhesion_peak_flat)(*args)
+            np.testing.assert_allclose(compiled, plain, rtol=1e-12, atol=0.0)
     mu_peak, nu_peak = adhesion_peak(v.reshape(10, 5), load.reshape(10, 5), p.reshape(10, 5, 5),
-                                     C, 0.1)
+                                     C, 0.1, grid=True, floor=0.08)
     np.testing.assert_array_equal(mu_peak.ravel(), compiled[0])
     np.testing.assert_array_equal(nu_peak.ravel(), compiled[1])
 

@@ -34,19 +34,22 @@ def _inputs(n: int, seed: int):
     return v, rng.uniform(20e3, 200e3, n), p
 
 
-def test_the_bound_holds_the_creep_force_from_above():
+@pytest.mark.parametrize("floor", [0.0, 0.08])
+def test_the_bound_holds_the_creep_force_from_above(floor):
     v, load, p = _inputs(4000, 1)
     v_ref = np.maximum(v, V_MIN)[:, None]
     slip = PEAK_CREEPAGES * v_ref
-    mu = creep_force(slip, v_ref, load[:, None], p[:, None, :], C, derivative=False) \
-        / load[:, None]
-    bound = np.array([[_mu_bound(s, C / (r[0] * 0.5 * w), *q[:3], 1.0 / q[2], *q[3:])[0]
+    mu = creep_force(slip, v_ref, load[:, None], p[:, None, :], C, derivative=False,
+                     floor=floor) / load[:, None]
+    bound = np.array([[_mu_bound(s, C / (r[0] * 0.5 * w), *q[:3], 1.0 / q[2], *q[3:],
+                                 min(floor, q[0]))[0]
                        for s in row] for row, r, w, q in zip(slip, v_ref, load, p, strict=True)])
     assert (bound >= mu).all()
     assert np.median(bound / mu) < 1.05, "the bound is far too loose to save evaluations"
 
 
-def test_the_search_equals_the_grid_on_random_and_odd_inputs():
+@pytest.mark.parametrize("floor", [0.0, 0.08])
+def test_the_search_equals_the_grid_on_random_and_odd_inputs(floor):
     v, load, p = _inputs(5000, 2)
     p[:50, 4] = 0.0  # no falling friction: the peak at the grid's end
     p[50:100, 3] = 1.0
@@ -54,8 +57,8 @@ def test_the_search_equals_the_grid_on_random_and_odd_inputs():
     p[110:113] = [[0.55, 1.0, 0.4, 1.2, 0.6], [0.55, 1.0, 0.4, 0.4, -0.5],
                   [np.nan, 1.0, 0.4, 0.4, 0.6]]  # outside the bound's domain: the grid
     v[113] = np.nan
-    cheap = adhesion_peak(v, load, p, C, V_MIN)
-    grid = adhesion_peak(v, load, p, C, V_MIN, grid=True)
+    cheap = adhesion_peak(v, load, p, C, V_MIN, floor=floor)
+    grid = adhesion_peak(v, load, p, C, V_MIN, grid=True, floor=floor)
     np.testing.assert_array_equal(cheap[0], grid[0])
     np.testing.assert_array_equal(cheap[1], grid[1])
 
@@ -73,7 +76,7 @@ class _Checked(InProcess):
         coach = self.coach
         mu_peak, nu_peak = adhesion_peak(coach.v_wheelset, obs.wheel_load,
                                          coach.tribology_at(obs.axle_x), coach.contact_stiffness,
-                                         coach.v_min, grid=True)
+                                         coach.v_min, grid=True, floor=coach.sliding_floor)
         np.testing.assert_array_equal(obs.mu_peak, mu_peak, err_msg=f"period {k}")
         np.testing.assert_array_equal(obs.nu_peak, nu_peak, err_msg=f"period {k}")
         self.periods += 1

@@ -20,6 +20,7 @@ import yaml
 from antislip_ros.core import control, estimator
 from antislip_ros.core.params import ParameterError, check_all
 from antislip_ros.core.scenario import (
+    CHOICES,
     MEASUREMENTS,
     PATCH_SPECS,
     RUN_SPECS,
@@ -213,8 +214,10 @@ def test_defaults_are_valid():
     empty = Scenario.from_dict({})
     for section, specs in SECTIONS.items():
         values = dict(getattr(empty, section))
-        # cylinder.model, supply.model and track.dry_set, not numbers
-        assert values.pop("model", None) in (None, "linear", "none")
+        # the choices of CHOICES and track.dry_set, not numbers
+        for (name, key), choices in CHOICES.items():
+            if name == section:
+                assert values.pop(key) == choices[0]
         assert values.pop("dry_set", None) in (None, "polach")
         assert values == check_all(section, {}, specs)
     assert empty.patches == () and empty.coupler == {"time_s": [], "force_N": []}

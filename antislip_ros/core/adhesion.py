@@ -9,6 +9,11 @@ branch. Polach, Wear 258 (2005) 992-1000, eqs. (8)-(12):
 
 per wheel, ``Q`` the wheel load. A wheelset has two wheels, each carrying half the axle load.
 The tribology vector ``p`` is (mu_0, k_A, k_S, A, B) in that order (:data:`P_NAMES`).
+
+``adhesion.sliding_model`` (:data:`SLIDING_MODELS`) sets how far the falling friction ``mu_f``
+falls at large slip velocity, as a locked wheel's: ``polach`` (the default) as the law above,
+``floor`` no lower than ``min(sliding_floor, mu_0)``: the kernels take the floor (0 for
+``polach``, which leaves every result as it was, bit for bit).
 """
 from __future__ import annotations
 
@@ -54,6 +59,11 @@ DRY_SETS = {"polach": P_SPECS, "curtius_kniffler": CK_DRY_SPECS}
 ``polach`` (the default) Polach's dry set, 1.7 to 1.9 times Curtius-Kniffler; ``curtius_kniffler``
 the set calibrated to it."""
 
+SLIDING_MODELS = ("polach", "floor")
+"""``adhesion.sliding_model``: ``polach`` extrapolates the falling friction to any slip
+velocity (on the shipped oil 0.044 at 3 m/s down to 0.024 at 22 m/s, a locked wheel's
+friction); ``floor`` stops it at ``adhesion.sliding_floor`` (at most the rail's ``mu_0``)."""
+
 CONTACT_SPECS = {
     "contact_stiffness_N": Spec(
         "N", 9.7e6, 1e5, 1e8,
@@ -65,11 +75,23 @@ CONTACT_SPECS = {
         "numerical regularisation: creepage is referred to max(v, v_min) so that it stays "
         "finite at standstill",
         "smallest reference speed for creepage"),
+    "sliding_floor": Spec(
+        "1", 0.08, 0.0, 0.5,
+        "Open Rails (MSTSWagon.cs, SkidFriction = 0.08, 'based upon wheel dynamic friction of "
+        "approx 0.08'), a skidding wagon's friction on any rail; typical, not verified",
+        "least falling friction coefficient of a sliding wheel (adhesion.sliding_model: "
+        "floor), at most the rail's mu_0"),
 }
 
 
+def sliding_floor(adhesion: dict) -> float:
+    """The floor the kernels take for the scenario's ``adhesion`` section: its
+    ``sliding_floor`` with ``sliding_model: floor``, else 0 (Polach's law as it is)."""
+    return adhesion["sliding_floor"] if adhesion["sliding_model"] == "floor" else 0.0
+
+
 @jit
-def polach(slip, v_ref, wheel_load, mu_0, k_a, k_s, a_ratio, b, contact_stiffness):
+def polach(slip, v_ref, wheel_load, mu_0, k_a, k_s, a_ratio, b, contact_stiffness, floor):
     """Creep force of one wheelset [N] and its derivative by ``slip`` [N s/m] (the kernel).
 
     Scalars; the arguments as in :func:`creep_force`, the tribology vector spelt out.
@@ -78,6 +100,10 @@ def polach(slip, v_ref, wheel_load, mu_0, k_a, k_s, a_ratio, b, contact_stiffnes
     w = np.abs(slip)
     decay = (1.0 - a_ratio) * np.exp(-b * w)
     mu = mu_0 * (decay + a_ratio)
+    dmu_dw = -mu_0 * b * decay
+    lowest = min(floor, mu_0)
+    if mu < lowest:
+        mu, dmu_dw = lowest, 0.0
     qmu = q * mu
     eps = (contact_stiffness / v_ref) * w / qmu
     ka_eps = k_a * eps
@@ -85,7 +111,6 @@ def polach(slip, v_ref, wheel_load, mu_0, k_a, k_s, a_ratio, b, contact_stiffnes
     ka_eps2 = 1.0 + ka_eps * ka_eps
     shape = ka_eps / ka_eps2 + np.arctan(ks_eps)
     force = (4.0 / np.pi) * qmu * shape
-    dmu_dw = -mu_0 * b * decay
     dshape = k_a * (2.0 - ka_eps2) / (ka_eps2 * ka_eps2) + k_s / (1.0 + ks_eps * ks_eps)
     # d eps / d w = eps/w - eps*mu'/mu, written without dividing by w
     deps_dw = contact_stiffness / (v_ref * qmu) - eps * dmu_dw / mu
@@ -95,13 +120,13 @@ def polach(slip, v_ref, wheel_load, mu_0, k_a, k_s, a_ratio, b, contact_stiffnes
 
 
 @jit
-def _creep_force_flat(slip, v_ref, wheel_load, p, contact_stiffness):
+def _creep_force_flat(slip, v_ref, wheel_load, p, contact_stiffness, floor):
     """:func:`polach` over flat arrays; ``p`` (n, 5)."""
     force = np.empty(slip.size)
     dforce = np.empty(slip.size)
     for i in range(slip.size):
         force[i], dforce[i] = polach(slip[i], v_ref[i], wheel_load[i], p[i, 0], p[i, 1], p[i, 2],
-                                     p[i, 3], p[i, 4], contact_stiffness)
+                                     p[i, 3], p[i, 4], contact_stiffness, floor)
     return force, dforce
 
 
@@ -114,16 +139,16 @@ def _flat(p, *arrays):
     return shape, flat, contiguous(p, shape + (5,)).reshape(-1, 5)
 
 
-def creep_force(slip, v_ref, wheel_load, p, contact_stiffness, derivative=True):
+def creep_force(slip, v_ref, wheel_load, p, contact_stiffness, derivative=True, floor=0.0):
     """Creep force of a wheelset [N] and, if ``derivative``, its derivative by ``slip`` [N s/m].
 
     ``slip`` = v - R*omega [m/s] (positive while braking, the force then acts backwards on the
     wheelset and is returned positive), ``v_ref`` > 0 the speed creepage is referred to,
     ``wheel_load`` the axle load F_n [N] (two wheels share it), ``p`` the tribology vector
-    (shape (..., 5)); the arrays broadcast.
+    (shape (..., 5)); the arrays broadcast. ``floor`` the sliding floor (:func:`sliding_floor`).
     """
     shape, flat, p_flat = _flat(p, slip, v_ref, wheel_load)
-    force, dforce = _creep_force_flat(*flat, p_flat, float(contact_stiffness))
+    force, dforce = _creep_force_flat(*flat, p_flat, float(contact_stiffness), float(floor))
     if not derivative:
         return force.reshape(shape)
     return force.reshape(shape), dforce.reshape(shape)
@@ -154,38 +179,40 @@ def _refined(mu, best, log_creepages, h):
 
 
 @jit
-def _mu_at(creepage, v_ref, wheel_load, p, contact_stiffness):
+def _mu_at(creepage, v_ref, wheel_load, p, contact_stiffness, floor):
     """The force-connection coefficient at ``creepage`` of the search (:func:`polach`)."""
     force, _ = polach(creepage * v_ref, v_ref, wheel_load, p[0], p[1], p[2], p[3], p[4],
-                      contact_stiffness)
+                      contact_stiffness, floor)
     return force / wheel_load
 
 
 @jit
-def grid_peak_at(v, wheel_load, p, contact_stiffness, v_min, creepages, log_creepages, h, mu):
+def grid_peak_at(v, wheel_load, p, contact_stiffness, v_min, creepages, log_creepages, h, mu,
+                 floor):
     """The reference of :func:`peak_at`: the creep force at every one of ``creepages`` (the
     first largest refined); ``mu`` scratch shaped like ``creepages``."""
     v_ref = max(v, v_min)
     best = 0
     for j in range(creepages.size):
-        mu[j] = _mu_at(creepages[j], v_ref, wheel_load, p, contact_stiffness)
+        mu[j] = _mu_at(creepages[j], v_ref, wheel_load, p, contact_stiffness, floor)
         if mu[j] > mu[best]:
             best = j
     return _refined(mu, best, log_creepages, h)
 
 
 @jit
-def _mu_bound(slip, stiffness, mu_0, k_a, k_s, inverse_k_s, a_ratio, b):
+def _mu_bound(slip, stiffness, mu_0, k_a, k_s, inverse_k_s, a_ratio, b, lowest):
     """An upper bound of :func:`polach`'s force over the wheel load at ``slip`` > 0 [m/s],
     ``stiffness`` = C / (v_ref * Q), ``inverse_k_s`` = 1 / k_S, without exp or arctan and with one
     division; and the number it divides by (rounding holds the bound where it is normal).
 
     At a given slip the force grows with the friction coefficient mu_f (both terms of
     ``mu_f * shape(eps)``, ``eps ~ 1/mu_f``, do), so mu_f at ``1/(1 + B*w) >= exp(-B*w)`` bounds
-    it from above (for 0 <= A <= 1, B >= 0), and ``arctan(y) <= y`` (y < 1),
+    it from above (for 0 <= A <= 1, B >= 0), as does ``lowest`` (the sliding floor, at most
+    mu_0) where it is larger, and ``arctan(y) <= y`` (y < 1),
     ``<= pi/2 - 1/y + 1/(3 y^3)`` (y >= 1)."""
     t = 1.0 + b * slip
-    d = mu_0 * ((1.0 - a_ratio) + a_ratio * t)  # the friction bound times t
+    d = max(mu_0 * ((1.0 - a_ratio) + a_ratio * t), lowest * t)  # the friction bound times t
     n = stiffness * slip * t  # eps = n / d
     ka_n = k_a * n
     e = d * d + ka_n * ka_n
@@ -200,7 +227,8 @@ def _mu_bound(slip, stiffness, mu_0, k_a, k_s, inverse_k_s, a_ratio, b):
 
 
 @jit
-def peak_at(v, wheel_load, p, contact_stiffness, v_min, creepages, log_creepages, h, scratch):
+def peak_at(v, wheel_load, p, contact_stiffness, v_min, creepages, log_creepages, h, scratch,
+            floor):
     """The peak search of :func:`adhesion_peak` at one wheelset (the kernel); ``p`` (5,),
     ``scratch`` (2, creepages.size). Returns ``(mu_peak, nu_peak)``, equal bit for bit to
     :func:`grid_peak_at`'s.
@@ -209,37 +237,38 @@ def peak_at(v, wheel_load, p, contact_stiffness, v_min, creepages, log_creepages
     evaluated: first at the creepage of the largest bound and its neighbours, then at any
     creepage whose bound still reaches the best (seldom: 3.3 of 13 evaluations on the default
     stop), and at the best's neighbours for the parabola. Outside the bound's domain, the
-    grid."""
+    grid. ``floor`` the sliding floor (:func:`sliding_floor`)."""
     m = creepages.size
     mu, bound = scratch[0], scratch[1]
     mu_0, k_a, k_s, a_ratio, b = p[0], p[1], p[2], p[3], p[4]
     if not (mu_0 > 0.0 and k_a >= 0.0 and k_s > 0.0 and 0.0 <= a_ratio <= 1.0 and b >= 0.0
             and wheel_load > 0.0 and contact_stiffness > 0.0 and abs(v) < np.inf):
         return grid_peak_at(v, wheel_load, p, contact_stiffness, v_min, creepages,
-                            log_creepages, h, mu)
+                            log_creepages, h, mu, floor)
     v_ref = max(v, v_min)
     stiffness = contact_stiffness / (v_ref * 0.5 * wheel_load)
     inverse_k_s = 1.0 / k_s
+    lowest = min(floor, mu_0)
     # the divisor of the bound grows with the creepage: normal at both ends, normal throughout
     low = _mu_bound(creepages[0] * v_ref, stiffness, mu_0, k_a, k_s, inverse_k_s, a_ratio,
-                    b)[1]
+                    b, lowest)[1]
     high = _mu_bound(creepages[m - 1] * v_ref, stiffness, mu_0, k_a, k_s, inverse_k_s, a_ratio,
-                     b)[1]
+                     b, lowest)[1]
     if not (low > 1e-280 and high < 1e280):
         return grid_peak_at(v, wheel_load, p, contact_stiffness, v_min, creepages,
-                            log_creepages, h, mu)
+                            log_creepages, h, mu, floor)
     for j in range(m):
         bound[j] = _mu_bound(creepages[j] * v_ref, stiffness, mu_0, k_a, k_s, inverse_k_s,
-                             a_ratio, b)[0]
+                             a_ratio, b, lowest)[0]
     top = 0
     for j in range(m):
         if bound[j] > bound[top]:
             top = j
     i = min(max(top, 1), m - 2)
     mu[:] = -np.inf
-    mu[i - 1] = _mu_at(creepages[i - 1], v_ref, wheel_load, p, contact_stiffness)
-    mu[i] = _mu_at(creepages[i], v_ref, wheel_load, p, contact_stiffness)
-    mu[i + 1] = _mu_at(creepages[i + 1], v_ref, wheel_load, p, contact_stiffness)
+    mu[i - 1] = _mu_at(creepages[i - 1], v_ref, wheel_load, p, contact_stiffness, floor)
+    mu[i] = _mu_at(creepages[i], v_ref, wheel_load, p, contact_stiffness, floor)
+    mu[i + 1] = _mu_at(creepages[i + 1], v_ref, wheel_load, p, contact_stiffness, floor)
     best = i - 1
     if mu[i] > mu[best]:
         best = i
@@ -248,7 +277,7 @@ def peak_at(v, wheel_load, p, contact_stiffness, v_min, creepages, log_creepages
     while True:
         if not np.isfinite(mu[best]):
             return grid_peak_at(v, wheel_load, p, contact_stiffness, v_min, creepages,
-                                log_creepages, h, mu)
+                                log_creepages, h, mu, floor)
         candidate = -1
         for j in range(m):
             if mu[j] == -np.inf and not bound[j] < mu[best] and (
@@ -257,19 +286,19 @@ def peak_at(v, wheel_load, p, contact_stiffness, v_min, creepages, log_creepages
         if candidate < 0:
             break
         best = _evaluate_around(candidate, v_ref, wheel_load, p, contact_stiffness, creepages,
-                                mu)
-    _evaluate_around(best, v_ref, wheel_load, p, contact_stiffness, creepages, mu)
+                                mu, floor)
+    _evaluate_around(best, v_ref, wheel_load, p, contact_stiffness, creepages, mu, floor)
     return _refined(mu, best, log_creepages, h)
 
 
 @jit
-def _evaluate_around(j, v_ref, wheel_load, p, contact_stiffness, creepages, mu):
+def _evaluate_around(j, v_ref, wheel_load, p, contact_stiffness, creepages, mu, floor):
     """The force at the three creepages of the parabola through ``j`` (:func:`_refined`) into
     ``mu`` where not yet there (``-inf``); returns the index of the first largest of ``mu``."""
     middle = min(max(j, 1), creepages.size - 2)
     for i in range(middle - 1, middle + 2):
         if mu[i] == -np.inf:
-            mu[i] = _mu_at(creepages[i], v_ref, wheel_load, p, contact_stiffness)
+            mu[i] = _mu_at(creepages[i], v_ref, wheel_load, p, contact_stiffness, floor)
     best = 0
     for i in range(creepages.size):
         if mu[i] > mu[best]:
@@ -279,7 +308,7 @@ def _evaluate_around(j, v_ref, wheel_load, p, contact_stiffness, creepages, mu):
 
 @jit
 def _adhesion_peak_flat(v, wheel_load, p, contact_stiffness, v_min, creepages, log_creepages,
-                        h, grid):
+                        h, grid, floor):
     """:func:`peak_at` (or, ``grid``, :func:`grid_peak_at`) over flat arrays; ``p`` (n, 5)."""
     mu_peak = np.empty(v.size)
     nu_peak = np.empty(v.size)
@@ -288,37 +317,42 @@ def _adhesion_peak_flat(v, wheel_load, p, contact_stiffness, v_min, creepages, l
         if grid:
             mu_peak[k], nu_peak[k] = grid_peak_at(v[k], wheel_load[k], p[k], contact_stiffness,
                                                   v_min, creepages, log_creepages, h,
-                                                  scratch[0])
+                                                  scratch[0], floor)
         else:
             mu_peak[k], nu_peak[k] = peak_at(v[k], wheel_load[k], p[k], contact_stiffness,
-                                             v_min, creepages, log_creepages, h, scratch)
+                                             v_min, creepages, log_creepages, h, scratch,
+                                             floor)
     return mu_peak, nu_peak
 
 
-def adhesion_peak(v, wheel_load, p, contact_stiffness, v_min, grid: bool = False):
+def adhesion_peak(v, wheel_load, p, contact_stiffness, v_min, grid: bool = False,
+                  floor: float = 0.0):
     """Peak force-connection coefficient and the (negative) creepage where it occurs.
 
     ``v`` (...), ``wheel_load`` (...), ``p`` (..., 5). Returns ``(mu_peak, nu_peak)`` shaped (...).
     The peak is the largest force on :data:`PEAK_CREEPAGES`, refined by the parabola through it
     and its neighbours in log creepage; ``grid`` evaluates the force at every creepage (the
-    reference), else only where a bound allows the peak (:func:`peak_at`), with the same result.
+    reference), else only where a bound allows the peak (:func:`peak_at`), with the same result;
+    ``floor`` the sliding floor (:func:`sliding_floor`).
     """
     shape, flat, p_flat = _flat(p, v, wheel_load)
     mu_peak, nu_peak = _adhesion_peak_flat(*flat, p_flat, float(contact_stiffness),
-                                           float(v_min), *PEAK_SEARCH, bool(grid))
+                                           float(v_min), *PEAK_SEARCH, bool(grid),
+                                           float(floor))
     return mu_peak.reshape(shape), nu_peak.reshape(shape)
 
 
-def peak_creepage(v, wheel_load, p, contact_stiffness, points: int = 4001):
+def peak_creepage(v, wheel_load, p, contact_stiffness, points: int = 4001, floor: float = 0.0):
     """``(mu_peak, nu_peak)`` of the creep curve at speeds ``v`` [m/s] by a fine search.
 
     The slow, accurate counterpart of :func:`adhesion_peak` for derivations: the largest of
     ``points`` creepages spaced evenly in log creepage from 1e-3 to 1 (0.17 % apart at the
-    default). ``wheel_load`` is the axle load [N], ``p`` one tribology vector (5,).
+    default). ``wheel_load`` is the axle load [N], ``p`` one tribology vector (5,), ``floor`` the
+    sliding floor.
     """
     v = np.asarray(v, dtype=float)[..., None]
     creepages = np.geomspace(1e-3, 1.0, points)
     force = creep_force(creepages * v, v, np.asarray(wheel_load, float), np.asarray(p, float),
-                        contact_stiffness, derivative=False)
+                        contact_stiffness, derivative=False, floor=floor)
     i = np.argmax(force, axis=-1)
     return np.take_along_axis(force, i[..., None], -1)[..., 0] / wheel_load, -creepages[i]

@@ -81,6 +81,13 @@ class Constants(NamedTuple):
     brake_pipe_released: float
     brake_pipe_braking: float
     demand_start: float
+    sliding_floor: float
+    """The falling friction's floor (:func:`.adhesion.sliding_floor`), 0 for Polach's law."""
+    pad_speed: float
+    """``brake.pad_model: speed`` (:func:`pad_moment`): the speed [m/s] at which the pads'
+    friction reaches ``pad_high`` from ``pad_low`` at standstill; 0.0 for ``constant``."""
+    pad_low: float
+    pad_high: float
 
 
 class State(NamedTuple):
@@ -162,7 +169,7 @@ def tribology_at(f, cleaning, r, a, x, p):
 
 
 @jit
-def _newton(slip_start, accel, mass, h, v_ref, load, p0, p1, p2, p3, p4, stiffness, slip,
+def _newton(slip_start, accel, mass, h, v_ref, load, p0, p1, p2, p3, p4, stiffness, floor, slip,
             iterations):
     """Newton iterations on the backward-Euler slip equation
     s = slip_start + h*(accel - F(s)/mass); returns the slip and the creep force there (the force
@@ -170,14 +177,15 @@ def _newton(slip_start, accel, mass, h, v_ref, load, p0, p1, p2, p3, p4, stiffne
     vector is spelt out ``p0..p4`` (scalars only in the branches of the kernel)."""
     f_creep = df = step = 0.0
     for _ in range(iterations):
-        f_creep, df = polach(slip, v_ref, load, p0, p1, p2, p3, p4, stiffness)
+        f_creep, df = polach(slip, v_ref, load, p0, p1, p2, p3, p4, stiffness, floor)
         step = (slip - slip_start - h * (accel - f_creep / mass)) / (1.0 + h * df / mass)
         slip = slip - step
     return slip, f_creep - df * step
 
 
 @jit
-def _solve_slip(slip_start, accel, mass, h, v_ref, load, p0, p1, p2, p3, p4, stiffness, guess):
+def _solve_slip(slip_start, accel, mass, h, v_ref, load, p0, p1, p2, p3, p4, stiffness, floor,
+                guess):
     """Backward Euler for the slip of one wheelset; returns the creep force F(s).
 
     One Newton step from ``guess``. Where the step crosses zero slip, across the creep curve's
@@ -185,10 +193,10 @@ def _solve_slip(slip_start, accel, mass, h, v_ref, load, p0, p1, p2, p3, p4, sti
     zero slip and runs to convergence.
     """
     slip, f_creep = _newton(slip_start, accel, mass, h, v_ref, load, p0, p1, p2, p3, p4,
-                            stiffness, guess, NEWTON_ITERATIONS)
+                            stiffness, floor, guess, NEWTON_ITERATIONS)
     if slip * guess < 0.0 and abs(guess) > 0.0:
         _, f_creep = _newton(slip_start, accel, mass, h, v_ref, load, p0, p1, p2, p3, p4,
-                             stiffness, 0.0, CROSSING_ITERATIONS)
+                             stiffness, floor, 0.0, CROSSING_ITERATIONS)
     return f_creep
 
 
@@ -202,26 +210,41 @@ def rotate_wheel(v, omega, locked, f_guid, M_f, load, p, c, h):
     """
     R, J, m_wheelset, stiffness = c.R, c.J, c.m_wheelset, c.contact_stiffness
     p0, p1, p2, p3, p4 = p[0], p[1], p[2], p[3], p[4]
+    floor = c.sliding_floor
     v_ref = max(abs(v), c.v_min)
     hold = locked
     if hold:
-        f_slide, _ = polach(v, v_ref, load, p0, p1, p2, p3, p4, stiffness)
+        f_slide, _ = polach(v, v_ref, load, p0, p1, p2, p3, p4, stiffness, floor)
         hold = R * f_slide <= c.static_hold * M_f
     slip = v - R * omega
     if hold:
         force = _solve_slip(v, f_guid / m_wheelset + 0.0, m_wheelset, h, v_ref, load, p0, p1, p2,
-                            p3, p4, stiffness, slip)
+                            p3, p4, stiffness, floor, slip)
         turned = 0.0
     else:
         force = _solve_slip(slip, f_guid / m_wheelset + R * M_f / J, c.slip_mass, h, v_ref,
-                            load, p0, p1, p2, p3, p4, stiffness, slip)
+                            load, p0, p1, p2, p3, p4, stiffness, floor, slip)
         turned = omega + h * (R * force - M_f) / J
     if turned < 0.0:
         hold = True
         force = _solve_slip(v, f_guid / m_wheelset, m_wheelset, h, v_ref, load, p0, p1, p2, p3,
-                            p4, stiffness, v)
+                            p4, stiffness, floor, v)
         turned = 0.0
     return hold, force, turned
+
+
+@jit
+def pad_moment(c, omega, clamp):
+    """The disc moment [N m] of the cylinder pressure ``clamp`` above the return pressure [Pa] at
+    the wheel's angular speed ``omega``: ``brake.pad_model: constant`` the constant friction's
+    (``c.moment_per_pa`` holds it); ``speed`` the pads' friction at the wheel's circumferential
+    speed ``R*omega`` (the train's speed the pad figures are given over, while the wheel rolls),
+    from ``pad_low`` at standstill linearly to ``pad_high`` at ``pad_speed`` and beyond
+    (``c.moment_per_pa`` then holds the rigging without the friction)."""
+    if c.pad_speed == 0.0:
+        return c.moment_per_pa * clamp
+    share = min(abs(c.R * omega) / c.pad_speed, 1.0)
+    return c.moment_per_pa * (c.pad_low + (c.pad_high - c.pad_low) * share) * clamp
 
 
 @jit
@@ -264,7 +287,7 @@ def substep(s, c, offset, f, cleaning, coupler, command, p_h, r, t, h, lag, w, p
         tribology_at(f, cleaning, r, a, w[AXLE_X, a], p)
         w[DV_GUIDANCE, a] = s.v_bogie[r, a // 2] - s.v_wheelset[r, a]
         w[F_GUID, a] = c.k_guidance * s.d_wheelset[r, a] + c.c_guidance * w[DV_GUIDANCE, a]
-        w[M_F, a] = c.moment_per_pa * max(s.p_cyl[r, a] - c.return_pressure, 0.0)
+        w[M_F, a] = pad_moment(c, s.omega[r, a], max(s.p_cyl[r, a] - c.return_pressure, 0.0))
         held, w[F_CREEP, a], w[OMEGA, a] = rotate_wheel(
             s.v_wheelset[r, a], s.omega[r, a], s.locked[r, a], w[F_GUID, a], w[M_F, a],
             s.wheel_load[r, a], p, c, h)
@@ -430,7 +453,8 @@ def _constants(v):
     return Constants(v[0], v[1], v[2], v[3], v[4], v[5], v[6], v[7], v[8], v[9], v[10], v[11],
                      v[12], v[13], v[14], v[15], v[16], v[17], v[18], v[19], v[20], v[21], v[22],
                      v[23], v[24], v[25], v[26], v[27], v[28], v[29], v[30], v[31], v[32],
-                     v[33], v[34], v[35], v[36], v[37], v[38], v[39])
+                     v[33], v[34], v[35], v[36], v[37], v[38], v[39], v[40], v[41], v[42],
+                     v[43])
 
 
 @entry
@@ -515,4 +539,5 @@ def _peaks(s, c, f, cleaning, creepages, log_creepages, log_step, axle_x, mu_pea
             tribology_at(f, cleaning, r, a, axle_x[r, a], p)
             mu_peak[r, a], nu_peak[r, a] = peak_at(s.v_wheelset[r, a], s.wheel_load[r, a], p,
                                                    c.contact_stiffness, c.v_min, creepages,
-                                                   log_creepages, log_step, scratch)
+                                                   log_creepages, log_step, scratch,
+                                                   c.sliding_floor)

@@ -20,7 +20,7 @@ class Preview:
     """The patch extents and Polach parameters of every run of a batch, and :meth:`ahead`."""
 
     def __init__(self, grid: TribologyGrid, n_runs: int, contact_stiffness: float,
-                 v_min: float, cleans: bool):
+                 v_min: float, sliding_floor: float, cleans: bool):
         names = grid.names
         fixed = np.array([[p["start_m"], p["length_m"], p["edge_m"], *(p[k] for k in names)]
                           for p in grid.patches], dtype=float).reshape(-1, 3 + len(names))
@@ -30,7 +30,7 @@ class Preview:
             real = np.isfinite(drawn[:, 0]) & (drawn[:, 1] > 0)  # not the padding
             rows = np.vstack([fixed, drawn[real]])
             self.rows.append(rows[np.argsort(rows[:, 0] - rows[:, 2])])
-        self.stiffness, self.v_min = contact_stiffness, v_min
+        self.stiffness, self.v_min, self.floor = contact_stiffness, v_min, sliding_floor
         self.cleans = cleans
         """Whether the dissipated energy cleans the rail (adhesion recovery on)."""
 
@@ -74,5 +74,6 @@ class Preview:
         if known.any():
             speed = np.broadcast_to(np.abs(np.asarray(v, float))[:, None], axle_x.shape)
             mu[known], _ = adhesion_peak(speed[known], np.asarray(wheel_load)[known],
-                                         params[known], self.stiffness, self.v_min)
+                                         params[known], self.stiffness, self.v_min,
+                                         floor=self.floor)
         return remaining, to_core, mu, cleaning

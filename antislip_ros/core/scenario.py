@@ -17,8 +17,9 @@ larger than :data:`MAX_FILE_BYTES`, not UTF-8, empty, with duplicate keys, YAML 
 outright: no alias expansion, so no "billion laughs"), more than :data:`MAX_NODES` nodes or deeper
 than :data:`MAX_DEPTH`. Beyond the per-key ranges, :func:`check_consistency` refuses combinations
 the model cannot run: an integration substep above its stability bound, a track grid shorter than
-a slow stop, a brake demand that does not clamp the pads, a patch beyond the track's end, a
-contamination process without a class to draw or starting beyond the track.
+a slow stop, a brake demand that does not clamp the pads, pads whose static friction is below
+their kinetic, a patch beyond the track's end, a contamination process without a class to draw or
+starting beyond the track.
 """
 from __future__ import annotations
 
@@ -33,7 +34,7 @@ from pathlib import Path
 import yaml
 
 from . import control, estimator, faults
-from .adhesion import CONTACT_SPECS, DRY_SETS, P_SPECS
+from .adhesion import CONTACT_SPECS, DRY_SETS, P_SPECS, SLIDING_MODELS
 from .params import BAR, ParameterError, Spec, check, check_all, key_names, short
 from .pneumatics import CYLINDER_SPECS, DISTRIBUTOR_SPECS, FULL_BAR, P_FULL
 from .recovery import RECOVERY_SPECS
@@ -41,7 +42,7 @@ from .supply import MODELS as SUPPLY_MODELS
 from .supply import SUPPLY_SPECS
 from .tribology import CLASSES, CONTAMINATION_SPECS
 from .valves import MODELS, VALVE_SPECS
-from .vehicle import BRAKE_SPECS, VEHICLE_SPECS
+from .vehicle import BRAKE_SPECS, PAD_MODELS, VEHICLE_SPECS
 
 SCENARIO_DIR = Path(__file__).resolve().parent.parent / "scenarios"
 DEFAULT_SCENARIO = SCENARIO_DIR / "oil_spot.yaml"
@@ -139,6 +140,13 @@ SECTIONS = {
 }
 """Sections whose values are plain numbers, each with its table of Specs."""
 
+CHOICES = {("cylinder", "model"): MODELS, ("supply", "model"): SUPPLY_MODELS,
+           ("adhesion", "sliding_model"): SLIDING_MODELS, ("brake", "pad_model"): PAD_MODELS}
+"""The string keys of those sections, by (section, key), with their values (the first the
+default): the cylinder valves (:mod:`.valves`), the brake-air supply (:mod:`.supply`), a sliding
+wheel's friction (:data:`.adhesion.SLIDING_MODELS`), the pads' friction
+(:data:`.vehicle.PAD_MODELS`)."""
+
 MEASUREMENTS = ("true", "estimated")
 """``true``: controllers see the plant's creepage and angular acceleration (the paper's setting);
 ``estimated``: they estimate them from the four wheel speeds, as real devices do."""
@@ -185,14 +193,15 @@ class Scenario:
             raise ParameterError(f"scenario: unknown section(s) {key_names(unknown)}; "
                                  f"allowed: {key_names(allowed)}")
         given = {name: dict(_mapping(name, data.get(name))) for name in SECTIONS}
-        models = {name: _choice(f"{name}.model", given[name].pop("model", choices[0]), choices)
-                  for name, choices in (("cylinder", MODELS), ("supply", SUPPLY_MODELS))}
+        chosen = {(name, key): _choice(f"{name}.{key}", given[name].pop(key, choices[0]),
+                                       choices)
+                  for (name, key), choices in CHOICES.items()}
         dry = _choice("track.dry_set", given["track"].pop("dry_set", "polach"),
                       tuple(DRY_SETS))
         given["track"] = {**_dry_base(dry), **given["track"]}
         sections = {name: check_all(name, given[name], specs) for name, specs in SECTIONS.items()}
-        for name, model in models.items():
-            sections[name]["model"] = model
+        for (name, key), value in chosen.items():
+            sections[name][key] = value
         sections["track"]["dry_set"] = dry
         patches = _patches(data.get("patches", []))
         check_consistency(sections, patches)
@@ -302,6 +311,12 @@ def check_consistency(sections: Mapping, patches=()) -> None:
         raise ParameterError(
             f"run.demand_start: {run['demand_start']:g} s is not before run.max_time = "
             f"{run['max_time']:g} s: the run would end before the brake is applied")
+    brake = sections["brake"]
+    if brake["pad_model"] == "speed" and brake["pad_friction_static"] < brake["pad_friction_low"]:
+        raise ParameterError(
+            f"brake.pad_friction_static: {brake['pad_friction_static']:g} is below "
+            f"brake.pad_friction_low = {brake['pad_friction_low']:g}: a held disc would hold "
+            f"less than it brakes a turning one")
     _check_track_contents(track, sections["contamination"], patches)
 
 

@@ -89,7 +89,7 @@ def _batch(scenario, seeds, record, clean_rail, progress=None) -> Result:
 
 def make_preview(coach, n: int) -> Preview:
     """The track ahead of ``n`` runs of ``coach`` for a strategy with preview (``ideal``)."""
-    return Preview(coach.grid, n, coach.contact_stiffness, coach.v_min,
+    return Preview(coach.grid, n, coach.contact_stiffness, coach.v_min, coach.sliding_floor,
                    cleans=coach.cleaning is not None and coach.cleaning.max_cleaned > 0.0)
 
 

@@ -25,7 +25,7 @@ import numpy as np
 
 from . import coach_kernel as kernel
 from . import supply, valves
-from .adhesion import PEAK_SEARCH
+from .adhesion import PEAK_SEARCH, sliding_floor
 from .faults import Faults
 from .kernel import contiguous
 from .params import BAR, G, Spec
@@ -93,6 +93,9 @@ DISCS_PER_AXLE = 2
 PAD_FRICTION = 0.35
 FRICTION_RADIUS = 0.25
 RETURN_PRESSURE = 0.2 * BAR
+_PAD_TYPICAL = ("typical (not verified): organic pads about 0.35 over the service speeds, a "
+                "little higher near standstill and lower at high speed (the speed bands of UIC "
+                "541-3 could not be reached); 0.35 at 100 km/h, the constant model's value")
 
 
 def _design_clamp_gain() -> float:
@@ -127,8 +130,31 @@ BRAKE_SPECS = {
                        "pressure"),
     "static_hold": Spec("1", 1.0, 1.0, 1.5,
                         "static disc friction taken equal to kinetic (conservative)",
-                        "holding moment of a stopped disc over its kinetic friction moment"),
+                        "holding moment of a stopped disc over its kinetic friction moment "
+                        "(brake.pad_model: constant)"),
+    "pad_friction_low": Spec("1", 0.38, 0.1, 0.6, _PAD_TYPICAL,
+                             "pad-to-disc kinetic friction coefficient at standstill "
+                             "(brake.pad_model: speed)"),
+    "pad_friction_high": Spec("1", 0.32, 0.1, 0.6, _PAD_TYPICAL,
+                              "pad-to-disc kinetic friction coefficient at brake.pad_speed and "
+                              "above (brake.pad_model: speed)"),
+    "pad_speed": Spec("m/s", 55.56, 1.0, 100.0,
+                      "200 km/h, the top of the coach's speed range (typical, not verified)",
+                      "speed at which the pads' friction reaches brake.pad_friction_high "
+                      "(brake.pad_model: speed)"),
+    "pad_friction_static": Spec("1", 0.40, 0.1, 0.9,
+                                "typical (not verified): static friction of organic pads a "
+                                "little above their kinetic friction at low speed",
+                                "pad-to-disc static friction coefficient of a held disc "
+                                "(brake.pad_model: speed)"),
 }
+
+PAD_MODELS = ("constant", "speed")
+"""``brake.pad_model``: ``constant`` (the default) one friction coefficient, ``pad_friction``,
+and a held disc's ``static_hold`` times its moment; ``speed`` a kinetic friction falling
+linearly with the wheel's circumferential speed from ``pad_friction_low`` at standstill to
+``pad_friction_high`` at ``pad_speed`` (constant beyond), and ``pad_friction_static`` for a held
+disc (:func:`.coach_kernel.pad_moment`)."""
 
 
 @dataclass
@@ -169,6 +195,7 @@ class Coach:
     def __init__(self, scenario, grid: TribologyGrid, seeds):
         vehicle, brake = scenario.vehicle, scenario.brake
         n_runs = len(seeds)
+        self.brake = brake
         self.grid = grid
         self.vehicle = vehicle
         self.R = vehicle["wheel_radius"]
@@ -181,10 +208,16 @@ class Coach:
         self.axle_offset = np.array([half_l + half_s, half_l - half_s,
                                      -half_l + half_s, -half_l - half_s])
         self.q_static = G * (self.m_body / 4 + self.m_bogie / 2 + self.m_wheelset)
-        self.moment_per_pa = (2 * brake["discs_per_axle"] * brake["pad_friction"]
+        self.pad_speed_model = brake["pad_model"] == "speed"
+        """Whether the pads' friction varies with speed (``brake.pad_model: speed``)."""
+        friction = 1.0 if self.pad_speed_model else brake["pad_friction"]
+        self.moment_per_pa = (2 * brake["discs_per_axle"] * friction
                               * brake["friction_radius"] * brake["clamp_gain"])
         self.return_pressure = brake["return_pressure"]
-        self.static_hold = brake["static_hold"]
+        self.static_hold = (brake["pad_friction_static"] / brake["pad_friction_low"]
+                            if self.pad_speed_model else brake["static_hold"])
+        """A held disc's moment over its kinetic moment at standstill."""
+        self.sliding_floor = sliding_floor(scenario.adhesion)
         self.contact_stiffness = scenario.adhesion["contact_stiffness_N"]
         self.v_min = scenario.adhesion["v_min"]
         self.resistance = (vehicle["resistance_c0"], vehicle["resistance_c2"])
@@ -293,8 +326,15 @@ class Coach:
             vehicle["axle_spacing"], self.q_static, self.moment_per_pa, self.return_pressure,
             self.static_hold, self.contact_stiffness, self.v_min, *self.resistance,
             cylinder.vent_rate, cylinder.refill_rate, cylinder.litres_per_pa,
-            float(self.solenoid), *self._valve_constants(), *self._supply_constants()),
-            dtype=float)
+            float(self.solenoid), *self._valve_constants(), *self._supply_constants(),
+            self.sliding_floor, *self._pad_constants()), dtype=float)
+
+    def _pad_constants(self):
+        """``pad_speed, pad_low, pad_high`` of :class:`.coach_kernel.Constants`."""
+        if not self.pad_speed_model:
+            return 0.0, 0.0, 0.0
+        brake = self.brake
+        return brake["pad_speed"], brake["pad_friction_low"], brake["pad_friction_high"]
 
     def _valve_constants(self):
         """The solenoid model's figures as :class:`.coach_kernel.Constants` reads them."""

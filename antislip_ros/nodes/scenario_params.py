@@ -12,9 +12,10 @@ from rcl_interfaces.msg import ParameterDescriptor, ParameterType
 
 from ..core import control, estimator, faults
 from ..core import scenario as scenario_mod
-from ..core.adhesion import DRY_SETS
+from ..core.adhesion import DRY_SETS, SLIDING_MODELS
 from ..core.params import ParameterError, Spec
 from ..core.scenario import Scenario, load_scenario
+from ..core.vehicle import PAD_MODELS
 from .common import descriptor
 
 
@@ -47,6 +48,11 @@ def _choice(name: str):
                                 scenario_mod.MEASUREMENTS),
         "track.dry_set": ("Polach set of the clean rail, the defaults of track.base_*: Polach's "
                           "dry set or the set calibrated to Curtius-Kniffler", DRY_SETS),
+        "adhesion.sliding_model": ("falling friction of a sliding wheel: Polach's law at any "
+                                   "slip velocity, or no lower than adhesion.sliding_floor",
+                                   SLIDING_MODELS),
+        "brake.pad_model": ("pad friction: constant, or over the wheel's speed with a static "
+                            "coefficient for a held disc", PAD_MODELS),
     }.get(name)
 
 

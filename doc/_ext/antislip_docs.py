@@ -11,7 +11,17 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from antislip_ros.core import adhesion, control, estimator, faults, kpi, scenario, supply, valves
+from antislip_ros.core import (
+    adhesion,
+    control,
+    estimator,
+    faults,
+    kpi,
+    scenario,
+    supply,
+    valves,
+    vehicle,
+)
 from antislip_ros.core.params import Spec
 from msg_defs import contract
 
@@ -46,6 +56,19 @@ def scenario_parameters() -> str:
                     "(default `none`): the cylinders fill from an unlimited source at `p_h`, or "
                     "from the vehicle's auxiliary reservoir, recharged from the brake pipe "
                     "(the other keys of this section).\n"]
+        if name == "brake":
+            out += [f"- `brake.pad_model`: {' or '.join(f'`{m}`' for m in vehicle.PAD_MODELS)} "
+                    "(default `constant`): one pad friction coefficient, `pad_friction`, a held "
+                    "disc holding `static_hold` times its moment; or a friction falling "
+                    "linearly with the wheel's circumferential speed from `pad_friction_low` at "
+                    "standstill to `pad_friction_high` at `pad_speed`, a held disc holding with "
+                    "`pad_friction_static`.\n"]
+        if name == "adhesion":
+            out += [f"- `adhesion.sliding_model`: "
+                    f"{' or '.join(f'`{m}`' for m in adhesion.SLIDING_MODELS)} (default "
+                    "`polach`): Polach's falling friction at any slip velocity (a locked "
+                    "wheel's friction), or falling no lower than `sliding_floor` (nor than the "
+                    "rail's `mu_0`).\n"]
         if name == "track":
             out += [f"- `track.dry_set`: {' or '.join(f'`{m}`' for m in adhesion.DRY_SETS)} "
                     "(default `polach`): the Polach set of the clean rail, the defaults of the "
