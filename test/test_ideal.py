@@ -125,7 +125,7 @@ def test_the_preview_gives_the_stretch_an_axle_is_in_and_the_patch_ahead():
         {"start_m": 22.0, "length_m": 5.0, "edge_m": 1.0, **oil, "mu_0": 0.05},
         {"start_m": 50.0, "length_m": 2.0, "edge_m": 0.5, **oil}))
     x = np.array([[5.0, 15.0, 30.0, 60.0]])
-    remaining, to_core, mu, cleaning = Preview(grid, 1, 1e9, 0.1, cleans=True).ahead(
+    remaining, to_core, mu, cleaning = Preview(grid, 1, 1e9, 0.1, 0.0, cleans=True).ahead(
         x, np.array([20.0]), np.full((1, 4), 6e4))
     # 15 m: in the stretch 9..28 m of the two touching patches, the lower (22 m) governs
     assert remaining.tolist() == [[0.0, 13.0, 0.0, 0.0]]
@@ -134,6 +134,6 @@ def test_the_preview_gives_the_stretch_an_axle_is_in_and_the_patch_ahead():
     assert cleaning.tolist() == [[0.0, 1.0, 0.0, 0.0]]  # only the axle inside a stretch
     inside = np.array([[15.0, 15.5, 16.0, 16.5]])
     for cleans, flags in ((True, [1.0, 1.0, 1.0, 0.0]), (False, [0.0] * 4)):
-        got = Preview(grid, 1, 1e9, 0.1, cleans=cleans).ahead(inside, np.array([20.0]),
+        got = Preview(grid, 1, 1e9, 0.1, 0.0, cleans=cleans).ahead(inside, np.array([20.0]),
                                                               np.full((1, 4), 6e4))[3]
         assert got.tolist() == [flags]  # the last axle has none behind it

@@ -24,13 +24,14 @@ def _signatures() -> dict[tuple[str, str], tuple]:
     constants = typeof(Constants(*[0.0] * len(Constants._fields)))
     law = (f,) * 7
     return {
-        ("adhesion", "polach"): (f,) * 9,
-        ("adhesion", "_creep_force_flat"): (a1, a1, a1, a2, f),
-        ("adhesion", "_mu_bound"): (f,) * 8,
-        ("adhesion", "grid_peak_at"): (f, f, a1, f, f, a1, a1, f, a1),
-        ("adhesion", "peak_at"): (f, f, a1, f, f, a1, a1, f, a2),
-        ("coach_kernel", "_solve_slip"): (f,) * 13,
+        ("adhesion", "polach"): (f,) * 10,
+        ("adhesion", "_creep_force_flat"): (a1, a1, a1, a2, f, f),
+        ("adhesion", "_mu_bound"): (f,) * 9,
+        ("adhesion", "grid_peak_at"): (f, f, a1, f, f, a1, a1, f, a1, f),
+        ("adhesion", "peak_at"): (f, f, a1, f, f, a1, a1, f, a2, f),
+        ("coach_kernel", "_solve_slip"): (f,) * 14,
         ("coach_kernel", "rotate_wheel"): (f, f, b, f, f, f, a1, constants, f),
+        ("coach_kernel", "pad_moment"): (constants, f, f),
         ("coach_kernel", "observe_peaks"): (a2, a3, a3, b2, b1, a2, a1, a1, a4, a3, a3, f, f,
                                             a3, f, f, f, f, a1, a1, f, a2, a2, a2),
         ("control", "_observe_all"): (a1, a1, a1, b1, a1, a1, a1, types.UniTuple(f, 7)),
