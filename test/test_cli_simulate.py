@@ -149,10 +149,13 @@ def test_json_with_plots_and_runs_keeps_stdout_json(tmp_path):
         png_size(out / name)
 
 
-def test_a_reader_that_goes_away_ends_the_output_quietly():
-    """``antislip simulate --json | head -1``: the first row arrives, then no traceback."""
-    proc = subprocess.Popen([sys.executable, "-m", "antislip_ros.cli", "simulate", "--json",
-                             "--strategy", "all", "--runs", "10"], stdout=subprocess.PIPE,
+def test_a_reader_that_goes_away_ends_the_output_quietly(tmp_path):
+    """``antislip simulate --json | head -1``: the first row arrives, then no traceback (110
+    rows, more than a pipe holds)."""
+    scenario = tmp_path / "short.yaml"
+    scenario.write_text(SHORT)
+    proc = subprocess.Popen([sys.executable, "-m", "antislip_ros.cli", "simulate", str(scenario),
+                             "--json", "--strategy", "all", "--runs", "10"], stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, cwd=REPO,
                             env={**os.environ, "PYTHONPATH": str(REPO)})
     first = json.loads(proc.stdout.readline())
