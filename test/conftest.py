@@ -87,9 +87,9 @@ def _hang_watch(item):
         faulthandler.dump_traceback_later(timeouts.HANG, exit=True, file=out)
         try:
             yield
-        finally:
+        finally:  # a test that ends, passed or failed, did not hang
             faulthandler.cancel_dump_traceback_later()
-    dump.unlink(missing_ok=True)
+            dump.unlink(missing_ok=True)
 
 
 @pytest.hookimpl(wrapper=True)

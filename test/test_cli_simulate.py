@@ -155,8 +155,8 @@ def test_a_reader_that_goes_away_ends_the_output_quietly(tmp_path):
     scenario = tmp_path / "short.yaml"
     scenario.write_text(SHORT)
     proc = subprocess.Popen([sys.executable, "-m", "antislip_ros.cli", "simulate", str(scenario),
-                             "--json", "--strategy", "all", "--runs", "10"], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, cwd=REPO,
+                             "--json", "--strategy", "all", "--runs", "10"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, cwd=REPO,
                             env={**os.environ, "PYTHONPATH": str(REPO)})
     first = json.loads(proc.stdout.readline())
     proc.stdout.close()

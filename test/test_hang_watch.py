@@ -32,3 +32,12 @@ def test_a_test_that_ends_leaves_no_file(tmp_path):
     assert done.returncode == 0, done.stdout[-2000:]
     assert list(tmp_path.iterdir()) == []
 
+
+
+def test_a_test_that_fails_leaves_no_file(tmp_path):
+    env = {**os.environ, "ANTISLIP_TEST_HANGS": str(tmp_path)}
+    done = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider",
+                           "test/fails_at_once.py"], cwd=REPO, env=env,
+                          capture_output=True, text=True, timeout=60)
+    assert done.returncode == 1 and "1 failed" in done.stdout, done.stdout[-2000:]
+    assert list(tmp_path.iterdir()) == []

@@ -4,6 +4,7 @@ from __future__ import annotations
 import json
 import resource
 import signal
+import struct
 import subprocess
 import sys
 import textwrap
@@ -60,13 +61,14 @@ STORE = get_typestore(Stores.ROS2_KILTED)
 
 
 def _stream_messages(path: Path) -> list:
-    """Messages mcap's StreamReader yields before the file ends or breaks off."""
+    """Messages mcap's StreamReader yields before the file ends or breaks off (a file cut inside
+    a record's fixed-size fields ends in ``struct.error``, elsewhere in ``EndOfFile``)."""
     out = []
     try:
         for record in StreamReader(str(path)).records:
             if isinstance(record, Message):
                 out.append(record)
-    except EndOfFile:
+    except (EndOfFile, struct.error):
         pass
     return out
 
