@@ -2,9 +2,10 @@
 creepage comes back to its target, and it stops at least as short as every device strategy, on
 the true and on the estimated creepage, seed by seed on every shipped scenario (the core, a
 few seeds; on random contamination also the seeds where devices were shortest before ideal had
-its preview, on low_adhesion_test those where adaptive was before ideal aimed deeper where it
-cleans the rail); its preview reads the stretch each axle is in, the patch ahead and where the
-axle cleans the rail for the axles behind."""
+its preview and those where devices were shortest before it predicted a low patch inside a
+higher one only to the low patch's end, on low_adhesion_test those where adaptive was before
+ideal aimed deeper where it cleans the rail); its preview reads the stretch each axle is in, the
+patch ahead and where the axle cleans the rail for the axles behind."""
 from __future__ import annotations
 
 from pathlib import Path
@@ -23,10 +24,15 @@ SEEDS = [1, 2, 3]
 HARD_SEEDS = [10, 60, 88]
 """random_contamination seeds where quadratic, piecewise_linear and three_tact were up to 4 m
 shorter than the ideal without preview."""
+NESTED_SEEDS = [134, 157]
+"""random_contamination seeds with an oil patch inside a wet one where root (0.01 m) and
+quadratic (0.23 m) were shorter than the ideal whose preview predicted the slip to the end of
+the wet patch at the oil's peak (it refilled only after the wheel had left the oil)."""
 CLEANING_SEEDS = [7, 23]
 """low_adhesion_test seeds where adaptive was up to 0.46 m shorter than the ideal that aimed at
 ``k_target`` times the peak creepage on every axle (``k_clean`` 1.2)."""
-EXTRA_SEEDS = {"random_contamination": HARD_SEEDS, "low_adhesion_test": CLEANING_SEEDS}
+EXTRA_SEEDS = {"random_contamination": HARD_SEEDS + NESTED_SEEDS,
+               "low_adhesion_test": CLEANING_SEEDS}
 DEVICES = [s for s in control.STRATEGIES if s not in ("none", "ideal")]
 MOVING = 1.0
 """Locks and creepage are judged above this speed [m/s]; below it creepage is referred to the
@@ -125,13 +131,26 @@ def test_the_preview_gives_the_stretch_an_axle_is_in_and_the_patch_ahead():
         {"start_m": 22.0, "length_m": 5.0, "edge_m": 1.0, **oil, "mu_0": 0.05},
         {"start_m": 50.0, "length_m": 2.0, "edge_m": 0.5, **oil}))
     x = np.array([[5.0, 15.0, 30.0, 60.0]])
-    remaining, to_core, mu, cleaning = Preview(grid, 1, 1e9, 0.1, 0.0, cleans=True).ahead(
-        x, np.array([20.0]), np.full((1, 4), 6e4))
+    remaining, to_core, mu, cleaning, to_low_end, mu_after = Preview(
+        grid, 1, 1e9, 0.1, 0.0, cleans=True).ahead(x, np.array([20.0]), np.full((1, 4), 6e4))
     # 15 m: in the stretch 9..28 m of the two touching patches, the lower (22 m) governs
     assert remaining.tolist() == [[0.0, 13.0, 0.0, 0.0]]
     assert to_core.tolist() == [[5.0, 7.0, 20.0, np.inf]]
     assert mu[0, 1] < mu[0, 0] < 0.08 and mu[0, 3] == 1.0
     assert cleaning.tolist() == [[0.0, 1.0, 0.0, 0.0]]  # only the axle inside a stretch
+    # the lowest patch ends with the stretch: nothing beyond it
+    assert to_low_end.tolist() == remaining.tolist() and (mu_after == 1.0).all()
+    # a low patch inside a higher one: its peak ends with it, the higher one's after it
+    nested = TribologyGrid(0.0, 1.0, P_NAMES, np.ones((2, 5)), patches=(
+        {"start_m": 10.0, "length_m": 30.0, "edge_m": 1.0, **oil, "mu_0": 0.2},
+        {"start_m": 20.0, "length_m": 5.0, "edge_m": 1.0, **oil, "mu_0": 0.05}))
+    remaining, to_core, mu, _, to_low_end, mu_after = Preview(
+        nested, 1, 1e9, 0.1, 0.0, True).ahead(np.array([[15.0, 22.0, 30.0, 45.0]]),
+                                              np.array([20.0]), np.full((1, 4), 6e4))
+    assert remaining.tolist() == [[26.0, 19.0, 11.0, 0.0]]
+    assert to_low_end.tolist() == [[11.0, 4.0, 11.0, 0.0]]
+    assert to_core.tolist() == [[5.0, -2.0, -20.0, np.inf]]
+    assert mu[0, 0] < mu_after[0, 0] == mu[0, 2] < 1.0 and mu_after[0, 2:].tolist() == [1, 1]
     inside = np.array([[15.0, 15.5, 16.0, 16.5]])
     for cleans, flags in ((True, [1.0, 1.0, 1.0, 0.0]), (False, [0.0] * 4)):
         got = Preview(grid, 1, 1e9, 0.1, 0.0, cleans=cleans).ahead(inside, np.array([20.0]),

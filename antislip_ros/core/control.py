@@ -277,9 +277,9 @@ class AxleController:
         (one distributor per run). ``p_cyl`` is the measured cylinder pressure [Pa] at this
         instant. A strategy that ``needs_peak`` needs ``nu_peak`` and ``mu_peak``, one that
         ``observes`` needs ``p_cyl``; the others ignore the peak. ``preview`` ``(remaining_m,
-        to_core_m, mu_patch, cleaning, v)`` (:meth:`.preview.Preview.ahead`, the coach speed
-        per run) is the track ahead for a strategy that ``previews``; without it that one does
-        without."""
+        to_core_m, mu_patch, cleaning, to_low_end_m, mu_after, v)``
+        (:meth:`.preview.Preview.ahead`, the coach speed per run) is the track ahead for a
+        strategy that ``previews``; without it that one does without."""
         p_h, per_run = self._distributor(p_h)
         nu, eps = self._input("creepage", creepage), self._input("ang_acc", ang_acc)
         if p_cyl is None:
@@ -294,7 +294,7 @@ class AxleController:
             peak = (self._input("nu_peak", nu_peak), self._input("mu_peak", mu_peak))
         previewed = preview is not None and self.record.previews
         if previewed:
-            remaining, to_core, mu_patch, cleaning, v = preview
+            remaining, to_core, mu_patch, cleaning, to_low_end, mu_after, v = preview
             peak = (self.record.aim(peak[0], self._input("cleaning", cleaning), self.params),
                     peak[1])
         observed = self.observer.state if self.observer is not None else (self._quiet,) * 3
@@ -307,6 +307,8 @@ class AxleController:
                                           self._input("remaining_m", remaining),
                                           self._input("to_core_m", to_core),
                                           self._input("mu_patch", mu_patch),
+                                          self._input("to_low_end_m", to_low_end),
+                                          self._input("mu_after", mu_after),
                                           np.ascontiguousarray(speed).reshape(-1), self.params)
             command = np.where(self._work[0], command, supervised)  # invalid: fail-safe stays
         self.last_command = command.reshape(self.shape)

@@ -92,9 +92,9 @@ class Strategy:
     g: Callable | None = None
     """The section 3.1 reduction ``g(nu, eps, q)`` [Pa] of a feedback strategy."""
     preview: Callable | None = None
-    """``preview(command, nu, eps, p_h, mu_peak, remaining_m, to_core_m, mu_patch, v,
-    params)``: the
-    command after the preview of the stretch ahead (``PREVIEW_INPUTS``), flat arrays."""
+    """``preview(command, nu, eps, p_h, mu_peak, remaining_m, to_core_m, mu_patch,
+    to_low_end_m, mu_after, v, params)``: the command after the preview of the stretch ahead
+    (``PREVIEW_INPUTS``, :meth:`.preview.Preview.ahead`), flat arrays."""
     aim: Callable | None = None
     """``aim(nu_peak, cleaning, params)``: with the preview, the peak creepage the law aims
     relative to, from the preview's rail-cleaning flags (flat arrays)."""
@@ -710,18 +710,22 @@ VENT_LAG_S = 0.05
 
 
 @jit
-def _ideal_preview(command, nu, eps, p_h, mu_peak, remaining, to_core, mu_patch, v, params):
+def _ideal_preview(command, nu, eps, p_h, mu_peak, remaining, to_core, mu_patch, to_low_end,
+                   mu_after, v, params):
     """The preview of the ideal, from the stretch each wheelset is in or the patch ahead
     (:mod:`.preview`). Through a stretch that the wheelset can cross at the full distributor
     pressure without its slip velocity passing :data:`HOLD_BUDGET` of the vehicle speed, it
     keeps that pressure: the slip it builds comes back as braking force when the rail grips
     again, where venting would lose the refill time. The prediction: slip velocity ``-nu v``
     now, growing at the larger of ``R (M_f(p_h) - R mu Q) / J`` (``mu`` the lower of the local
-    and the stretch's peak) and what the true angular acceleration shows, over the stretch's
-    remaining time. Ahead of a patch whose dive would slip by more than :data:`DIVE_BUDGET` of
-    the speed before the cylinder has vented to the patch's level, it vents ahead so as to
-    enter at that level (the vent rate of the device, ``vent_rate`` in ``q``). Elsewhere the
-    tracker's command."""
+    peak and the stretch's lowest) and what the true angular acceleration shows up to the end
+    of the stretch's lowest patch, then at ``R (M_f(p_h) - R mu_after Q) / J`` to the stretch's
+    end (``mu_after`` the lowest peak beyond that patch). A low patch inside a higher one thus
+    ends where the low patch ends: predicted at its peak to the stretch's end, the wheel would
+    refill only after leaving it. Ahead of a patch whose dive would slip by more than
+    :data:`DIVE_BUDGET` of the speed before the cylinder has vented to the patch's level, it
+    vents ahead so as to enter at that level (the vent rate of the device, ``vent_rate`` in
+    ``q``). Elsewhere the tracker's command."""
     inertia, load, moment_per_pa, return_p, radius = params[:5]
     vent_rate = params[9]
     out = command.copy()
@@ -734,7 +738,9 @@ def _ideal_preview(command, nu, eps, p_h, mu_peak, remaining, to_core, mu_patch,
         if remaining[i] > 0.0:
             growth = maximum(radius * (moment - radius * mu * load) / inertia,
                              -radius * eps[i] - G * mu)
-            slip = -nu[i] * speed + maximum(growth, 0.0) * remaining[i] / speed
+            later = radius * (moment - radius * mu_after[i] * load) / inertia
+            slip = (-nu[i] * speed + maximum(growth, 0.0) * to_low_end[i] / speed
+                    + maximum(later, 0.0) * (remaining[i] - to_low_end[i]) / speed)
             if slip < HOLD_BUDGET * speed:
                 out[i] = p_h[i]
                 continue
