@@ -4,7 +4,7 @@ Every test that talks DDS gets a ROS domain of its own, on loopback only (``ros_
 
 The markers (registered in setup.cfg) say what a test needs beyond this process: ``dds`` (ROS
 processes, or in-process rclpy on a domain), ``cluster`` (a Dask cluster), ``colcon`` (a colcon
-build or the upstream ROS 2 tools) and ``slow`` (a minute or more). ``pytest --fast`` (``make
+build or the upstream ROS 2 tools) and ``slow`` (ten seconds or more). ``pytest --fast`` (``make
 check``) runs the tests with none of them; ``make test`` runs every test. The rule for a new
 test: mark what it needs, with a module-level ``pytestmark`` where a whole file is one kind.
 ``realtime`` marks a real-time run whose verdict hangs on timing: it waits for the machine's

@@ -123,6 +123,7 @@ def png_size(path: Path) -> tuple[int, int]:
 PLOTS = ("speed_distance.png", "creepage.png", "pressures.png")
 
 
+@pytest.mark.slow
 def test_table_names_every_strategy_and_plots_are_pngs(tmp_path):
     scenario = tmp_path / "short.yaml"
     scenario.write_text(SHORT)

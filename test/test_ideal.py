@@ -87,6 +87,7 @@ def test_ideal_is_at_least_as_short_as_every_device(scenario):
             assert (ideal <= other + 1e-6).all(), (strategy, measurement, ideal, other)
 
 
+@pytest.mark.slow
 def test_ideal_locks_no_wheel_above_1_m_s_on_100_random_contaminations():
     rows = stops("random_contamination", "ideal", seeds=list(range(1, 101))).kpis
     assert [r["seed"] for r in rows if r["moving_locks"] > 0] == []

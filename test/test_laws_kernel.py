@@ -51,6 +51,7 @@ def test_the_laws_are_compiled_when_numba_is_there():
         assert hasattr(function, "py_func"), function
 
 
+@pytest.mark.slow
 def test_uncompiled_laws_give_the_same_stops(tmp_path):
     """Every strategy's short stop with numba's JIT switched off, in a fresh process, equals the
     compiled one to 1e-12 (trace and KPIs)."""
