@@ -356,44 +356,65 @@ def fig_campaign_estimated(campaign: Path | None = None):
     return {"campaign_estimated.md": "\n".join(rows) + "\n"}, values
 
 
-VALVE_CAMPAIGN = ("none,root", "200")
-"""Strategies and seeds of the valve-model comparison."""
+MODEL_CHOICES = {
+    "default": {},
+    "solenoid": {"cylinder": {"model": "solenoid"}},
+    "curtius_kniffler": {"track": {"dry_set": "curtius_kniffler"}},
+    "sliding_floor": {"adhesion": {"sliding_model": "floor"}},
+    "pads_over_speed": {"brake": {"pad_model": "speed"}},
+    "reservoir": {"supply": {"model": "reservoir"}},
+}
+"""Each modelling choice off its default, one at a time: the scenario sections it sets."""
+CHOICES_CAMPAIGN = ("none,root", "200")
+"""Strategies and seeds of the comparison of modelling choices."""
 
 
-def fig_valve_model(campaign: Path | None = None):
-    """Root against no device on the oil spot and random contamination with the linear and the
-    solenoid cylinder model (``cylinder.model``): one campaign over the four scenario files."""
+def _merged(base: dict, override: dict) -> dict:
+    out = {**base}
+    for section, values in override.items():
+        out[section] = {**out.get(section, {}), **values}
+    return out
+
+
+def fig_model_choices(campaign: Path | None = None):
+    """Root against no device on the oil spot and random contamination under each modelling
+    choice of :data:`MODEL_CHOICES`: one campaign over the shipped files, each with one choice
+    off its default (written from the shipped YAML, so that a choice's own defaults apply)."""
     import yaml
 
-    files = ROOT / "build" / "figures-valve-scenarios"
+    files = ROOT / "build" / "figures-choice-scenarios"
     files.mkdir(parents=True, exist_ok=True)
     names = []
     for name in CAMPAIGN[::-1]:
-        for model in ("linear", "solenoid"):
-            scenario = load_scenario(name).replace(cylinder={"model": model})
-            path = files / f"{name}_{model}.yaml"
-            path.write_text(yaml.safe_dump(scenario.to_dict()), encoding="utf-8")
+        shipped = yaml.safe_load((ROOT / "antislip_ros" / "scenarios" / f"{name}.yaml")
+                                 .read_text(encoding="utf-8"))
+        for tag, override in MODEL_CHOICES.items():
+            path = files / f"{name}__{tag}.yaml"
+            path.write_text(yaml.safe_dump(_merged(shipped, override)), encoding="utf-8")
             names.append(str(path))
-    strategies, seeds = VALVE_CAMPAIGN
-    directory = _campaign(campaign, "figures-valve-campaign",
+    strategies, seeds = CHOICES_CAMPAIGN
+    directory = _campaign(campaign, "figures-choice-campaign",
                           (*names, "--strategies", strategies, "--seeds", seeds, *TRUE))
     _, summary = _report(directory, "none")
     means = {(g["scenario"], g["strategy"]): g for g in summary["groups"]}
-    rows = ["| scenario | cylinder.model | none [m] | root [m] | root - none [m] | 95 % CI (t) "
-            "| air, root [l] |", "|---|---|---|---|---|---|---|"]
+    rows = ["| scenario | modelling choice | none [m] | root [m] | root - none [m] "
+            "| 95 % CI (t) | air, root [l] |", "|---|---|---|---|---|---|---|"]
     values = {}
     for r in summary["paired"]:
-        name, model = r["scenario"].rsplit("_", 1)
+        name, tag = r["scenario"].split("__")
         none, root = means[(r["scenario"], "none")], means[(r["scenario"], "root")]
-        rows.append(f"| {name} | {model} | {_r(none['stopping_distance_m']['mean'])} | "
+        setting = ", ".join(f"`{section}.{key}: {value}`" for section, keys in
+                            MODEL_CHOICES[tag].items() for key, value in keys.items())
+        rows.append(f"| {name} | {setting or 'the defaults'} | "
+                    f"{_r(none['stopping_distance_m']['mean'])} | "
                     f"{_r(root['stopping_distance_m']['mean'])} | {r['mean_diff_m']:+.2f} | "
                     f"{_ci(r['ci95_m'], 2, sign=True)} | "
                     f"{_r(root['air_consumption_l_mean'], 1)} |")
-        key = f"valve_{r['scenario']}"
+        key = f"choice_{name}_{tag}"
         values[f"{key}_diff"] = f"{r['mean_diff_m']:+.2f}"
         values[f"{key}_ci"] = _ci(r["ci95_m"], 2, sign=True)
-    values["valve_seeds"] = summary["groups"][0]["runs"]
-    return {"valve_model.md": "\n".join(rows) + "\n"}, values
+    values["choice_seeds"] = summary["groups"][0]["runs"]
+    return {"model_choices.md": "\n".join(rows) + "\n"}, values
 
 
 def fig_long_campaign(campaign: Path | None = None):
@@ -448,7 +469,7 @@ FIGURES = {"simulate": fig_simulate, "valves": fig_valves, "thresholds": fig_thr
            "recovery": fig_recovery, "scenarios": fig_scenarios, "step_size": fig_step_size,
            "campaign": fig_campaign, "campaign_estimated": fig_campaign_estimated,
            "long_campaign": fig_long_campaign,
-           "valve_model": fig_valve_model,
+           "model_choices": fig_model_choices,
            "optimise": fig_optimise, "picture": fig_picture}
 CHEAP = ("simulate", "valves", "thresholds", "recovery")
 """The figures that take seconds: the drift test re-runs these."""
