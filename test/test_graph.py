@@ -152,6 +152,19 @@ def test_lockstep_with_the_air_supply_equals_the_core(ros_env, tmp_path):
     _assert_trace_close(trace, core)
 
 
+def test_lockstep_with_the_sliding_floor_and_pads_over_speed_equals_the_core(ros_env, tmp_path):
+    """The plant runs the sliding floor (adhesion.sliding_model: floor) and the pads' friction
+    over speed (brake.pad_model: speed) as the core does."""
+    scenario = load_scenario(short_scenario(tmp_path)).replace(
+        adhesion={"sliding_model": "floor"}, brake={"pad_model": "speed"})
+    report, trace, _ = _run(tmp_path, scenario)
+    core = simulate(scenario, record=True)
+    _assert_close(report["kpi"], core.kpis[0])
+    assert core.kpis[0]["stopping_distance_m"] != simulate(
+        load_scenario(short_scenario(tmp_path))).kpis[0]["stopping_distance_m"]
+    _assert_trace_close(trace, core)
+
+
 @pytest.mark.xfail(strict=False, reason="known defect: in 1 of 3 runs (a fresh clone's suite, two "
                    "workers) the graph's ideal stopped at 29.9035 m against the core's 29.9195 m; "
                    "the cause (the peak's or the state's first delivery under estimated "
