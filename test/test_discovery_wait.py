@@ -2,6 +2,7 @@
 inputs up to ``discovery_timeout``, for a controller up to ``controller_timeout``."""
 from __future__ import annotations
 
+import re
 import time
 
 from antislip_ros.nodes.plant.discovery import Discovery, Missing, Phase
@@ -51,8 +52,10 @@ def test_a_late_distributor_is_waited_for_beyond_the_controller_timeout():
     assert discovery.phase is Phase.READY and not missing.essential
     assert missing.controllers == [4]
     assert 0.6 <= waited < 3.0  # not ended at the controller timeout, nor at 5 s
-    assert discovery.node.log.lines == [
-        f"after {waited:.3g} s still missing: the controller of axle 4; its axle starts fail-safe"]
+    (line,) = discovery.node.log.lines
+    said = re.fullmatch(r"after ([0-9.]+) s still missing: the controller of axle 4; its axle "
+                        r"starts fail-safe", line)
+    assert said and 0.59 <= float(said[1]) <= waited + 0.01, line  # the plant's own clock
 
 
 def test_a_missing_controller_costs_the_controller_timeout_only():

@@ -367,6 +367,7 @@ def _realtime_run(tmp_path, env, prefix=(), extra=()):
                     cpus.setdefault(module, {})[pid] = _cpus_allowed(pid)
         time.sleep(0.1)
     out, err = proc.communicate(timeout=timeouts.RUN)
+    assert report_file.exists(), f"exit {proc.returncode} without a report\n{err[-3000:]}"
     return (proc.returncode, out, err, json.loads(report_file.read_text()), policies,
             {module: sorted(set(seen.values())) for module, seen in cpus.items()})
 
