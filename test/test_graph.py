@@ -209,6 +209,20 @@ def test_lockstep_on_random_contamination_equals_the_core_bit_for_bit(ros_env, t
         np.testing.assert_array_equal(trace[field], core.trace[field], err_msg=field)
 
 
+def _faulty_run_equals_the_core(tmp_path, scenario, record):
+    """The lock-step graph's run of ``scenario``, recorded into ``record``, once its KPIs, trace
+    and fault report are checked to be the core's bit for bit: the plant's report, the trace
+    and the core's result."""
+    report, trace, _ = _run(tmp_path, scenario, record_dir=str(record))
+    core = simulate(scenario, record=True)
+    assert report["kpi"] == core.kpis[0]
+    np.testing.assert_array_equal(trace["t"], core.t)
+    for field in COMPARED:
+        np.testing.assert_array_equal(trace[field], core.trace[field], err_msg=field)
+    assert report["faults"] == core.faults[0]
+    return report, trace, core
+
+
 def test_lockstep_with_faults_equals_the_core_and_reports_them(ros_env, tmp_path):
     """A stuck valve (axle 1, from t = 1 s) and a lost speed sensor (axle 4, from x = 3 m, the
     controllers estimating their creepage from /wheelsets/joint_states): the plant injects them
@@ -219,13 +233,7 @@ def test_lockstep_with_faults_equals_the_core_and_reports_them(ros_env, tmp_path
         faults=[{"kind": "stuck_valve", "axle": 1, "t_s": 1.0},
                 {"kind": "speed_sensor_loss", "axle": 4, "x_m": 3.0}])
     record = tmp_path / "rec"
-    report, trace, _ = _run(tmp_path, scenario, record_dir=str(record))
-    core = simulate(scenario, record=True)
-    assert report["kpi"] == core.kpis[0]
-    np.testing.assert_array_equal(trace["t"], core.t)
-    for field in COMPARED:
-        np.testing.assert_array_equal(trace[field], core.trace[field], err_msg=field)
-    assert report["faults"] == core.faults[0]
+    report, trace, core = _faulty_run_equals_the_core(tmp_path, scenario, record)
     stuck, lost = report["faults"]
     assert stuck["onset_t_s"] == pytest.approx(1.0) and lost["onset_x_m"] >= 3.0
     assert lost["reaction_s"] == 0.0
@@ -260,13 +268,7 @@ def test_lockstep_with_late_and_dropped_states_equals_the_core(ros_env, tmp_path
         faults=[{"kind": "state_delay", "axle": 2, "t_s": 0.5, "periods": 3},
                 {"kind": "state_drop", "axle": 4, "x_m": 3.0, "every": 3, "duration_s": 1.0}])
     record = tmp_path / "rec"
-    report, trace, _ = _run(tmp_path, scenario, record_dir=str(record))
-    core = simulate(scenario, record=True)
-    assert report["kpi"] == core.kpis[0]
-    np.testing.assert_array_equal(trace["t"], core.t)
-    for field in COMPARED:
-        np.testing.assert_array_equal(trace[field], core.trace[field], err_msg=field)
-    assert report["faults"] == core.faults[0]
+    report, trace, core = _faulty_run_equals_the_core(tmp_path, scenario, record)
     late, dropped = report["faults"]
     assert late["periods"] == 3 and late["onset_t_s"] == pytest.approx(0.5)
     assert dropped["dropped"] == 33 and not report["failsafe_events"]
