@@ -209,6 +209,18 @@ def test_lockstep_on_random_contamination_equals_the_core_bit_for_bit(ros_env, t
         np.testing.assert_array_equal(trace[field], core.trace[field], err_msg=field)
 
 
+def _last_fault_statuses(record):
+    """The last /diagnostics statuses ``plant: fault 1`` and ``plant: fault 2`` of the
+    recording in ``record``."""
+    (bag,) = [d for d in record.iterdir() if d.is_dir()]
+    last = {}
+    for array in bag_reader.read(bag, [contract.ROS_DIAGNOSTICS.name]).topic(
+            contract.ROS_DIAGNOSTICS.name):
+        for status in array.status:
+            last[status.name] = status
+    return last["plant: fault 1"], last["plant: fault 2"]
+
+
 def _faulty_run_equals_the_core(tmp_path, scenario, record):
     """The lock-step graph's run of ``scenario``, recorded into ``record``, once its KPIs, trace
     and fault report are checked to be the core's bit for bit: the plant's report, the trace
@@ -244,13 +256,7 @@ def test_lockstep_with_faults_equals_the_core_and_reports_them(ros_env, tmp_path
     p_cmd, p_h, p_cyl = trace["p_cmd"][0], trace["p_h"][0], trace["p_cyl"][0]
     assert np.all(p_cmd[k:, 3] == p_h[k:])  # no WSP on axle 4
     assert np.all(p_cyl[100:, 0] == p_cyl[100, 0])  # held from t = 1 s
-    (bag,) = [d for d in record.iterdir() if d.is_dir()]
-    rec = bag_reader.read(bag, [contract.ROS_DIAGNOSTICS.name])
-    last = {}
-    for array in rec.topic(contract.ROS_DIAGNOSTICS.name):
-        for status in array.status:
-            last[status.name] = status
-    first, second = last["plant: fault 1"], last["plant: fault 2"]
+    first, second = _last_fault_statuses(record)
     assert first.hardware_id == "axle1" and second.hardware_id == "axle4"
     assert first.message == (f"stuck_valve on axle1 since t = 1.000 s "
                              f"(x = {stuck['onset_x_m']:.2f} m)")
@@ -275,13 +281,7 @@ def test_lockstep_with_late_and_dropped_states_equals_the_core(ros_env, tmp_path
     assert ", 33 states dropped" in graph.graph_summary(report)
     cylinder = contract.CYLINDER.for_axle(4)
     assert report["published"][cylinder] == report["published"][contract.SLIP.name] - 33
-    (bag,) = [d for d in record.iterdir() if d.is_dir()]
-    rec = bag_reader.read(bag, [contract.ROS_DIAGNOSTICS.name])
-    last = {}
-    for array in rec.topic(contract.ROS_DIAGNOSTICS.name):
-        for status in array.status:
-            last[status.name] = status
-    first, second = last["plant: fault 1"], last["plant: fault 2"]
+    first, second = _last_fault_statuses(record)
     assert first.message.startswith("state_delay on axle2 since t = 0.500 s")
     assert second.hardware_id == "axle4" and second.message.startswith("state_drop on axle4")
     assert {v.key: v.value for v in first.values}["late by (periods)"] == "3"
