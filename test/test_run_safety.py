@@ -85,7 +85,11 @@ def test_two_runs_at_once_in_one_domain_are_each_right_or_refused(ros_env, tmp_p
     # a run started while another runs is refused before it starts a node; the first is right.
     # The first runs once its four controllers have logged their inputs: their command
     # publishers exist then (read from its log, not by a subscriber in this process, which
-    # under load could miss the whole short run).
+    # under load could miss the whole short run). It brakes from 20 m/s, about 2000 steps: on
+    # a loaded machine the short stop could end before the second run looks.
+    (tmp_path / "long").mkdir()
+    path = short_scenario(tmp_path / "long", v0=20.0)
+    core = _core_kpi(path)
     first = _start(path, "--no-record", "--json", *RUN_OPTIONS, env=ros_env, tmp_path=tmp_path,
                    name="first")
     first_log = tmp_path / "first.err"
