@@ -96,6 +96,7 @@ class AxleControllerNode(GraphNode):
             self.get_logger().warning(f"{key} of another run ({msg.frame_id[:40]!r}) ignored "
                                       f"({self.foreign} so far)", throttle_duration_sec=1.0)
             return
+        self.start_realtime()
         t_ns = msg.stamp_ns
         if (t_ns <= self.answered_ns or t_ns < self.current_ns
                 or (t_ns == self.current_ns and key in self.held)):

@@ -161,7 +161,7 @@ class GraphNode(Node):
             realtime_module.parse_cpus(self.cpus)  # a ValueError names what is wrong
         self.realtime = realtime_module.RealtimeStatus()
         if self.rt_priority or self.cpus:
-            self.apply_realtime()
+            self.prepare_realtime()
         self.exit_code: int | None = None
         self.foreign_ends = 0
         """/run/end messages of another run, ignored."""
@@ -177,16 +177,31 @@ class GraphNode(Node):
         """Whether a message with ``header.frame_id`` ``frame_id`` is of this node's run."""
         return not self.run_id or frame_id == self.run_id
 
-    def apply_realtime(self) -> None:
-        """:func:`.realtime.apply` of ``rt_priority`` and ``cpus``; a refusal is one warning
+    def prepare_realtime(self) -> None:
+        """:func:`.realtime.prepare` of ``rt_priority`` and ``cpus``; a refusal is one warning
         line."""
-        self.realtime = r = realtime_module.apply(self.rt_priority, self.cpus)
+        self.realtime = r = realtime_module.prepare(self.rt_priority, self.cpus)
         if r.warning():
             self.get_logger().warning(f"real time: {r.warning()}")
         else:
             self.get_logger().info("real time: " + ", ".join(
-                ([f"SCHED_FIFO priority {r.priority}, memory locked"] if r.priority else [])
-                + ([f"pinned to CPUs {r.cpus}"] if self.cpus else [])))
+                (["memory locked"] if r.memory_locked else [])
+                + ([f"pinned to CPUs {r.cpus}"] if self.cpus else [])
+                + ([f"SCHED_FIFO priority {r.requested} from the run's first step"]
+                   if r.requested else [])))
+
+    def start_realtime(self) -> None:
+        """:func:`.realtime.schedule`, once, at the run's first step (nothing for
+        ``rt_priority`` 0); a refusal is one warning line."""
+        r = self.realtime
+        if not r.requested or r.gc_disabled:  # gc_disabled: schedule has run
+            return
+        before = len(r.warnings)
+        realtime_module.schedule(r)
+        if len(r.warnings) > before:
+            self.get_logger().warning(f"real time: {r.warnings[-1]}")
+        else:
+            self.get_logger().info(f"real time: SCHED_FIFO priority {r.priority}")
 
     def realtime_figures(self) -> dict:
         """The scheduling of this process, for /diagnostics."""

@@ -70,6 +70,7 @@ class DistributorValve(GraphNode):
             self.get_logger().warning(f"brake demand of another run ({frame_id[:40]!r}) ignored "
                                       f"({self.foreign} so far)", throttle_duration_sec=1.0)
             return
+        self.start_realtime()
         step = convert.step_of(t_ns, self.dt_ns)
         if step is None or step < self.next_step or not math.isfinite(demand):
             self.rejected += 1

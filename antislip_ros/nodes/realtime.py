@@ -1,14 +1,20 @@
 """Real-time scheduling of a node process (parameters ``rt_priority``, ``contract.RT_PRIORITY_*``,
-and ``cpus``).
+and ``cpus``), in two stages.
 
-:func:`apply` puts every thread of the process under SCHED_FIFO at the priority (threads started
-later inherit it from their creator), locks its memory (``mlockall``: no page fault in the loop)
-and keeps Python's cyclic garbage collector out of the loop (``gc.freeze`` of what exists,
-``gc.disable``; the step code makes no reference cycles); with ``cpus`` it pins every thread to
-those CPUs (``sched_setaffinity``, inherited the same way). Where the system refuses one of these
-(no CAP_SYS_NICE or RLIMIT_RTPRIO, no CAP_IPC_LOCK or RLIMIT_MEMLOCK, a CPU outside the process's
-set) the node runs on without it and :class:`RealtimeStatus` holds a one-line warning, logged and
-reported on /diagnostics.
+:func:`prepare`, when the node starts: with ``cpus`` it pins every thread to those CPUs
+(``sched_setaffinity``; threads started later inherit it from their creator), and with a
+priority it locks the process's memory (``mlockall``: no page fault in the loop; about 0.1 s for
+a node, too long for a step). :func:`schedule`, once the run's first step is under way: every
+thread under SCHED_FIFO at the priority, and Python's cyclic garbage collector out of the loop
+(``gc.freeze`` of what exists, ``gc.disable``; the step code makes no reference cycles). Start-up
+and DDS discovery thus run at normal priority: a SCHED_FIFO thread that does not block keeps
+every lower or equal one on its CPU from running, for good where the kernel does not throttle
+real-time threads (``sched_rt_runtime_us`` -1, or equal to the period), and with every node
+pinned to one CPU under SCHED_FIFO from the start a graph's discovery once never ended.
+:func:`apply` does both at once. Where the system refuses one of these (no CAP_SYS_NICE or
+RLIMIT_RTPRIO, no CAP_IPC_LOCK or RLIMIT_MEMLOCK, a CPU outside the process's set) the node runs
+on without it and :class:`RealtimeStatus` holds a one-line warning, logged and reported on
+/diagnostics.
 """
 from __future__ import annotations
 
@@ -81,15 +87,28 @@ def cpus_text(cpus) -> str:
     return ",".join(f"{a}" if a == b else f"{a}-{b}" for a, b in runs)
 
 
-def apply(priority: int, cpus: str = "") -> RealtimeStatus:
-    """SCHED_FIFO at ``priority``, locked memory and no cyclic GC for this process (nothing for
-    ``priority`` 0); every thread pinned to ``cpus`` (:func:`parse_cpus`; '': as it is)."""
+def prepare(priority: int, cpus: str = "") -> RealtimeStatus:
+    """Every thread pinned to ``cpus`` (:func:`parse_cpus`; '': as it is) and, for a
+    ``priority`` above 0, the memory locked; :func:`schedule` raises the priority later."""
     status = RealtimeStatus(requested=priority, cpus_requested=cpus)
     if cpus:
         _pin(parse_cpus(cpus), status)
     status.cpus = cpus_text(os.sched_getaffinity(0))
+    if priority > 0:
+        libc = ctypes.CDLL(None, use_errno=True)
+        if libc.mlockall(MCL_CURRENT | MCL_FUTURE) == 0:
+            status.memory_locked = True
+        else:
+            status.warnings.append(f"memory not locked ({os.strerror(ctypes.get_errno())})")
+    return status
+
+
+def schedule(status: RealtimeStatus) -> None:
+    """SCHED_FIFO at ``status.requested`` for every thread (all or none) and no cyclic garbage
+    collection; nothing for a priority of 0."""
+    priority = status.requested
     if priority <= 0:
-        return status
+        return
     try:
         param = os.sched_param(priority)
         for tid in _threads():
@@ -103,14 +122,15 @@ def apply(priority: int, cpus: str = "") -> RealtimeStatus:
                 pass
         status.warnings.append(f"SCHED_FIFO priority {priority} not permitted "
                                f"({getattr(exc, 'strerror', None) or exc}): normal scheduling")
-    libc = ctypes.CDLL(None, use_errno=True)
-    if libc.mlockall(MCL_CURRENT | MCL_FUTURE) == 0:
-        status.memory_locked = True
-    else:
-        status.warnings.append(f"memory not locked ({os.strerror(ctypes.get_errno())})")
     gc.freeze()
     gc.disable()
     status.gc_disabled = True
+
+
+def apply(priority: int, cpus: str = "") -> RealtimeStatus:
+    """:func:`prepare` and :func:`schedule` at once."""
+    status = prepare(priority, cpus)
+    schedule(status)
     return status
 
 

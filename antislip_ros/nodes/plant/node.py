@@ -295,6 +295,7 @@ class Plant(GraphNode):
         grid = TribologyGrid(x0, dx, names, values[None], self.track.patches)
         acc = kpi_accumulator(scenario, 1)
         coach = self.coach = Coach(scenario, grid, [seed])
+        self.start_realtime()
         self.pacing.start()
         self.phase = "running"
         finish = run_lockstep(coach, self, scenario.run, acc)
