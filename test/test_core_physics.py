@@ -9,6 +9,7 @@ from antislip_ros.core.scenario import DEFAULT_SCENARIO, load_scenario
 from antislip_ros.core.simulate import simulate
 from antislip_ros.core.tribology import realise
 from antislip_ros.core.vehicle import Coach
+from physics_helpers import full_pressure_stop
 
 DETERMINISTIC_TRACK = {f"sigma_{k}": 0.0 for k in ("mu_0", "k_A", "k_S", "A", "B")}
 
@@ -57,12 +58,7 @@ def test_constant_deceleration_stop_is_v0_squared_over_2a():
     """With the cylinders already at full pressure the stop is v0^2 / (2 a)."""
     s = clean_scenario(v0=12.0)
     distance, _, a_max = analytic_stop(s)
-    coach = Coach(s, realise(s.track, s.patches, [1]), [1])
-    p_max = s.distributor["p_max"]
-    coach.cylinders.p[:] = p_max
-    command, p_h = np.full((1, 4), p_max), np.full(1, p_max)
-    while not coach.stopped.all():
-        coach.advance(command, p_h, 0.01)
+    coach = full_pressure_stop(s)
     assert coach.stop_x[0] == pytest.approx(12.0 ** 2 / (2 * a_max), rel=2e-3)
     assert coach.stop_time[0] == pytest.approx(12.0 / a_max, rel=2e-3)
 

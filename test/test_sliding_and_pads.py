@@ -15,6 +15,7 @@ from antislip_ros.core.scenario import Scenario, load_scenario
 from antislip_ros.core.simulate import simulate
 from antislip_ros.core.tribology import realise
 from antislip_ros.core.vehicle import BRAKE_SPECS, Coach
+from physics_helpers import full_pressure_stop
 
 C = CONTACT_SPECS["contact_stiffness_N"].default
 OIL = (0.06, 0.3, 0.1, 0.4, 0.2)
@@ -145,12 +146,8 @@ def test_a_stop_with_speed_dependent_pads_is_the_linear_odes():
     v <= pad_speed, so the stop from v0 is -v0/beta - alpha/beta^2 ln(1 - beta v0/alpha)."""
     s = _pad_scenario()
     b, v = s.brake, s.vehicle
-    coach = Coach(s, realise(s.track, s.patches, [1]), [1])
+    coach = full_pressure_stop(s)
     p_max = s.distributor["p_max"]
-    coach.cylinders.p[:] = p_max
-    command, p_h = np.full((1, 4), p_max), np.full(1, p_max)
-    while not coach.stopped.all():
-        coach.advance(command, p_h, 0.01)
     mass = (v["m_body"] + 2 * v["m_bogie"] + 4 * v["m_wheelset"]
             + 4 * v["J_wheelset"] / v["wheel_radius"] ** 2)
     unit = 2 * b["discs_per_axle"] * b["friction_radius"] * b["clamp_gain"]
