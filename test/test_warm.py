@@ -1,11 +1,15 @@
-"""``python -m antislip_ros.core.warm`` compiles into an empty numba cache every kernel that a
-later process needs for a whole stop of each strategy, either measurement, and a controller node's
-period: such a process then loads them all and compiles none (numba's cache log says which)."""
+"""The install's warm-up (``python -m antislip_ros.core.warm``, run by ``make``) leaves in numba's
+cache every kernel that a later process needs for a whole stop of each strategy, either
+measurement, and a controller node's period: such a process loads them all and compiles none
+(numba's cache log says which). The later process reads a copy of the installed cache, so that a
+kernel it had to compile fails every run of the test, not only the first."""
 from __future__ import annotations
 
 import os
+import shutil
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
@@ -52,14 +56,38 @@ def _python(cache, *args) -> str:
     return done.stdout + done.stderr
 
 
-def test_after_the_warm_up_a_process_compiles_no_kernel(tmp_path):
+def _copy_installed_cache(into: Path) -> int:
+    """The package's numba cache files, where numba keeps them without ``NUMBA_CACHE_DIR`` (a
+    ``__pycache__`` beside each source folder) or in ``NUMBA_CACHE_DIR``, copied to where numba
+    looks for them with ``NUMBA_CACHE_DIR=into``; the number of files."""
+    from numba.core.caching import UserProvidedCacheLocator
+
+    if os.environ.get("NUMBA_CACHE_DIR"):
+        shutil.copytree(os.environ["NUMBA_CACHE_DIR"], into)
+        return sum(1 for _ in into.rglob("*.nb[ic]"))
+    copied = 0
+    for pycache in (REPO / "antislip_ros").rglob("__pycache__"):
+        files = [f for f in pycache.iterdir() if f.suffix in (".nbi", ".nbc")]
+        if files:
+            # the locator places a source folder's kernels by that folder's path
+            target = into / UserProvidedCacheLocator.get_suitable_cache_subpath(
+                str(pycache.parent / "any.py"))
+            target.mkdir(parents=True)
+            for f in files:
+                shutil.copy2(f, target)
+            copied += len(files)
+    return copied
+
+
+def test_after_the_install_warm_up_a_process_compiles_no_kernel(tmp_path):
     cache = tmp_path / "numba"
-    first = _python(cache, "-m", "antislip_ros.core.warm")
-    assert "[cache] data saved" in first
+    assert _copy_installed_cache(cache) > 0, "no numba cache: run make (its warm-up) first"
     # a short stop to standstill calls the kernels, signatures and all, that the paper's does
     log = _python(cache, "-c", LATER, str(short_scenario(tmp_path)))
     stages = dict(part.split("\n", 1) for part in log.split(STAGE)[1:])
     assert list(stages) == ["warm", "true", "estimated", "node"]
     assert "[cache] data loaded" in stages["warm"]
     for stage, log in stages.items():
-        assert "[cache] data saved" not in log, stage
+        saved = [x for x in log.splitlines() if "[cache] data saved" in x]
+        assert not saved, (f"stage {stage} compiled (the warm-up misses these kernels, or is "
+                           f"older than the code: make runs it again):\n" + "\n".join(saved))

@@ -15,7 +15,11 @@ from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescri
 from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
 from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
-from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
+from rclpy.exceptions import (
+    InvalidParameterTypeException,
+    InvalidParameterValueException,
+    NotInitializedException,
+)
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
@@ -422,10 +426,12 @@ def run_node(factory, args=None) -> int:
                 code = node.exit_code or 0
                 for pub in node.publishers:  # what is not acknowledged would die with the node
                     pub.wait_for_all_acked(Duration(seconds=ACK_TIMEOUT_S))
-            except (KeyboardInterrupt, ExternalShutdownException, RCLError) as exc:
-                if isinstance(exc, RCLError) and rclpy.ok():
+            except (KeyboardInterrupt, ExternalShutdownException, RCLError,
+                    NotInitializedException) as exc:
+                if isinstance(exc, (RCLError, NotInitializedException)) and rclpy.ok():
                     raise
-                # a signal; or a callback that published while the signal shut the context down
+                # a signal; or a callback that published, or the node's start-up that created an
+                # entity, while the signal shut the context down
                 code = 130 if node is None or node.exit_code is None else node.exit_code
             finally:
                 exit_after_teardown_timeout(code)
