@@ -165,10 +165,6 @@ def test_lockstep_with_the_sliding_floor_and_pads_over_speed_equals_the_core(ros
     _assert_trace_close(trace, core)
 
 
-@pytest.mark.xfail(strict=False, reason="known defect: in 1 of 3 runs (a fresh clone's suite, two "
-                   "workers) the graph's ideal stopped at 29.9035 m against the core's 29.9195 m; "
-                   "the cause (the peak's or the state's first delivery under estimated "
-                   "measurement) is not yet found")
 def test_lockstep_ideal_equals_the_core(ros_env, tmp_path):
     """The ideal bound: its controllers take /wheelsets/slip (the true creepage, although the
     scenario estimates it) and /wheelsets/adhesion_peak, and the graph's stop is the core's
