@@ -270,15 +270,20 @@ def test_recorder_exits_at_once_when_the_disk_fills(ros_env, tmp_path):
         wait_for_line(rec, "matched the publishers")
         wait_for_line(pub, "matched")
         go(pub)
-        started = time.monotonic()
         log, _ = rec.communicate(timeout=timeouts.RUN)
-        took = time.monotonic() - started
+        exited_ns = time.time_ns()
     finally:
         pub.kill()
-        pub.communicate()
+        out, _ = pub.communicate()
     assert rec.returncode == 1, log
     assert "File too large; the recording stops here" in log
-    assert took < 2.5  # 5000 messages take 2.5 s to publish: it stopped while they came in
+    # it stopped while the messages came in: the publisher, which prints its count and the
+    # time every 100 messages, had not sent all 5000 when the recorder had exited (on the
+    # machine's clock, not a wall-time limit that a loaded machine could miss)
+    counts = [int(count) for _, count, stamp in
+              (line.split() for line in out.splitlines() if line.startswith("published "))
+              if int(stamp) < exited_ns]
+    assert max(counts, default=0) < 5000, out[-2000:]
 
 
 def test_recorder_refuses_an_unwritable_path(ros_env, tmp_path):
