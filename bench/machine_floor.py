@@ -47,6 +47,8 @@ def probe(cpu: int, seconds: float) -> dict:
         t = time.monotonic()
         time.sleep(SLEEP_S)
         late.append(time.monotonic() - t - SLEEP_S)
+    if not late:  # stopped before its first wake-up
+        return {"cpu": cpu, "wakeups": 0}
     late.sort()
     n = len(late)
 
@@ -102,9 +104,11 @@ def summary(rows: list[dict]) -> str:
 def main() -> None:
     if sys.argv[1:2] == ["--probe"]:
         try:
-            print(json.dumps(probe(int(sys.argv[2]), float(sys.argv[3]))))
+            row = probe(int(sys.argv[2]), float(sys.argv[3]))
         except PermissionError:
             sys.exit(1)
+        if row["wakeups"]:
+            print(json.dumps(row))
         return
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--seconds", type=float, default=60.0)

@@ -391,8 +391,10 @@ def test_realtime_nodes_run_sched_fifo_where_permitted_and_warn_where_not(ros_en
                                    'exec "$@"', "sh"))
     assert code in (0, 3), err[-3000:]
     assert report["realtime"]["policy"] == "SCHED_OTHER"
-    assert any("SCHED_FIFO priority 20 not permitted" in w
-               for w in report["realtime"]["warnings"]), report["realtime"]
+    # the memory is locked at start-up, the priority raised at the first step: one refusal each
+    locked, scheduled = report["realtime"]["warnings"]
+    assert locked.startswith("memory not locked (")
+    assert scheduled.startswith("SCHED_FIFO priority 20 not permitted (")
     warnings = [x for x in err.splitlines()
                 if "real time: SCHED_FIFO priority" in x and "not permitted" in x]
     assert len(warnings) == 6, err[-3000:]  # plant, distributor, four controllers
