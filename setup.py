@@ -29,7 +29,7 @@ setup(
     license="Apache-2.0",
     python_requires=">=3.10",
     packages=find_packages(include=[PACKAGE, f"{PACKAGE}.*", "msg_defs", "msg_defs.*"]),
-    package_data={"msg_defs": ["*.yaml"],
+    package_data={"msg_defs": ["*.yaml", "*.xml"],
                   PACKAGE: ["scenarios/*.yaml", "campaign/*.yaml", "can/*.dbc",
                             "programmes/*.yaml"]},
     data_files=[

@@ -32,9 +32,11 @@ from rclpy.qos import (
 
 from msg_defs import contract
 from msg_defs.convert import message_class  # the nodes import it from here
+from msg_defs.dds_profile import use_graph_profile
 
 from . import cdr
 from . import realtime as realtime_module
+from .gate import wait_for_start_gate
 from .sources import ForeignLog, Source, bound, full_name, with_info
 
 RCLError = _rclpy.RCLError
@@ -406,6 +408,8 @@ def run_node(factory, args=None) -> int:
     """
     node = None
     code = 1  # unless the run ends as planned
+    wait_for_start_gate()
+    use_graph_profile()
     try:
         with rclpy.init(args=args):
             try:

@@ -64,10 +64,12 @@ from antislip_ros.nodes.common import (
     qos_events,
 )
 from antislip_ros.nodes.diagnostics import ERROR, OK, WARN, Diagnostics
+from antislip_ros.nodes.gate import wait_for_start_gate
 from antislip_ros.nodes.sources import ForeignLog, Source, full_name, with_info
 from antislip_ros.recording import BagWriter, RecordingError, load_run_info_file
 from msg_defs import contract
 from msg_defs.convert import message_class
+from msg_defs.dds_profile import use_graph_profile
 
 RECORD_DEPTH = 1000
 """History depth of the recorder's subscriptions (messages buffered while it writes)."""
@@ -311,6 +313,8 @@ class McapRecorder(Node):
 def run(args: list[str] | None = None, topics: list[RecordedTopic] | None = None) -> int:
     """Record until SIGINT/SIGTERM; the process exit code."""
     stop = []
+    wait_for_start_gate()
+    use_graph_profile()
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.append(True))
