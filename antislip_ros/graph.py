@@ -49,7 +49,6 @@ from msg_defs import contract
 
 from .core.params import ParameterError
 from .core.scenario import Scenario, scenario_from_args
-from .nodes.gate import START_GATE
 
 RUN_SETTINGS = ("command_timeout", "discovery_timeout", "controller_timeout")
 """The plant's run settings (:data:`contract.PLANT_SETTINGS`) that are ``antislip run`` options."""
@@ -66,7 +65,6 @@ EXIT_FAILED, EXIT_REFUSED, EXIT_DEGRADED, EXIT_INTERRUPTED = 1, 2, 3, 130
 """Exit codes of ``antislip run`` besides 0: the run did not complete; refused before it
 started (bad input, another graph in the domain); completed degraded; stopped by a signal."""
 STARTED_FILE = "started"
-GATE_FILE = "gate"
 """The plant creates this file in the run's directory when step 0 starts."""
 
 
@@ -180,20 +178,6 @@ class GraphRun:
     """``--cpus`` ('' = not pinned)."""
     pinning: dict | None = None
     """Per pinned node, the CPUs its threads may run on (:func:`pinning`), from step 0."""
-    gate: Path | None = None
-    """The file whose creation lets gated nodes join the ROS graph (:func:`start_graph`)."""
-
-    def open_gate(self) -> None:
-        """Let the gated nodes go on to ``rclpy.init``."""
-        if self.gate is not None:
-            self.gate.touch()
-
-    def cancel(self) -> None:
-        """SIGKILL every child before the gate opened: none has joined the ROS graph, so none
-        leaves anything behind (no participant, no shared-memory segment)."""
-        for c in self.children:
-            _signal_group(c.proc, signal.SIGKILL)
-        _wait_all(self.children, STOP_GRACE_S[-1])
 
     def stop(self, names=None) -> None:
         """SIGINT, then SIGTERM, then SIGKILL to the process groups of the children in
@@ -343,7 +327,7 @@ def start_graph(scenario: Scenario, workdir: Path, *, mode: str = contract.LOCKS
                 controller_timeout: float = contract.PLANT_SETTINGS["controller_timeout"].default,
                 executor: str = "events", namespace: str = contract.ROOT_NAMESPACE,
                 output=None, run_id: str | None = None, rt_priority: int = 0,
-                cpus: str = "", watch: bool = False, gated: bool = False) -> GraphRun:
+                cpus: str = "", watch: bool = False) -> GraphRun:
     """Start every node of :func:`graph_nodes` as a child process; ``output`` receives their
     output.
 
@@ -354,8 +338,7 @@ def start_graph(scenario: Scenario, workdir: Path, *, mode: str = contract.LOCKS
     :func:`contract.check_namespace`). ``run_id``: the run's identity (None: a new one);
     ``rt_priority``, ``cpus``: see ``--rt-priority``, ``--cpus``. ``watch``: start
     :mod:`.run_cleanup` first, which stops the nodes and removes ``workdir`` should this process
-    die without doing so. ``gated``: the nodes import, then wait for :meth:`GraphRun.open_gate`
-    before they join the ROS graph (:meth:`GraphRun.cancel` kills them untouched).
+    die without doing so.
     """
     contract.check_namespace(namespace)
     run_id = new_run_id() if run_id is None else run_id
@@ -383,9 +366,6 @@ def start_graph(scenario: Scenario, workdir: Path, *, mode: str = contract.LOCKS
     run = GraphRun(workdir=workdir, run_id=run_id, cpus=cpus)
     stdout = output if output is not None else sys.stderr
     env = child_env(log_dir=workdir / "ros_log")
-    if gated:
-        run.gate = workdir / GATE_FILE
-        env[START_GATE] = str(run.gate)
     if watch:
         subprocess.Popen([sys.executable, "-m", "antislip_ros.run_cleanup", str(workdir),
                           str(os.getpid())], stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
@@ -705,12 +685,18 @@ def _run_graph(args, created: list[Path]) -> int:
             prepare_bag_dir(bag)  # writable, with space, before anything starts
         except RecordingError as exc:
             raise ParameterError(f"--output: {exc}") from None
+    conflicts = graph_conflicts(args.namespace, args.external_controller)
+    if conflicts:
+        raise ParameterError(
+            f"another antislip graph is running in ROS domain "
+            f"{os.environ.get('ROS_DOMAIN_ID', '0')}, namespace {args.namespace}: it publishes "
+            f"{'; '.join(conflicts[:3])}{' ...' if len(conflicts) > 3 else ''}; set another "
+            "ROS_DOMAIN_ID or --namespace")
     signals = []
-    previous = {}
+    previous = {s: signal.signal(s, lambda n, _f: signals.append(n))
+                for s in (signal.SIGINT, signal.SIGTERM)}
     try:
         with tempfile.TemporaryDirectory(prefix="antislip_run_") as tmp:
-            # the nodes import while this process listens for another graph; they join the
-            # ROS graph once the gate opens, or are killed before they have touched it
             run = start_graph(scenario, Path(tmp), mode=args.mode,
                               external=args.external_controller,
                               record_dir=record_dir and str(record_dir),
@@ -720,22 +706,7 @@ def _run_graph(args, created: list[Path]) -> int:
                               discovery_timeout=args.discovery_timeout,
                               controller_timeout=args.controller_timeout, executor=args.executor,
                               namespace=args.namespace, rt_priority=rt_priority, cpus=cpus,
-                              watch=True, gated=True)
-            try:
-                conflicts = graph_conflicts(args.namespace, args.external_controller)
-            except BaseException:
-                run.cancel()
-                raise
-            if conflicts:
-                run.cancel()
-                raise ParameterError(
-                    f"another antislip graph is running in ROS domain "
-                    f"{os.environ.get('ROS_DOMAIN_ID', '0')}, namespace {args.namespace}: it "
-                    f"publishes {'; '.join(conflicts[:3])}{' ...' if len(conflicts) > 3 else ''}"
-                    "; set another ROS_DOMAIN_ID or --namespace")
-            previous = {s: signal.signal(s, lambda n, _f: signals.append(n))
-                        for s in (signal.SIGINT, signal.SIGTERM)}
-            run.open_gate()
+                              watch=True)
             report = wait_graph(run, lambda: bool(signals))
     finally:
         for s, handler in previous.items():

@@ -36,7 +36,6 @@ from msg_defs.dds_profile import use_graph_profile
 
 from . import cdr
 from . import realtime as realtime_module
-from .gate import wait_for_start_gate
 from .sources import ForeignLog, Source, bound, full_name, with_info
 
 RCLError = _rclpy.RCLError
@@ -408,7 +407,6 @@ def run_node(factory, args=None) -> int:
     """
     node = None
     code = 1  # unless the run ends as planned
-    wait_for_start_gate()
     use_graph_profile()
     try:
         with rclpy.init(args=args):

@@ -64,7 +64,6 @@ from antislip_ros.nodes.common import (
     qos_events,
 )
 from antislip_ros.nodes.diagnostics import ERROR, OK, WARN, Diagnostics
-from antislip_ros.nodes.gate import wait_for_start_gate
 from antislip_ros.nodes.sources import ForeignLog, Source, full_name, with_info
 from antislip_ros.recording import BagWriter, RecordingError, load_run_info_file
 from msg_defs import contract
@@ -313,7 +312,6 @@ class McapRecorder(Node):
 def run(args: list[str] | None = None, topics: list[RecordedTopic] | None = None) -> int:
     """Record until SIGINT/SIGTERM; the process exit code."""
     stop = []
-    wait_for_start_gate()
     use_graph_profile()
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     for sig in (signal.SIGINT, signal.SIGTERM):
