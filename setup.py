@@ -29,7 +29,7 @@ setup(
     license="Apache-2.0",
     python_requires=">=3.10",
     packages=find_packages(include=[PACKAGE, f"{PACKAGE}.*", "msg_defs", "msg_defs.*"]),
-    package_data={"msg_defs": ["*.yaml", "*.xml"],
+    package_data={"msg_defs": ["*.yaml"],
                   PACKAGE: ["scenarios/*.yaml", "campaign/*.yaml", "can/*.dbc",
                             "programmes/*.yaml"]},
     data_files=[

@@ -27,7 +27,6 @@ from rosbags.typesys import Stores, get_typestore
 
 from msg_defs import contract
 from msg_defs.convert import NS_PER_S, message_class, stamp_to_ns
-from msg_defs.dds_profile import use_graph_profile
 
 from .bag_reader import BagError, bag_dir, messages, open_reader
 
@@ -147,7 +146,6 @@ def _publish(args, directory, reader, wanted, classes) -> int:
     from rclpy.duration import Duration  # noqa: PLC0415
     from rclpy.signals import SignalHandlerOptions  # noqa: PLC0415
 
-    use_graph_profile()  # its last messages are acknowledged within 0.1 s
     rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
     node = rclpy.create_node("antislip_replay")
     published: dict[str, int] = {}

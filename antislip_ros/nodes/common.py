@@ -32,7 +32,6 @@ from rclpy.qos import (
 
 from msg_defs import contract
 from msg_defs.convert import message_class  # the nodes import it from here
-from msg_defs.dds_profile import use_graph_profile
 
 from . import cdr
 from . import realtime as realtime_module
@@ -407,7 +406,6 @@ def run_node(factory, args=None) -> int:
     """
     node = None
     code = 1  # unless the run ends as planned
-    use_graph_profile()
     try:
         with rclpy.init(args=args):
             try:

@@ -68,7 +68,6 @@ from antislip_ros.nodes.sources import ForeignLog, Source, full_name, with_info
 from antislip_ros.recording import BagWriter, RecordingError, load_run_info_file
 from msg_defs import contract
 from msg_defs.convert import message_class
-from msg_defs.dds_profile import use_graph_profile
 
 RECORD_DEPTH = 1000
 """History depth of the recorder's subscriptions (messages buffered while it writes)."""
@@ -312,7 +311,6 @@ class McapRecorder(Node):
 def run(args: list[str] | None = None, topics: list[RecordedTopic] | None = None) -> int:
     """Record until SIGINT/SIGTERM; the process exit code."""
     stop = []
-    use_graph_profile()
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.append(True))

@@ -28,10 +28,9 @@ STALL_S = contract.PLANT_STALL_S
 REPAIR_S = 3.0
 """How much longer [s] than ``command_timeout`` a lock-step wait allows within ``command_timeout
 + REPAIR_S`` of the end of a stall: a sample sent to a process that stands still can be lost in
-transport and come again with its writer's next heartbeat: every 0.1 s for the graph's own
-writers (:mod:`msg_defs.dds_profile`), every 3 s for an outside node's on Fast DDS's default
-(``WriterTimes.heartbeat_period``); after a 2 s SIGSTOP of the plant, with the default, commands
-and p_h came up to 3.0 s after it resumed."""
+transport and come again with its writer's next heartbeat, every 3 s in Fast DDS
+(``WriterTimes.heartbeat_period``); after a 2 s SIGSTOP of the plant, commands and p_h came up to
+3.0 s after it resumed."""
 SERVE_LEAD = 0.5
 """In real time the plant serves its node's events (a /diagnostics message costs up to 1 ms)
 only in a wait with more than this part of the period left: never at a tick."""
