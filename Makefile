@@ -11,6 +11,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 WARM   := $(VENV)/.kernels-cached
+BYTECODE := $(VENV)/.bytecode
 
 # The command `make demo` runs: `antislip $(DEMO_ARGS)`.
 DEMO_ARGS ?= run
@@ -37,22 +38,22 @@ export ROS_AUTOMATIC_DISCOVERY_RANGE
 
 .PHONY: demo test check bench docs figures venv clean distclean
 
-demo: $(WARM)
+demo: $(WARM) $(BYTECODE)
 	$(BIN)/antislip $(DEMO_ARGS)
 
 PYTEST := $(BIN)/python -m pytest -q test -n $(TEST_WORKERS) --dist loadfile
 
-test: $(WARM)
+test: $(WARM) $(BYTECODE)
 	ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST $(PYTEST) $(PYTEST_ARGS)
 
-check: $(WARM)
+check: $(WARM) $(BYTECODE)
 	$(PYTEST) --fast $(PYTEST_ARGS)
 
 # Every bench/bench_*.py; their output also goes into bench/RESULTS.md (with the date, the cores
 # and the load average at the start), which the manual's development page points to.
 BENCH_OUT := bench/RESULTS.md
 
-bench: $(WARM)
+bench: $(WARM) $(BYTECODE)
 	@set -e; scripts="$(wildcard bench/bench_*.py)"; \
 	if [ -z "$$scripts" ]; then echo "no bench/bench_*.py scripts"; exit 0; fi; \
 	out=$(BENCH_OUT); part=$$out.part; \
@@ -68,10 +69,10 @@ docs: $(STAMP)
 	$(BIN)/python -m sphinx -W --keep-going -q -b html doc doc/_build/html
 
 # Every figure the manual quotes (tools/figures.py; the campaign and the optimisation take minutes).
-figures: $(WARM)
+figures: $(WARM) $(BYTECODE)
 	$(BIN)/python tools/figures.py
 
-venv: $(WARM)
+venv: $(WARM) $(BYTECODE)
 
 $(BIN)/python:
 	@$(PYTHON) -c 'import sys' 2>/dev/null || { \
@@ -94,6 +95,13 @@ $(STAMP): $(BIN)/python setup.py setup.cfg package.xml Makefile $(wildcard */__i
 	else echo "no ROS 2 tool wheels (ROS_TOOL_WHEELS): the launch and ros2 tests will skip"; fi
 	touch $@
 
+# The package's modules compiled to bytecode (__pycache__): Python reads it even where
+# PYTHONDONTWRITEBYTECODE keeps it from writing it, and every node, worker and command process
+# would otherwise compile the modules it imports again (about 0.2 s of CPU each).
+$(BYTECODE): $(STAMP) $(shell find antislip_ros msg_defs -name '*.py')
+	$(BIN)/python -m compileall -q antislip_ros msg_defs
+	touch $@
+
 # The core's kernels compiled into numba's on-disk cache (__pycache__ beside this checkout's
 # modules), so that no test, node or worker process compiles them; again when the core changes.
 $(WARM): $(STAMP) $(wildcard antislip_ros/core/*.py)
@@ -101,7 +109,7 @@ $(WARM): $(STAMP) $(wildcard antislip_ros/core/*.py)
 	touch $@
 
 clean:
-	rm -rf build install log .pytest_cache .ruff_cache *.egg-info doc/_build $(WARM)
+	rm -rf build install log .pytest_cache .ruff_cache *.egg-info doc/_build $(WARM) $(BYTECODE)
 	find . -path ./$(VENV) -prune -o -name __pycache__ -type d -prune -exec rm -rf {} +
 
 distclean: clean

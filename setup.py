@@ -40,7 +40,8 @@ setup(
         (f"share/{PACKAGE}/launch", sorted(glob("launch/*.launch.py"))),
     ],
     # rclpy and the message packages come from the ROS 2 install or the ros-* wheels.
-    install_requires=["setuptools", "numpy", "numba>=0.60", "pyyaml", "mcap"],
+    # setproctitle: each node that antislip run forks shows its own command line
+    install_requires=["setuptools", "numpy", "numba>=0.60", "pyyaml", "mcap", "setproctitle"],
     extras_require={
         # can_bridge and can_unit only: the bus (python-can; pyserial for its slcan interface)
         # and the DBC's frames (cantools)

@@ -30,7 +30,6 @@ side in one ROS domain.
 from __future__ import annotations
 
 import argparse
-import ctypes
 import json
 import os
 import secrets
@@ -49,11 +48,10 @@ from msg_defs import contract
 
 from .core.params import ParameterError
 from .core.scenario import Scenario, scenario_from_args
+from .nodes.starter import LOST, NodeProcess, NodeStarter
 
 RUN_SETTINGS = ("command_timeout", "discovery_timeout", "controller_timeout")
 """The plant's run settings (:data:`contract.PLANT_SETTINGS`) that are ``antislip run`` options."""
-NODE_MODULE = "antislip_ros.nodes.{}"
-PR_SET_PDEATHSIG = 1
 STOP_GRACE_S = (5.0, 3.0, 2.0)
 """Wall time given to a child after SIGINT, then after SIGTERM, before SIGKILL."""
 PREFLIGHT_S = 2.0
@@ -147,7 +145,7 @@ def add_run_arguments(parser: argparse.ArgumentParser) -> None:
 @dataclass
 class Child:
     name: str
-    proc: subprocess.Popen
+    proc: subprocess.Popen | NodeProcess
     essential: bool = True
     until_start: bool = False
     """Essential only until step 0 (the track tribology)."""
@@ -156,6 +154,8 @@ class Child:
 
     def ended(self) -> str:
         """How the process ended, in words."""
+        if getattr(self.proc, "lost", False):
+            return LOST
         code = self.proc.returncode
         if code is not None and code < 0:
             try:
@@ -178,6 +178,8 @@ class GraphRun:
     """``--cpus`` ('' = not pinned)."""
     pinning: dict | None = None
     """Per pinned node, the CPUs its threads may run on (:func:`pinning`), from step 0."""
+    starter: NodeStarter | None = None
+    """What forked the nodes (:mod:`.nodes.starter`)."""
 
     def stop(self, names=None) -> None:
         """SIGINT, then SIGTERM, then SIGKILL to the process groups of the children in
@@ -193,9 +195,11 @@ class GraphRun:
             _wait_all(running, grace)
         for c in targets:  # the group may hold a grandchild that outlived its leader
             _signal_group(c.proc, signal.SIGKILL)
+        if self.starter is not None and all(c.proc.poll() is not None for c in self.children):
+            self.starter.close()
 
 
-def _signal_group(proc: subprocess.Popen, sig) -> None:
+def _signal_group(proc, sig) -> None:
     try:
         os.killpg(proc.pid, sig)
     except (ProcessLookupError, PermissionError):
@@ -209,14 +213,6 @@ def _wait_all(children, timeout: float) -> None:
             c.proc.wait(timeout=max(0.0, end - time.monotonic()))
         except subprocess.TimeoutExpired:
             pass
-
-
-def _die_with_parent() -> None:
-    """In the child before exec: SIGTERM when the parent dies (Linux), so no orphan is left."""
-    try:
-        ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
-    except (OSError, AttributeError):
-        pass
 
 
 def write_params(workdir: Path, scenario: Scenario, *, executor: str, run_id: str = "",
@@ -370,15 +366,19 @@ def start_graph(scenario: Scenario, workdir: Path, *, mode: str = contract.LOCKS
         subprocess.Popen([sys.executable, "-m", "antislip_ros.run_cleanup", str(workdir),
                           str(os.getpid())], stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
                          stderr=subprocess.DEVNULL, start_new_session=True, env=env)
-    for node in nodes:
-        cmd = [sys.executable, "-m", NODE_MODULE.format(node.executable), *ros_args,
-               *node.ros_arguments()]
-        proc = subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=stdout, stderr=stdout,
-                                env=env, start_new_session=True, preexec_fn=_die_with_parent)
-        run.children.append(Child(node.name, proc, node.essential, node.until_start,
-                                  contract.CPUS_PARAMETER in node.parameters))
-        with open(workdir / "children", "a", encoding="utf-8") as f:
-            f.write(f"{proc.pid}\n")
+    run.starter = NodeStarter(sorted({node.executable for node in nodes}), env=env,
+                              output=stdout)
+    try:
+        for node in nodes:
+            proc = run.starter.start([node.executable, *ros_args, *node.ros_arguments()])
+            run.children.append(Child(node.name, proc, node.essential, node.until_start,
+                                      contract.CPUS_PARAMETER in node.parameters))
+            with open(workdir / "children", "a", encoding="utf-8") as f:
+                f.write(f"{proc.pid}\n")
+    except RuntimeError:
+        run.stop()
+        raise
+    run.starter.done()
     return run
 
 

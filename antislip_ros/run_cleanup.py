@@ -16,13 +16,14 @@ DDS leaves them behind after a SIGKILL), with their lock file and port mutex, an
 from __future__ import annotations
 
 import contextlib
-import ctypes
 import os
 import shutil
 import signal
 import sys
 import time
 from pathlib import Path
+
+from .nodes.starter import die_with_parent
 
 POLL_S = 0.5
 SAMPLE_S = 2.0
@@ -31,7 +32,6 @@ GRACE_S = 5.0
 """Wall time the nodes get after SIGTERM before SIGKILL."""
 SHM = "/dev/shm/"
 SEGMENT = SHM + "fastdds_"
-PR_SET_PDEATHSIG = 1
 WAKE = signal.SIGUSR1
 """The signal the parent's death sends the watcher."""
 
@@ -70,8 +70,7 @@ def in_use() -> set[str]:
 def _wake_on_parent_death() -> None:
     """Block ``WAKE`` and have the parent's death send it (Linux): ``sigtimedwait`` returns."""
     signal.pthread_sigmask(signal.SIG_BLOCK, {WAKE})
-    with contextlib.suppress(OSError, AttributeError):
-        ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, WAKE)
+    die_with_parent(WAKE)
 
 
 def _living(groups: set[int]) -> set[int]:

@@ -81,8 +81,9 @@ def test_two_runs_at_once_in_one_domain_are_each_right_or_refused(ros_env, tmp_p
             (line,) = [x for x in err.splitlines() if x.startswith("antislip")]
             assert "ROS_DOMAIN_ID" in line and "--namespace" in line
         else:
-            _assert_right_or_shared(code, out, err, core)
-    # a run started while another runs is refused before it starts a node; the first is right.
+            _assert_right_or_shared(code, out, err, core, disturbed=True)
+    # a run started while another runs is refused before it starts a node; the first is right
+    # (or, should the look miss it, says how the second graph's nodes disturbed it).
     # The first runs once its four controllers have logged their inputs: their command
     # publishers exist then (read from its log, not by a subscriber in this process, which
     # under load could miss the whole short run). It brakes from 20 m/s, about 2000 steps: on
@@ -109,18 +110,30 @@ def test_two_runs_at_once_in_one_domain_are_each_right_or_refused(ros_env, tmp_p
     code, out, err = _finish(first, tmp_path, "first")
     if refused_early:
         assert code == 0, err[-3000:]
-    _assert_right_or_shared(code, out, err, core)
+    _assert_right_or_shared(code, out, err, core, disturbed=not refused_early)
 
 
-def _assert_right_or_shared(code, out, err, core):
+DISTURBED = re.compile(r"\d+ fail-safe event\(s\), first axle\d at \S+ s: second publisher on its "
+                       r"command topic: /\S+ \(GID [0-9a-f]+\)|axle\d commands rejected: .*")
+
+
+def _assert_right_or_shared(code, out, err, core, disturbed=False):
     """A run beside another graph in its domain: the core's stop, exit 0, or exit 3 that says
-    another graph shared its topics (or names the foreign publishers it rejected)."""
+    another graph shared its topics (or names the foreign publishers it rejected). With
+    ``disturbed``, the other graph's nodes ran until its plant refused to start: their command
+    publishers may have sent axles fail-safe (a second publisher on a command topic), and then
+    the stop is not the core's, the run says so and names the other graph."""
     assert code in (0, 3), err[-3000:]
     kpi = json.loads(out.strip().splitlines()[-1])
     if code == 3:
-        assert all("another graph or process" in r or r.startswith("foreign publisher ")
-                   for r in kpi.pop("degraded_reasons")), err[-3000:]
+        reasons = kpi.pop("degraded_reasons")
         assert kpi.pop("degraded") is True
+        failsafe = [r for r in reasons if disturbed and DISTURBED.fullmatch(r)]
+        assert all("another graph or process" in r or r.startswith("foreign publisher ")
+                   or r in failsafe for r in reasons), err[-3000:]
+        if failsafe:
+            assert any("another graph or process" in r for r in reasons), err[-3000:]
+            return
     assert kpi == core
 
 
@@ -461,8 +474,8 @@ def test_sigkill_of_antislip_run_leaves_no_traceback_directory_or_segment(ros_en
         plants = []
         assert _wait_for(lambda: plants.extend(_node_pids(proc.pid, "plant")) or plants,
                          timeouts.MATCH), "no plant started"
-        with open(f"/proc/{plants[0]}/cmdline", "rb") as f:
-            args = f.read().decode().split("\0")
+        with open(f"/proc/{plants[0]}/cmdline", "rb") as f:  # the node's title, or its argv
+            args = f.read().replace(b"\0", b" ").decode().split()
         workdir = os.path.dirname(args[args.index("--params-file") + 1])
         time.sleep(3.0)  # stepping
         segments: set[str] = set()

@@ -20,7 +20,8 @@ def _stopped(signum, _frame):
     sys.exit(128 + signum)
 
 
-def _run(node: str) -> None:
+def run(node: str) -> None:
+    """Import the node module ``node`` and run its ``main``."""
     signal.signal(signal.SIGINT, _stopped)
     module = importlib.import_module(f"antislip_ros.nodes.{node}")
     signal.signal(signal.SIGINT, signal.default_int_handler)
@@ -34,4 +35,4 @@ def __getattr__(name: str):
     """``start.NAME``, the entry point of the node executable ``NAME`` (setup.py)."""
     if name not in EXECUTABLES:
         raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    return functools.partial(_run, name)
+    return functools.partial(run, name)
