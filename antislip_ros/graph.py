@@ -697,16 +697,17 @@ def _run_graph(args, created: list[Path]) -> int:
                 for s in (signal.SIGINT, signal.SIGTERM)}
     try:
         with tempfile.TemporaryDirectory(prefix="antislip_run_") as tmp:
-            run = start_graph(scenario, Path(tmp), mode=args.mode,
-                              external=args.external_controller,
-                              record_dir=record_dir and str(record_dir),
-                              bag_name=bag and bag.name,
-                              params_files=args.params_file,
-                              command_timeout=args.command_timeout,
-                              discovery_timeout=args.discovery_timeout,
-                              controller_timeout=args.controller_timeout, executor=args.executor,
-                              namespace=args.namespace, rt_priority=rt_priority, cpus=cpus,
-                              watch=True)
+            try:
+                run = start_graph(
+                    scenario, Path(tmp), mode=args.mode, external=args.external_controller,
+                    record_dir=record_dir and str(record_dir), bag_name=bag and bag.name,
+                    params_files=args.params_file, command_timeout=args.command_timeout,
+                    discovery_timeout=args.discovery_timeout,
+                    controller_timeout=args.controller_timeout, executor=args.executor,
+                    namespace=args.namespace, rt_priority=rt_priority, cpus=cpus, watch=True)
+            except RuntimeError as exc:  # the node starter failed
+                print(f"antislip run: the graph did not start: {exc}", file=sys.stderr)
+                return EXIT_FAILED
             report = wait_graph(run, lambda: bool(signals))
     finally:
         for s, handler in previous.items():

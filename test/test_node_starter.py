@@ -14,7 +14,6 @@ import pytest
 from antislip_ros import graph
 from antislip_ros.nodes.starter import LOST, NodeStarter
 
-pytestmark = pytest.mark.dds
 BAD_AXLE = ["--ros-args", "-p", "axle:=9"]
 WAITING = ["--ros-args", "-p", "axle:=2", "-p", "discovery_timeout:=60.0"]
 
@@ -41,6 +40,7 @@ def _wait_for(condition, timeout: float = 30.0) -> bool:
     return condition()
 
 
+@pytest.mark.dds
 def test_a_forked_node_ends_and_prints_as_its_executable(ros_env, tmp_path):
     with open(tmp_path / "exec.log", "w+") as out:
         alone = subprocess.run([sys.executable, "-m", "antislip_ros.nodes.axle_controller",
@@ -56,6 +56,7 @@ def test_a_forked_node_ends_and_prints_as_its_executable(ros_env, tmp_path):
     assert "Traceback" not in expected and "axle" in expected
 
 
+@pytest.mark.dds
 def test_a_signalled_node_shows_its_command_line_and_ends_as_popen_says(ros_env, tmp_path):
     with open(tmp_path / "fork.log", "w+") as out:
         starter = _starter(ros_env, out)
@@ -77,6 +78,7 @@ def test_a_signalled_node_shows_its_command_line_and_ends_as_popen_says(ros_env,
         assert "Traceback" not in _output(out)
 
 
+@pytest.mark.dds
 def test_a_node_whose_starter_dies_ends_and_is_named_lost(ros_env, tmp_path):
     with open(tmp_path / "fork.log", "w+") as out:
         starter = _starter(ros_env, out)
@@ -87,3 +89,13 @@ def test_a_node_whose_starter_dies_ends_and_is_named_lost(ros_env, tmp_path):
         assert node.lost
         assert graph.Child("axle_controller_2", node).ended() == LOST
         assert _wait_for(lambda: not os.path.exists(f"/proc/{node.pid}"))
+
+
+def test_a_starter_that_died_is_a_one_line_error_naming_how(tmp_path):
+    with open(tmp_path / "fork.log", "w+") as out:
+        starter = _starter(dict(os.environ), out)
+        starter.proc.kill()
+        with pytest.raises(RuntimeError, match=r"^the node starter was killed by signal 9 "
+                                               r"before it started axle_controller$"):
+            starter.start(["axle_controller", *WAITING])
+        starter.close()

@@ -47,14 +47,18 @@ def _exit_code(exc: SystemExit) -> int:
     return 1
 
 
-def _become(argv: list[str], reply_fd: int) -> None:
-    """In the forked child: run the node ``argv`` and end the process with its code."""
+def _become(argv: list[str], reply_fd: int, starter: int) -> None:
+    """In the forked child of the process ``starter``: run the node ``argv`` and end the
+    process with its code."""
     from . import start
 
     code = 1
     try:
         os.setsid()
         die_with_parent()
+        if os.getppid() != starter:  # it died before the line above: no signal will come
+            code = 128 + signal.SIGTERM
+            return
         os.close(reply_fd)
         null = os.open(os.devnull, os.O_RDONLY)
         os.dup2(null, 0)
@@ -94,9 +98,10 @@ def serve(reply_fd: int, executables: list[str]) -> int:
         argv = json.loads(line)
         for stream in (sys.stdout, sys.stderr):
             stream.flush()
+        starter = os.getpid()
         pid = os.fork()
         if pid == 0:
-            _become(argv, reply_fd)
+            _become(argv, reply_fd, starter)
         reply.write(f"started {pid}\n")
     while True:
         try:
