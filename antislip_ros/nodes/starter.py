@@ -82,11 +82,6 @@ def _become(argv: list[str], reply_fd: int, starter: int) -> None:
         os._exit(code)
 
 
-def _status(wait_status: int) -> int:
-    return (-os.WTERMSIG(wait_status) if os.WIFSIGNALED(wait_status)
-            else os.WEXITSTATUS(wait_status))
-
-
 def serve(reply_fd: int, executables: list[str]) -> int:
     """The starter's loop (see the module's text)."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the run stops its nodes, not the starter
@@ -109,7 +104,7 @@ def serve(reply_fd: int, executables: list[str]) -> int:
         except ChildProcessError:
             return 0
         with contextlib.suppress(BrokenPipeError):
-            reply.write(f"ended {pid} {_status(wait_status)}\n")
+            reply.write(f"ended {pid} {os.waitstatus_to_exitcode(wait_status)}\n")
 
 
 class NodeStarter:
