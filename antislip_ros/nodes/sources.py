@@ -37,9 +37,11 @@ UNKNOWN_NODE = "_NODE_NAME_UNKNOWN_"
 """rmw's node name of an endpoint whose participant's node list has not come in yet."""
 PARTICIPANT_BYTES = 12
 """The leading bytes of an endpoint GID that name its DDS participant (the RTPS GUID prefix)."""
-GRAPH_WAIT_S = 1.0
+GRAPH_WAIT_S = 3.0
 """Wall time a first message waits for its publisher to appear in this node's graph (discovery
-runs in another thread) before it is judged."""
+runs in another thread) before it is judged: with two graphs starting at once on two cores, the
+plant's graph named the track tribology's node more than 1 s after its transient-local field had
+arrived, and the field, rejected, never came again."""
 _WITH_INFO = inspect.Signature([inspect.Parameter(n, inspect.Parameter.POSITIONAL_ONLY)
                                 for n in ("msg", "info")])
 """What rclpy reads off a subscription callback to hand it the ``MessageInfo``."""
