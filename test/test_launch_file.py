@@ -21,7 +21,7 @@ from antislip_ros import graph
 from antislip_ros.analysis.report import load_run
 from antislip_ros.core.scenario import load_scenario, scenario_from_args
 from antislip_ros.core.simulate import simulate
-from antislip_ros.nodes import start, starter
+from antislip_ros.nodes import start
 from conftest import REPO
 from msg_defs import contract
 from ros2_tools import PACKAGE, ros2, ros2_env, ros2_test, start_ros2, stop
@@ -166,7 +166,7 @@ def test_graph_executables_are_the_packages_node_executables():
     for spec in graph.graph_nodes(record_dir="runs"):
         assert executables[spec.executable] == f"antislip_ros.nodes.start:{spec.executable}"
         assert callable(getattr(start, spec.executable))
-        module = starter.NODE_MODULE.format(spec.executable)
+        module = start.NODE_MODULE.format(spec.executable)
         assert module == f"antislip_ros.nodes.{spec.executable}"
 
 

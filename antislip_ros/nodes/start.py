@@ -14,6 +14,8 @@ import sys
 EXECUTABLES = ("plant", "track_tribology", "axle_controller", "distributor_valve", "mcap_recorder",
                "can_bridge")
 """The node executables, each ``antislip_ros.nodes.NAME``'s ``main``."""
+NODE_MODULE = __package__ + ".{}"
+"""The module of a node executable."""
 
 
 def _stopped(signum, _frame):
@@ -23,7 +25,7 @@ def _stopped(signum, _frame):
 def run(node: str) -> None:
     """Import the node module ``node`` and run its ``main``."""
     signal.signal(signal.SIGINT, _stopped)
-    module = importlib.import_module(f"antislip_ros.nodes.{node}")
+    module = importlib.import_module(NODE_MODULE.format(node))
     signal.signal(signal.SIGINT, signal.default_int_handler)
     try:
         module.main()

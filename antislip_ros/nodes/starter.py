@@ -25,13 +25,14 @@ import sys
 import time
 import traceback
 
+from . import start
+from .start import NODE_MODULE
+
 PR_SET_PDEATHSIG = 1
 START_TIMEOUT_S = 120.0
 """Wall time the starter may take to import the node modules and fork a node (a loaded
 machine)."""
 LOST = "was lost with the node starter"
-NODE_MODULE = __package__ + ".{}"
-"""The module of a node executable."""
 
 
 def die_with_parent(sig: int = signal.SIGTERM) -> None:
@@ -50,8 +51,6 @@ def _exit_code(exc: SystemExit) -> int:
 def _become(argv: list[str], reply_fd: int, starter: int) -> None:
     """In the forked child of the process ``starter``: run the node ``argv`` and end the
     process with its code."""
-    from . import start
-
     code = 1
     try:
         os.setsid()
