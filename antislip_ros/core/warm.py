@@ -65,6 +65,20 @@ def warm() -> int:
     return sum(sum(d.stats.cache_misses.values()) for d in _dispatchers())
 
 
+def preload() -> None:
+    """Load the kernels of the lock-step loop from numba's cache into this process: a short
+    recorded stop per measurement. The first call of any compiled kernel in a process costs
+    about 0.4 s of CPU beyond the kernel's own load; a process that forks the graph's nodes
+    pays it once for all of them (:mod:`..nodes.starter`)."""
+    from .scenario import load_scenario
+    from .simulate import simulate
+
+    short = load_scenario(None).replace(run={"max_time": MAX_TIME_S})
+    for measurement in MEASUREMENTS:
+        simulate(short.replace(control={"measurement": measurement}), record=True,
+                 clean_rail=False)
+
+
 def main() -> int:
     start = time.monotonic()
     if removed := clear_stale_cache():

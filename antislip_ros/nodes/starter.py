@@ -1,6 +1,6 @@
 """The node processes of one ``antislip run``, forked from one process that imported their modules
-once: each node importing numba, rclpy and the core for itself cost about a second of CPU, seven
-times over, before the run could start.
+once and loaded the lock-step kernels from numba's cache once (:func:`..core.warm.preload`): each
+node doing both for itself cost about 1.4 s of CPU, seven times over, before the run could start.
 
 ``python -m antislip_ros.nodes.starter REPLY_FD EXECUTABLE...`` imports those node modules, then
 reads one request per line on stdin, a JSON list: a node executable and its arguments (those of
@@ -25,6 +25,7 @@ import sys
 import time
 import traceback
 
+from ..core.warm import preload
 from . import start
 from .start import NODE_MODULE
 
@@ -87,6 +88,8 @@ def serve(reply_fd: int, executables: list[str]) -> int:
     for name in executables:  # a module that fails to import fails in its node, with its text
         with contextlib.suppress(Exception):
             importlib.import_module(NODE_MODULE.format(name))
+    with contextlib.suppress(Exception):  # a kernel that fails to load fails in its node
+        preload()
     reply = os.fdopen(reply_fd, "w", buffering=1)
     for line in sys.stdin:
         argv = json.loads(line)
