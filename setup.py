@@ -30,8 +30,8 @@ setup(
     python_requires=">=3.10",
     packages=find_packages(include=[PACKAGE, f"{PACKAGE}.*", "msg_defs", "msg_defs.*"]),
     package_data={"msg_defs": ["*.yaml"],
-                  PACKAGE: ["scenarios/*.yaml", "campaign/*.yaml", "can/*.dbc",
-                            "programmes/*.yaml"]},
+                  PACKAGE: ["fastdds_profile.xml", "scenarios/*.yaml", "campaign/*.yaml",
+                            "can/*.dbc", "programmes/*.yaml"]},
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),

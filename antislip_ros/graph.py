@@ -62,16 +62,31 @@ PREFLIGHT_SETTLE_S = 0.5
 EXIT_FAILED, EXIT_REFUSED, EXIT_DEGRADED, EXIT_INTERRUPTED = 1, 2, 3, 130
 """Exit codes of ``antislip run`` besides 0: the run did not complete; refused before it
 started (bad input, another graph in the domain); completed degraded; stopped by a signal."""
+DDS_PROFILE = Path(__file__).with_name("fastdds_profile.xml")
+"""Fast DDS profile of the node processes: a reliable writer with samples not yet acknowledged
+sends a heartbeat every 0.1 s (Fast DDS's default is 3 s), so that the wait for the last step's
+acknowledgement ends within about that."""
+PROFILE_VARIABLES = ("FASTDDS_DEFAULT_PROFILES_FILE", "FASTRTPS_DEFAULT_PROFILES_FILE")
+"""The environment variables that name a Fast DDS profile file (the second, Fast DDS 2's)."""
 STARTED_FILE = "started"
 """The plant creates this file in the run's directory when step 0 starts."""
 
 
+def dds_profile_env(environ) -> dict:
+    """``FASTDDS_DEFAULT_PROFILES_FILE`` naming :data:`DDS_PROFILE`, unless ``environ`` names a
+    Fast DDS profile file of its own (then nothing)."""
+    if any(environ.get(name) for name in PROFILE_VARIABLES):
+        return {}
+    return {PROFILE_VARIABLES[0]: str(DDS_PROFILE)}
+
+
 def child_env(environ=None, log_dir: Path | None = None) -> dict:
     """The environment of the node processes: ``environ`` (default ``os.environ``) with
-    ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` and ``ROS_LOG_DIR=log_dir`` (if given), each
-    unless it sets that variable itself."""
+    ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``, ``ROS_LOG_DIR=log_dir`` (if given) and the
+    graph's Fast DDS profile (:func:`dds_profile_env`), each unless it sets that itself."""
     env = dict(os.environ if environ is None else environ)
     env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    env.update(dds_profile_env(env))
     if log_dir is not None:
         env.setdefault("ROS_LOG_DIR", str(log_dir))
     return env

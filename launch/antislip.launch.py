@@ -119,7 +119,7 @@ def _nodes(context):
         actions.append(ExecuteProcess(
             cmd=[os.path.join(lib, node.executable), "--ros-args",
                  *([] if recorder else scenario), *node.ros_arguments()],
-            name=node.name, output="screen",
+            name=node.name, output="screen", additional_env=graph.dds_profile_env(os.environ),
             on_exit=[OpaqueFunction(function=_check_exit, args=[node.name])] if checked else None,
             **({"sigterm_timeout": RECORDER_STOP_S, "sigkill_timeout": RECORDER_STOP_S}
                if recorder else {})))
