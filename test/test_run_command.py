@@ -95,8 +95,9 @@ def test_run_refuses_a_bag_name_outside_the_output(ros_env, tmp_path, name):
 def test_nodes_discover_on_localhost_unless_the_range_is_set():
     from antislip_ros.graph import child_env
     assert child_env({})["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST"
-    assert child_env({"ROS_AUTOMATIC_DISCOVERY_RANGE": "SUBNET", "ROS_DOMAIN_ID": "7"}) == \
-        {"ROS_AUTOMATIC_DISCOVERY_RANGE": "SUBNET", "ROS_DOMAIN_ID": "7"}
+    own = {"ROS_AUTOMATIC_DISCOVERY_RANGE": "SUBNET", "ROS_DOMAIN_ID": "7",
+           "FASTDDS_DEFAULT_PROFILES_FILE": "/etc/mine.xml"}
+    assert child_env(own) == own
 
 
 @pytest.mark.parametrize("kind", ["missing", "binary", "not yaml", "not ros parameters",
