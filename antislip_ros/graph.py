@@ -338,7 +338,8 @@ def start_graph(scenario: Scenario, workdir: Path, *, mode: str = contract.LOCKS
                 controller_timeout: float = contract.PLANT_SETTINGS["controller_timeout"].default,
                 executor: str = "events", namespace: str = contract.ROOT_NAMESPACE,
                 output=None, run_id: str | None = None, rt_priority: int = 0,
-                cpus: str = "", watch: bool = False) -> GraphRun:
+                cpus: str = "", watch: bool = False,
+                starter: NodeStarter | None = None) -> GraphRun:
     """Start every node of :func:`graph_nodes` as a child process; ``output`` receives their
     output.
 
@@ -349,7 +350,8 @@ def start_graph(scenario: Scenario, workdir: Path, *, mode: str = contract.LOCKS
     :func:`contract.check_namespace`). ``run_id``: the run's identity (None: a new one);
     ``rt_priority``, ``cpus``: see ``--rt-priority``, ``--cpus``. ``watch``: start
     :mod:`.run_cleanup` first, which stops the nodes and removes ``workdir`` should this process
-    die without doing so.
+    die without doing so. ``starter``: the :func:`node_starter` of ``workdir`` to fork the nodes
+    from (None: a new one).
     """
     contract.check_namespace(namespace)
     run_id = new_run_id() if run_id is None else run_id
@@ -381,8 +383,7 @@ def start_graph(scenario: Scenario, workdir: Path, *, mode: str = contract.LOCKS
         subprocess.Popen([sys.executable, "-m", "antislip_ros.run_cleanup", str(workdir),
                           str(os.getpid())], stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
                          stderr=subprocess.DEVNULL, start_new_session=True, env=env)
-    run.starter = NodeStarter(sorted({node.executable for node in nodes}), env=env,
-                              output=stdout)
+    run.starter = starter or node_starter(workdir, nodes, stdout)
     try:
         for node in nodes:
             proc = run.starter.start([node.executable, *ros_args, *node.ros_arguments()])
@@ -395,6 +396,13 @@ def start_graph(scenario: Scenario, workdir: Path, *, mode: str = contract.LOCKS
         raise
     run.starter.done()
     return run
+
+
+def node_starter(workdir: Path, nodes: list[NodeSpec], output) -> NodeStarter:
+    """A node starter for ``nodes`` (:func:`graph_nodes`) of a run in ``workdir``; it imports the
+    node modules while the caller goes on, and ``output`` receives the nodes' output."""
+    return NodeStarter(sorted({node.executable for node in nodes}),
+                       env=child_env(log_dir=workdir / "ros_log"), output=output)
 
 
 def wait_graph(run: GraphRun, stop_requested=lambda: False, poll_s: float = 0.1) -> dict | None:
@@ -700,18 +708,27 @@ def _run_graph(args, created: list[Path]) -> int:
             prepare_bag_dir(bag)  # writable, with space, before anything starts
         except RecordingError as exc:
             raise ParameterError(f"--output: {exc}") from None
-    conflicts = graph_conflicts(args.namespace, args.external_controller)
-    if conflicts:
-        raise ParameterError(
-            f"another antislip graph is running in ROS domain "
-            f"{os.environ.get('ROS_DOMAIN_ID', '0')}, namespace {args.namespace}: it publishes "
-            f"{'; '.join(conflicts[:3])}{' ...' if len(conflicts) > 3 else ''}; set another "
-            "ROS_DOMAIN_ID or --namespace")
     signals = []
-    previous = {s: signal.signal(s, lambda n, _f: signals.append(n))
-                for s in (signal.SIGINT, signal.SIGTERM)}
-    try:
-        with tempfile.TemporaryDirectory(prefix="antislip_run_") as tmp:
+    with tempfile.TemporaryDirectory(prefix="antislip_run_") as tmp:
+        # the node starter imports the node modules while the domain is looked at
+        starter = node_starter(Path(tmp), graph_nodes(
+            mode=args.mode, external=args.external_controller, record_dir=record_dir),
+            sys.stderr)
+        try:
+            conflicts = graph_conflicts(args.namespace, args.external_controller)
+        except BaseException:
+            starter.close(0.0)
+            raise
+        if conflicts:
+            starter.close(0.0)
+            raise ParameterError(
+                f"another antislip graph is running in ROS domain "
+                f"{os.environ.get('ROS_DOMAIN_ID', '0')}, namespace {args.namespace}: it "
+                f"publishes {'; '.join(conflicts[:3])}{' ...' if len(conflicts) > 3 else ''}; "
+                "set another ROS_DOMAIN_ID or --namespace")
+        previous = {s: signal.signal(s, lambda n, _f: signals.append(n))
+                    for s in (signal.SIGINT, signal.SIGTERM)}
+        try:
             try:
                 run = start_graph(
                     scenario, Path(tmp), mode=args.mode, external=args.external_controller,
@@ -719,14 +736,15 @@ def _run_graph(args, created: list[Path]) -> int:
                     params_files=args.params_file, command_timeout=args.command_timeout,
                     discovery_timeout=args.discovery_timeout,
                     controller_timeout=args.controller_timeout, executor=args.executor,
-                    namespace=args.namespace, rt_priority=rt_priority, cpus=cpus, watch=True)
+                    namespace=args.namespace, rt_priority=rt_priority, cpus=cpus, watch=True,
+                    starter=starter)
             except RuntimeError as exc:  # the node starter failed
                 print(f"antislip run: the graph did not start: {exc}", file=sys.stderr)
                 return EXIT_FAILED
             report = wait_graph(run, lambda: bool(signals))
-    finally:
-        for s, handler in previous.items():
-            signal.signal(s, handler)
+        finally:
+            for s, handler in previous.items():
+                signal.signal(s, handler)
     if signals:
         print("antislip run: interrupted; every node stopped", file=sys.stderr)
         return EXIT_INTERRUPTED
