@@ -126,3 +126,14 @@ def test_templates_publish_what_rclpy_would():
         clock.set_stamp(t_ns)
         c = deserialize_message(clock.data(), Clock).clock
         assert c.sec * 10**9 + c.nanosec == t_ns
+
+
+@pytest.mark.parametrize("frame", FRAMES)
+def test_frame_id_of_any_message_with_a_header_equals_rclpys(frame):
+    pressure = _pressure(frame, 12_345_678_901, 2.0e5)
+    state = _joint_state(("a", "b"), 3, [1.0, 2.0], [3.0, 4.0], [5.0, 6.0])
+    state.header.frame_id = frame
+    for msg in (pressure, state):
+        assert cdr.frame_id(serialize_message(msg)) == msg.header.frame_id == frame
+    assert cdr.frame_id(b"\x00\x01\x00\x00\x01") is None
+    assert cdr.frame_id(b"\x07\x07\x00\x00" + bytes(20)) is None

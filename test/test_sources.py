@@ -1,6 +1,7 @@
-"""Binding an input to the node the handshake names when the graph does not name a publisher's
-node (its participant's node list lost or late under load): by the DDS participant of the
-expected node's named endpoints. A graph as rclpy reports it, without DDS."""
+"""Binding an input to the node the handshake names: when the graph does not name a publisher's
+node (its participant's node list lost or late under load), by the DDS participant of the
+expected node's named endpoints; when two graphs in one namespace each have that node, by the run
+identity of the messages. A graph as rclpy reports it, without DDS."""
 from __future__ import annotations
 
 from types import SimpleNamespace
@@ -8,6 +9,8 @@ from types import SimpleNamespace
 from antislip_ros.nodes.sources import UNKNOWN_NODE, ForeignLog, Source
 
 PLANT, STRANGER = bytes(range(12)), bytes(range(100, 112))
+OTHER_PLANT = bytes(range(50, 62))
+"""The participant of another graph's plant, in the same namespace."""
 
 
 def _endpoint(participant: bytes, entity: int, node: str):
@@ -59,3 +62,42 @@ def test_an_unnamed_stranger_is_not_bound_nor_accepted_beside_the_expected_node(
 def test_without_a_named_endpoint_of_the_expected_node_nothing_binds_early():
     graph = _Graph({"/run/end": [_endpoint(PLANT, 9, UNKNOWN_NODE)]})
     assert not _source(graph).bind_expected()
+
+
+def _gid(endpoint) -> dict:
+    return {"publisher_gid": {"data": bytes(endpoint.endpoint_gid)}}
+
+
+def _slip(graph):
+    """A controller's /wheelsets/slip of the run "mine"; a message is its run identity."""
+    return Source(graph, "/wheelsets/slip", ForeignLog(), "/plant", run_of=lambda msg: msg,
+                  run_id="mine")
+
+
+def test_a_binding_to_another_graphs_plant_gives_way_to_a_message_of_this_run():
+    other, own = _endpoint(OTHER_PLANT, 3, "plant"), _endpoint(PLANT, 3, "plant")
+    graph = _Graph({"/wheelsets/slip": [other]})
+    source = _slip(graph)
+    assert source.bind_expected() and source.bound == bytes(other.endpoint_gid)
+    graph.topics["/wheelsets/slip"] = [other, own]
+    assert not source.accept(_gid(own), "theirs")  # not of this run: no reason to rebind
+    assert source.accept(_gid(own), "mine") and source.bound == bytes(own.endpoint_gid)
+    assert not source.accept(_gid(other), "mine") and source.foreign == 2
+
+
+def test_once_its_plant_has_spoken_a_look_alike_with_the_run_id_stays_foreign():
+    own, forger = _endpoint(PLANT, 3, "plant"), _endpoint(STRANGER, 3, "plant")
+    graph = _Graph({"/wheelsets/slip": [own]})
+    source = _slip(graph)
+    assert source.bind_expected() and source.accept(_gid(own), "mine") and source.confirmed
+    graph.topics["/wheelsets/slip"] = [own, forger]
+    assert not source.accept(_gid(forger), "mine")
+    assert source.bound == bytes(own.endpoint_gid) and source.foreign == 1
+
+
+def test_a_publisher_of_another_node_does_not_take_over_with_the_run_id():
+    other, stranger = _endpoint(OTHER_PLANT, 3, "plant"), _endpoint(STRANGER, 3, "forger")
+    graph = _Graph({"/wheelsets/slip": [other, stranger]})
+    source = _slip(graph)
+    source.bound = bytes(other.endpoint_gid)
+    assert not source.accept(_gid(stranger), "mine") and source.bound == bytes(other.endpoint_gid)

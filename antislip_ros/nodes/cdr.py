@@ -50,6 +50,16 @@ def _header(data, order: str) -> tuple[int, str, int]:
     return sec * NS_PER_S + nanosec, frame_id, end
 
 
+def frame_id(data) -> str | None:
+    """The ``header.frame_id`` of a serialized message that begins with a std_msgs/Header
+    (None when the bytes are not one)."""
+    order = _order(data)
+    try:
+        return _header(data, order)[1] if order else None
+    except (struct.error, UnicodeDecodeError, ValueError):
+        return None
+
+
 def _pressure_offset(data, order: str) -> tuple[int, str, int]:
     t_ns, frame_id, end = _header(data, order)
     return t_ns, frame_id, _aligned(end, 8)

@@ -120,6 +120,26 @@ def setting_parameter(node: Node, name: str, setting: contract.Setting | None = 
     return float_parameter(node, name, s.default, s.lo, s.hi, f"{s.description} [{s.unit}]")
 
 
+def _frame_id(msg) -> str:
+    return msg.header.frame_id
+
+
+def _run_of(topic: contract.Topic, raw: bool):
+    """How to read the run identity off a message of ``topic`` (its ``header.frame_id``; None
+    for a message without a header)."""
+    if "header" not in message_class(topic).get_fields_and_field_types():
+        return None
+    return cdr.frame_id if raw else _frame_id
+
+
+def end_run_id(msg) -> str | None:
+    """The ``run_id`` of a /run/end message (None when it names none)."""
+    try:
+        return json.loads(msg.data).get("run_id")
+    except (ValueError, AttributeError):
+        return None
+
+
 class GraphNode(Node):
     """A node of the graph: contract endpoints, inputs bound to their publishers
     (:meth:`subscribe_bound`, :mod:`.sources`), ``executor``, ``run_id`` and ``foreign_file``
@@ -173,7 +193,8 @@ class GraphNode(Node):
         """The node's /diagnostics reporter (:class:`.diagnostics.Diagnostics`), if it has one."""
         if listen_for_end:
             self.end_source = Source(self, self.resolve_topic_name(
-                contract.END_OF_RUN.endpoint()), self.foreign_log, full_name(self, contract.PLANT))
+                contract.END_OF_RUN.endpoint()), self.foreign_log, full_name(self, contract.PLANT),
+                run_of=end_run_id, run_id=self.run_id)
             self.subscribe(contract.END_OF_RUN, with_info(self._on_end))
             self._bind_early(self.end_source)
 
@@ -269,7 +290,8 @@ class GraphNode(Node):
         (``topic.publisher``, in this node's namespace): ``callback`` gets only the messages of
         the publisher it is bound to; its :class:`.sources.Source`."""
         source = Source(self, self.resolve_topic_name(topic.endpoint(axle)), self.foreign_log,
-                        full_name(self, topic.publisher))
+                        full_name(self, topic.publisher), run_of=_run_of(topic, raw),
+                        run_id=self.run_id)
         self.subscribe(topic, bound(source, callback), axle, raw=raw, qos=qos)
         self._bind_early(source)
         return source
@@ -314,7 +336,7 @@ class GraphNode(Node):
                 f"{contract.END_OF_RUN.name} of another run ({str(run_id)[:40]!r}) ignored "
                 f"({self.foreign_ends} so far)", throttle_duration_sec=1.0)
             return
-        if not self.end_source.accept(info):
+        if not self.end_source.accept(info, msg):
             return
         self.get_logger().info(f"end of run ({reason})")
         self.finish(0)

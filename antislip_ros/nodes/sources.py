@@ -7,13 +7,16 @@ at step 0 to the topic's only publisher (the plant's command topics and /distrib
 process shares with the plant), or, with ``expected``, at the first message of the node that the
 handshake names as the topic's publisher (the plant's state, /brake_demand, /run/end and
 /run/scenario in the nodes that act on them), or as soon as the graph shows that node's publisher
-(:meth:`Source.bind_expected`). From then on a message of another publisher is
-foreign: never used, counted and named from the graph (node name and GID; one already gone by
-its GID) in a warning and in the node's :class:`ForeignLog`, which ``antislip run`` reads to exit
-3 with "foreign publisher <node> on <topic>". A publisher that replaces a departed bound one of a
-step-0 source (a rejoining controller) is bound in its place. ``received`` counts the bound
-publishers' messages only, so that an outside one-shot message does not count as lost in the
-recording.
+(:meth:`Source.bind_expected`). Two graphs that come up at once in one namespace both have a
+node of that name: until the bound publisher has sent a message of the node's own run (its
+``run_id``, which a message with a header carries as ``header.frame_id``), a message of that run
+from another publisher of the expected node binds that one instead. From then on a message of
+another publisher is foreign: never used, counted and named from the graph (node name and GID;
+one already gone by its GID) in a warning and in the node's :class:`ForeignLog`, which
+``antislip run`` reads to exit 3 with "foreign publisher <node> on <topic>". A publisher that
+replaces a departed bound one of a step-0 source (a rejoining controller) is bound in its place.
+``received`` counts the bound publishers' messages only, so that an outside one-shot message does
+not count as lost in the recording.
 
 :func:`bound` makes a subscription callback that gets the ``MessageInfo`` on either executor:
 rclpy 9's events executor hands (message, info) to such a callback as one tuple, its
@@ -76,7 +79,7 @@ def bound(source: Source, callback):
     def on(msg, info=None):
         if info is None:  # the events executor: one tuple
             msg, info = msg
-        if source.accept(info):
+        if source.accept(info, msg):
             callback(msg)
     on.__signature__ = _WITH_INFO
     return on
@@ -125,13 +128,19 @@ class Source:
     names as the publisher (bound at its first message), else None (bound by :meth:`bind`)."""
 
     def __init__(self, node, topic: str, log: ForeignLog, expected: str | None = None,
-                 sub=None):
+                 sub=None, run_of=None, run_id: str = ""):
         self.node = node
         self.topic = topic
         self.log = log
         self.expected = expected
         self.sub = sub
+        self.run_of = run_of
+        """The run identity a message carries (``run_of(msg)``; None: the topic has none)."""
+        self.run_id = run_id
+        """The node's own run ('': any, and no rebinding by it)."""
         self.bound: bytes | None = None
+        self.confirmed = False
+        """Whether the bound publisher has sent a message of the node's own run."""
         self.armed = expected is not None
         """From now on only the bound publisher counts (a step-0 source: once bound)."""
         self.seen: set[bytes] = set()
@@ -186,12 +195,14 @@ class Source:
                 self.bound = bytes(mine[0].endpoint_gid)
         return self.bound is not None
 
-    def accept(self, info) -> bool:
-        """Whether a message with ``info`` comes from the bound publisher (before a step-0
-        binding: any, remembered); counts it."""
+    def accept(self, info, msg=None) -> bool:
+        """Whether the message ``msg`` with ``info`` comes from the bound publisher (before a
+        step-0 binding: any, remembered); counts it."""
         gid = info["publisher_gid"]["data"]
-        if gid == self.bound or self._admit(gid):
+        if gid == self.bound or self._admit(gid) or self._rebind_to_own_run(gid, msg):
             self.received += 1
+            if not self.confirmed:
+                self.confirmed = self._of_own_run(msg)
             return True
         self.foreign += 1
         node = self.name(gid)
@@ -212,6 +223,26 @@ class Source:
                 return True
             return False
         return self._rebind(gid)
+
+    def _of_own_run(self, msg) -> bool:
+        return bool(self.run_id) and self.run_of is not None and msg is not None and \
+            self.run_of(msg) == self.run_id
+
+    def _rebind_to_own_run(self, gid: bytes, msg) -> bool:
+        """Bind ``gid`` in place of a bound publisher not yet confirmed, when its message is of
+        the node's own run and it is the expected node's: the bound one was another graph's,
+        named alike."""
+        if self.expected is None or self.confirmed or self.bound is None \
+                or not self._of_own_run(msg):
+            return False
+        if not any(bytes(e.endpoint_gid) == gid and self.of_expected(e)
+                   for e in self.publishers()):
+            return False
+        old, self.bound = self.bound, gid
+        self.node.get_logger().warning(
+            f"{self.topic}: bound to {self.text(gid)}, whose messages are of this run, in place "
+            f"of {self.text(old)} (another graph's node of the same name)")
+        return True
 
     def _is_expected(self, gid: bytes) -> bool:
         """Whether ``gid`` is a publisher of the expected node: the graph names its node within
