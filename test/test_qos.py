@@ -82,7 +82,7 @@ def test_an_incompatible_command_publisher_is_named_with_its_policy(ros_env, tmp
         with open(log_path, "w") as log:
             run = graph.start_graph(scenario, tmp_path, output=log, external=(2,),
                                     record_dir=str(tmp_path / "rec"), discovery_timeout=20.0,
-                                    command_timeout=timeouts.SILENCE)
+                                    controller_timeout=8.0, command_timeout=timeouts.SILENCE)
             report = wait_graph_within(run, timeouts.RUN, log_path)
     finally:
         outside.kill()
