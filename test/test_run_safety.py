@@ -86,10 +86,10 @@ def test_two_runs_at_once_in_one_domain_are_each_right_or_refused(ros_env, tmp_p
     # (or, should the look miss it, says how the second graph's nodes disturbed it).
     # The first runs once its four controllers have logged their inputs: their command
     # publishers exist then (read from its log, not by a subscriber in this process, which
-    # under load could miss the whole short run). It brakes from 20 m/s, about 2000 steps: on
-    # a loaded machine the short stop could end before the second run looks.
+    # under load could miss the whole short run). It brakes from 30 m/s, about 3000 steps: on
+    # a loaded machine a 2000-step stop (4 s) ended before the second run looked.
     (tmp_path / "long").mkdir()
-    path = short_scenario(tmp_path / "long", v0=20.0)
+    path = short_scenario(tmp_path / "long", v0=30.0)
     core = _core_kpi(path)
     first = _start(path, "--no-record", "--json", *RUN_OPTIONS, env=ros_env, tmp_path=tmp_path,
                    name="first")

@@ -139,8 +139,9 @@ class Source:
         self.run_id = run_id
         """The node's own run ('': any, and no rebinding by it)."""
         self.bound: bytes | None = None
-        self.confirmed = False
-        """Whether the bound publisher has sent a message of the node's own run."""
+        self.confirmed = run_of is None or not run_id
+        """Whether the bound publisher has sent a message of the node's own run (from the start
+        when the topic or the node has no run identity: nothing to confirm by)."""
         self.armed = expected is not None
         """From now on only the bound publisher counts (a step-0 source: once bound)."""
         self.seen: set[bytes] = set()
@@ -225,14 +226,13 @@ class Source:
         return self._rebind(gid)
 
     def _of_own_run(self, msg) -> bool:
-        return bool(self.run_id) and self.run_of is not None and msg is not None and \
-            self.run_of(msg) == self.run_id
+        return msg is not None and self.run_of(msg) == self.run_id
 
     def _rebind_to_own_run(self, gid: bytes, msg) -> bool:
         """Bind ``gid`` in place of a bound publisher not yet confirmed, when its message is of
         the node's own run and it is the expected node's: the bound one was another graph's,
         named alike."""
-        if self.expected is None or self.confirmed or self.bound is None \
+        if self.confirmed or self.expected is None or self.bound is None \
                 or not self._of_own_run(msg):
             return False
         if not any(bytes(e.endpoint_gid) == gid and self.of_expected(e)
