@@ -132,12 +132,18 @@ def _run_of(topic: contract.Topic, raw: bool):
     return cdr.frame_id if raw else _frame_id
 
 
+def end_fields(msg) -> tuple[str, str | None]:
+    """The ``reason`` ('?' when it names none) and ``run_id`` (None) of a /run/end message."""
+    try:
+        end = json.loads(msg.data)
+        return end.get("reason", "?"), end.get("run_id")
+    except (ValueError, AttributeError):
+        return "?", None
+
+
 def end_run_id(msg) -> str | None:
     """The ``run_id`` of a /run/end message (None when it names none)."""
-    try:
-        return json.loads(msg.data).get("run_id")
-    except (ValueError, AttributeError):
-        return None
+    return end_fields(msg)[1]
 
 
 class GraphNode(Node):
@@ -325,11 +331,7 @@ class GraphNode(Node):
     def _on_end(self, msg, info) -> None:
         """/run/end: of another run (a latched one may outlive its run), ignored and counted; of
         this run, the end when its plant sent it, else foreign."""
-        try:
-            end = json.loads(msg.data)
-            reason, run_id = end.get("reason", "?"), end.get("run_id")
-        except (ValueError, AttributeError):
-            reason, run_id = "?", None
+        reason, run_id = end_fields(msg)
         if self.run_id and run_id != self.run_id:
             self.foreign_ends += 1
             self.get_logger().warning(
